@@ -1,0 +1,448 @@
+"""Time integration of the nonlinear modal equations (compiled RK4 and Dormand-Prince 5(4)).
+
+First-order form with state ``x = [q, q']`` (shape 2n)::
+
+    x' = A x + b - [0; M^-1 (f2(q) + f3(q))],
+    A  = [[0, I], [-M^-1 K_t, -M^-1 C]],   b = [0; M^-1 F]
+
+with a constant modal force F [N] (zero by default). Both integrators stop with
+a status, not NaN arrays, when the state leaves ``|q_r| <= q_bound`` or stops
+being finite.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .cubic import CubicForce, cubic_force
+
+# no 'nnan'/'ninf': the divergence guard must see NaN and inf
+_FM = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+STATUS_MESSAGES = {
+    0: "Reached the end time.",
+    1: "A modal coordinate exceeded q_bound: the response diverged.",
+    2: "The state became non-finite: the response diverged.",
+    -1: "The adaptive step size fell below its minimum or max_steps was reached.",
+}
+
+
+@dataclass(frozen=True)
+class ModalODE:
+    """First-order nonlinear modal system ``x' = A x + b - [0; M^-1 f_nl(q)]``.
+
+    Attributes
+    ----------
+    A : ndarray, shape (2n, 2n)
+        Linear state matrix [1/s, 1/s^2].
+    b : ndarray, shape (2n,)
+        Constant forcing ``[0; M^-1 F]`` [m/s^2 in the last n entries].
+    nl : CubicForce
+        The nonlinear force premultiplied by ``M^-1`` (``CubicForce.scaled``),
+        so that its ``force(q)`` is an acceleration [m/s^2].
+    omega_max : float
+        Largest ``|eig(A)|`` [rad/s]; sets the default RK4 step.
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    nl: CubicForce
+    omega_max: float
+
+    @classmethod
+    def from_matrices(cls, M, C, Kt, cubic: CubicForce, F=None) -> "ModalODE":
+        """Build from ``M, C, K_t`` (each (n, n) [kg, N s/m, N/m]), a CubicForce and F (n,) [N]."""
+        M = np.asarray(M, dtype=float)
+        n = M.shape[0]
+        for name, X in (("M", M), ("C", C), ("Kt", Kt)):
+            if np.shape(X) != (n, n):
+                raise ValueError(f"`{name}` must have shape ({n}, {n}), got {np.shape(X)}.")
+        if cubic.n != n:
+            raise ValueError(f"`cubic` has {cubic.n} modes, the matrices {n}.")
+        Minv = np.linalg.inv(M)
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -Minv @ np.asarray(Kt, dtype=float)
+        A[n:, n:] = -Minv @ np.asarray(C, dtype=float)
+        b = np.zeros(2 * n)
+        if F is not None:
+            b[n:] = Minv @ np.asarray(F, dtype=float)
+        omega_max = float(np.abs(np.linalg.eigvals(A)).max())
+        return cls(np.ascontiguousarray(A), b, cubic.scaled(Minv), omega_max)
+
+    @classmethod
+    def from_model(cls, model, lam: float, yaw_deg: float, ca: float, cubic=None, F=None):
+        """Build from a ModalModel at ``lam``, yaw [deg], ``ca`` (cubic built if not given)."""
+        M, C, Kt = model.linear_matrices(lam, yaw_deg, ca)
+        cubic = CubicForce.from_model(model) if cubic is None else cubic
+        return cls.from_matrices(M, C, Kt, cubic, F)
+
+    @property
+    def n(self) -> int:
+        """Number of modes."""
+        return self.A.shape[0] // 2
+
+    @property
+    def kernel_args(self) -> tuple:
+        """``(A, b, i2, j2, C2, i3, j3, k3, C3)``: what :func:`modal_rhs` takes after x."""
+        return (self.A, self.b) + self.nl.args
+
+    def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
+        """``x'`` at state x shape (2n,) (numpy/scipy signature; t unused)."""
+        out = np.empty(2 * self.n)
+        modal_rhs(np.ascontiguousarray(x, dtype=float), *self.kernel_args, out)
+        return out
+
+    def rhs_numpy(self, t: float, x: np.ndarray) -> np.ndarray:
+        """Pure-numpy ``x'`` (no numba), for cross-checks."""
+        n = self.n
+        q = x[:n]
+        nl = self.nl
+        f = nl.C2 @ (q[nl.i2] * q[nl.j2]) + nl.C3 @ (q[nl.i3] * q[nl.j3] * q[nl.k3])
+        out = self.A @ x + self.b
+        out[n:] -= f
+        return out
+
+
+@njit(cache=True, fastmath=_FM)
+def modal_rhs(x, A, b, i2, j2, C2, i3, j3, k3, C3, out):
+    """Write ``x' = A x + b - [0; f_nl(q)]`` into ``out`` (shapes (2n,)); f_nl already M^-1-scaled."""
+    m = x.shape[0]
+    n = m // 2
+    f = np.empty(n)
+    cubic_force(x[:n], i2, j2, C2, i3, j3, k3, C3, f)
+    for r in range(m):
+        acc = b[r]
+        for s in range(m):
+            acc += A[r, s] * x[s]
+        out[r] = acc
+    for r in range(n):
+        out[n + r] -= f[r]
+
+
+@njit(cache=True)
+def _guard(x, n, q_bound):
+    """0 if fine, 1 if some |q| > q_bound, 2 if the state is not finite."""
+    for i in range(x.shape[0]):
+        if not np.isfinite(x[i]):
+            return 2
+    for i in range(n):
+        if not abs(x[i]) <= q_bound:
+            return 1
+    return 0
+
+
+@njit(cache=True, fastmath=_FM)
+def _rk4_loop(x0, t0, dt, nsteps, record_every, q_bound, A, b, i2, j2, C2, i3, j3, k3, C3):
+    m = x0.shape[0]
+    n = m // 2
+    nrec = nsteps // record_every + 1
+    T = np.empty(nrec)
+    X = np.empty((nrec, m))
+    x = x0.copy()
+    T[0] = t0
+    X[0] = x
+    irec = 1
+    k1 = np.empty(m)
+    k2 = np.empty(m)
+    k3_ = np.empty(m)
+    k4 = np.empty(m)
+    xs = np.empty(m)
+    xn = np.empty(m)
+    status = 0
+    done = 0
+    for k in range(nsteps):
+        modal_rhs(x, A, b, i2, j2, C2, i3, j3, k3, C3, k1)
+        for i in range(m):
+            xs[i] = x[i] + 0.5 * dt * k1[i]
+        modal_rhs(xs, A, b, i2, j2, C2, i3, j3, k3, C3, k2)
+        for i in range(m):
+            xs[i] = x[i] + 0.5 * dt * k2[i]
+        modal_rhs(xs, A, b, i2, j2, C2, i3, j3, k3, C3, k3_)
+        for i in range(m):
+            xs[i] = x[i] + dt * k3_[i]
+        modal_rhs(xs, A, b, i2, j2, C2, i3, j3, k3, C3, k4)
+        for i in range(m):
+            xn[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3_[i] + k4[i])
+        status = _guard(xn, n, q_bound)
+        if status == 2:
+            break  # keep the last finite state
+        x[:] = xn
+        done = k + 1
+        if status == 1:
+            break
+        if done % record_every == 0:
+            T[irec] = t0 + done * dt
+            X[irec] = x
+            irec += 1
+    return T[:irec], X[:irec], x, t0 + done * dt, done, status
+
+
+# Dormand-Prince 5(4) tableau
+_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])
+_AT = np.zeros((7, 7))
+_AT[1, :1] = [1 / 5]
+_AT[2, :2] = [3 / 40, 9 / 40]
+_AT[3, :3] = [44 / 45, -56 / 15, 32 / 9]
+_AT[4, :4] = [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729]
+_AT[5, :5] = [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656]
+_AT[6, :6] = [35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84]
+_B5 = _AT[6].copy()
+_B4 = np.array([5179 / 57600, 0, 7571 / 16695, 393 / 640, -92097 / 339200, 187 / 2100, 1 / 40])
+_E = _B5 - _B4
+
+
+@njit(cache=True, fastmath=_FM)
+def _dopri5_loop(x0, t0, t_end, h0, rtol, atol, h_max, max_steps, record_every, q_bound,
+                 AT, E, A, b, i2, j2, C2, i3, j3, k3, C3):
+    m = x0.shape[0]
+    n = m // 2
+    cap = max_steps // record_every + 3
+    T = np.empty(cap)
+    X = np.empty((cap, m))
+    K = np.empty((7, m))
+    x = x0.copy()
+    xs = np.empty(m)
+    xn = np.empty(m)
+    T[0] = t0
+    X[0] = x
+    irec = 1
+    t = t0
+    h = h0
+    modal_rhs(x, A, b, i2, j2, C2, i3, j3, k3, C3, K[0])
+    nfev = 1
+    naccept = 0
+    status = 0
+    h_min_rel = 1e-14
+    while t < t_end:
+        if naccept >= max_steps:
+            status = -1
+            break
+        if h > h_max:
+            h = h_max
+        last = False
+        if t + h >= t_end:
+            h = t_end - t
+            last = True
+        for s in range(1, 7):
+            for i in range(m):
+                acc = x[i]
+                for j in range(s):
+                    acc += h * AT[s, j] * K[j, i]
+                xs[i] = acc
+            modal_rhs(xs, A, b, i2, j2, C2, i3, j3, k3, C3, K[s])
+        nfev += 6
+        # stage 6 state is the 5th-order solution (FSAL)
+        xn[:] = xs
+        err = 0.0
+        for i in range(m):
+            e = 0.0
+            for j in range(7):
+                e += E[j] * K[j, i]
+            sc = atol[i] + rtol * max(abs(x[i]), abs(xn[i]))
+            err += (h * e / sc) ** 2
+        err = np.sqrt(err / m)
+        if not np.isfinite(err):
+            err = 1e10
+        if err <= 1.0:
+            st = _guard(xn, n, q_bound)
+            if st == 2:
+                status = 2
+                break
+            t = t_end if last else t + h
+            x[:] = xn
+            K[0] = K[6]
+            naccept += 1
+            if st == 1:
+                status = 1
+                break
+            if naccept % record_every == 0 or last:
+                T[irec] = t
+                X[irec] = x
+                irec += 1
+            fac = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.2)
+            h = h * fac
+        else:
+            h = h * max(0.2, 0.9 * err ** -0.2)
+            if h < h_min_rel * max(abs(t), 1e-300) or h <= 0.0:
+                status = -1
+                break
+    if status != 0 and (irec == 0 or T[irec - 1] != t):
+        T[irec] = t
+        X[irec] = x
+        irec += 1
+    return T[:irec], X[:irec], x, t, naccept, nfev, status, h
+
+
+@dataclass(frozen=True)
+class IntegrationResult:
+    """Outcome of a time integration.
+
+    Attributes
+    ----------
+    success : bool
+        True when the end time was reached.
+    status : int
+        0 end reached; 1 ``|q| > q_bound``; 2 non-finite state; -1 step-size failure.
+    message : str
+    t : ndarray, shape (n_rec,)
+        Recorded times [s] (the initial time first).
+    x : ndarray, shape (n_rec, 2n)
+        Recorded states ``[q, q']`` [m, m/s]; all finite.
+    nsteps : int
+        Accepted steps.
+    nfev : int
+        Right-hand-side evaluations.
+    t_final : float
+        Time of the last accepted (finite) state [s].
+    x_final : ndarray, shape (2n,)
+        Last accepted state; on status 1 it is the first state past the bound.
+    dt : float
+        Fixed step (RK4) or the next proposed step (adaptive) [s].
+    """
+
+    success: bool
+    status: int
+    message: str
+    t: np.ndarray
+    x: np.ndarray
+    nsteps: int
+    nfev: int
+    t_final: float
+    x_final: np.ndarray
+    dt: float
+
+
+def default_dt(ode: ModalODE, factor: float = 0.5) -> float:
+    """RK4 step ``factor / omega_max`` [s], with omega_max the largest ``|eig(A)|``.
+
+    RK4 is stable for ``dt |lambda| < 2.8`` on the imaginary axis; 0.5 keeps the
+    highest retained mode's numerical damping per step below ~1e-4 relative.
+    """
+    return factor / ode.omega_max
+
+
+def _check_x0(ode: ModalODE, x0) -> np.ndarray:
+    x0 = np.ascontiguousarray(x0, dtype=float)
+    if x0.shape != (2 * ode.n,):
+        raise ValueError(f"`x0` must have shape ({2 * ode.n},), got {x0.shape}.")
+    if not np.all(np.isfinite(x0)):
+        raise ValueError("`x0` must be finite.")
+    return x0
+
+
+def integrate_fixed(ode: ModalODE, x0, t_end: float, dt: float | None = None,
+                    record_every: int = 1, q_bound: float = np.inf,
+                    t0: float = 0.0) -> IntegrationResult:
+    """Compiled fixed-step classical RK4 from ``t0`` to ``t_end``.
+
+    Parameters
+    ----------
+    ode : ModalODE
+    x0 : array_like, shape (2n,)
+        Initial state ``[q, q']`` [m, m/s].
+    t_end : float
+        End time [s]; the step is shrunk slightly so that it is reached exactly.
+    dt : float, optional
+        Step [s]; default :func:`default_dt` (0.5 / omega_max).
+    record_every : int
+        Keep every ``record_every``-th step (and the initial state).
+    q_bound : float
+        Stop with status 1 when some ``|q_r|`` exceeds it [m] (e.g. 100 h).
+    t0 : float
+        Start time [s].
+    """
+    x0 = _check_x0(ode, x0)
+    if record_every < 1:
+        raise ValueError("`record_every` must be a positive integer.")
+    if not t_end > t0:
+        raise ValueError("`t_end` must be greater than `t0`.")
+    dt = default_dt(ode) if dt is None else float(dt)
+    if not dt > 0:
+        raise ValueError("`dt` must be positive.")
+    nsteps = int(np.ceil((t_end - t0) / dt - 1e-9))
+    dt = (t_end - t0) / nsteps
+    T, X, xf, tf, done, status = _rk4_loop(x0, float(t0), dt, nsteps, int(record_every),
+                                           float(q_bound), *ode.kernel_args)
+    if status != 0 and (T.size == 0 or T[-1] != tf):
+        T = np.append(T, tf)
+        X = np.vstack([X, xf])
+    return IntegrationResult(status == 0, int(status), STATUS_MESSAGES[int(status)], T, X,
+                             int(done), 4 * int(done) + (4 if status == 2 else 0),
+                             float(tf), xf, dt)
+
+
+def _initial_step(ode, x0, t_span, rtol, atol):
+    """Hairer's starting-step heuristic (as in scipy's select_initial_step), order 5."""
+    f0 = ode.rhs(0.0, x0)
+    sc = atol + rtol * np.abs(x0)
+    d0 = np.sqrt(np.mean((x0 / sc) ** 2))
+    d1 = np.sqrt(np.mean((f0 / sc) ** 2))
+    h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+    h0 = min(h0, t_span, 1.0 / ode.omega_max)
+    f1 = ode.rhs(0.0, x0 + h0 * f0)
+    d2 = np.sqrt(np.mean(((f1 - f0) / sc) ** 2)) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1 / 5)
+    return min(100 * h0, h1, t_span)
+
+
+def integrate_adaptive(ode: ModalODE, x0, t_end: float, rtol: float = 1e-8,
+                       atol=None, h_max: float = np.inf, max_steps: int = 10_000_000,
+                       record_every: int = 1, q_bound: float = np.inf,
+                       t0: float = 0.0, h0: float | None = None) -> IntegrationResult:
+    """Compiled adaptive Dormand-Prince 5(4) (local extrapolation, FSAL).
+
+    Error control as scipy's RK45: ``rms(err / (atol + rtol max(|x|, |x_new|))) <= 1``.
+
+    Parameters
+    ----------
+    ode, x0, t_end, record_every, q_bound, t0
+        As in :func:`integrate_fixed`; records every ``record_every``-th
+        accepted step (times are not uniform) and the final state.
+    rtol : float
+        Relative tolerance.
+    atol : float or array_like, shape (2n,), optional
+        Absolute tolerance [m, m/s]. Default ``rtol * 1e-6`` for q and
+        ``rtol * 1e-6 * omega_max`` for q' (q ~ 1e-6 m is "small").
+    h_max : float
+        Largest step [s].
+    max_steps : int
+        Stop with status -1 after this many accepted steps.
+    h0 : float, optional
+        First step [s]; default from Hairer's heuristic.
+    """
+    x0 = _check_x0(ode, x0)
+    n = ode.n
+    if atol is None:
+        atol = np.concatenate([np.full(n, 1e-6 * rtol), np.full(n, 1e-6 * rtol * ode.omega_max)])
+    atol = np.ascontiguousarray(np.broadcast_to(np.asarray(atol, dtype=float), (2 * n,)))
+    if not rtol > 0 or np.any(atol <= 0):
+        raise ValueError("`rtol` and `atol` must be positive.")
+    if not t_end > t0:
+        raise ValueError("`t_end` must be greater than `t0`.")
+    if h0 is None:
+        h0 = _initial_step(ode, x0, t_end - t0, rtol, atol)
+    T, X, xf, tf, nacc, nfev, status, h = _dopri5_loop(
+        x0, float(t0), float(t_end), float(h0), float(rtol), atol, float(h_max),
+        int(max_steps), int(record_every), float(q_bound), _AT, _E, *ode.kernel_args)
+    return IntegrationResult(status == 0, int(status), STATUS_MESSAGES[int(status)], T, X,
+                             int(nacc), int(nfev), float(tf), xf, float(h))
+
+
+def integrate(ode: ModalODE, x0, t_end: float, method: str = "rk4", **kw) -> IntegrationResult:
+    """Dispatch to :func:`integrate_fixed` (``"rk4"``, default) or :func:`integrate_adaptive` (``"dopri5"``).
+
+    RK4 is the default: at the step set by the highest retained mode it is as
+    fast as the adaptive scheme (bench/bench_integrate.py) and samples uniformly,
+    which the LCO post-processing needs.
+    """
+    if method == "rk4":
+        return integrate_fixed(ode, x0, t_end, **kw)
+    if method == "dopri5":
+        return integrate_adaptive(ode, x0, t_end, **kw)
+    raise ValueError(f"`method` must be 'rk4' or 'dopri5', got {method!r}.")
