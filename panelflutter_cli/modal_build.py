@@ -1,0 +1,78 @@
+"""Build the nonlinear modal model (the modal artifact) from a validated case."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .fe import condense, modes as fmodes, nonlinear
+from .fe.assembly import assemble_model
+from .fe.laminate import Ply, laminate
+from .fe.mesh import rect_mesh
+from .rom import ModalModel
+
+
+def build_from_parts(plies: list[Ply], a: float, b: float, nx: int, ny: int, boundary,
+                     patches: dict[str, np.ndarray] | None = None, count: int | None = 16,
+                     mn_max=None, n_solve: int | None = None, zeta: float = 0.0,
+                     nonlinear_terms: bool = True, c_b: float | None = None) -> tuple[ModalModel, dict]:
+    """Assemble the MIN3 model, solve the modes, project every matrix (NOTES section 4).
+
+    Returns
+    -------
+    model : ModalModel
+    info : dict
+        Timings [s] and model facts (DOF counts, all computed frequencies).
+    """
+    t0 = time.perf_counter()
+    patches = patches or {}
+    names = tuple(patches)
+    mesh = rect_mesh(a, b, nx, ny)
+    lam = laminate(plies)
+    fe = assemble_model(mesh, lam, boundary, [np.asarray(patches[k]) for k in names],
+                        **({} if c_b is None else {"c_b": c_b}))
+    ins = condense.inplane_solver(fe)
+    KL = condense.condensed_stiffness(fe, ins)
+    fb = fe.free_b
+    Mb = fe.Mb[fb][:, fb].toarray()
+    t1 = time.perf_counter()
+    if n_solve is None:
+        want = count or 16
+        if mn_max is not None:
+            want = max(want, 3 * mn_max[0] * mn_max[1])
+        n_solve = max(40, 3 * want)
+    md = fmodes.solve_modes(KL, Mb, fb, fe.Kb.shape[0], mesh, n_solve)
+    idx = fmodes.select_modes(md, count, tuple(mn_max) if mn_max is not None else None)
+    if idx.size == 0:
+        raise ValueError("no mode satisfies modes.count / modes.mn_max")
+    Phi = md.Phi[:, idx]
+    t2 = time.perf_counter()
+    Pf = Phi[fb]
+    M = Pf.T @ Mb @ Pf
+    K = Pf.T @ KL @ Pf
+    M, K = 0.5 * (M + M.T), 0.5 * (K + K.T)
+    scale_a = lam.D110 / a**3
+    Ax = scale_a * (Phi.T @ (fe.Ax @ Phi))
+    Ay = scale_a * (Phi.T @ (fe.Ay @ Phi))
+    G = (lam.D110 / a**4) * (Phi.T @ (fe.G @ Phi))
+    omega = md.omega[idx]
+    Cs = np.diag(2.0 * zeta * omega * np.diag(M))
+    Fc = condense.condensed_piezo(fe, ins)
+    Bv = Phi.T @ Fc
+    Cq = Bv.T.copy()
+    n = Phi.shape[1]
+    if nonlinear_terms:
+        Kq, Kqq = nonlinear.modal_tensors(fe, ins, Phi)
+    else:
+        Kq, Kqq = np.zeros((n, n, n)), np.zeros((n, n, n, n))
+    t3 = time.perf_counter()
+    w_modes = Phi[0::3]
+    model = ModalModel(M=M, K=K, Cs=Cs, G=G, Ax=Ax, Ay=Ay, Kq=Kq, Kqq=Kqq, Bv=Bv, Cq=Cq,
+                       omega=omega, mn=md.mn[idx].astype(np.int64), nodes=mesh.nodes.copy(),
+                       w_modes=w_modes, a=float(a), b=float(b), h=float(lam.h), D110=float(lam.D110),
+                       rho_h=float(lam.I0), patch_names=names)
+    info = {"n_bending_dof_free": int(fb.size), "n_membrane_dof_free": int(fe.free_m.size),
+            "n_elements": int(mesh.n_elem), "h_piezo": float(lam.h_piezo),
+            "t_assemble_s": t1 - t0, "t_modes_s": t2 - t1, "t_tensors_s": t3 - t2,
+            "all_frequencies_hz": (md.omega / (2 * np.pi)).tolist(), "all_mn": md.mn.tolist()}
+    return model, info

@@ -1,0 +1,113 @@
+"""Reduced-order (modal) model of the panel: the contract every analysis stage reads.
+
+The modal equations (NOTES section 4)::
+
+    M q'' + (Cs + (g_a/omega0) G) q' + (K + lam (cos a Ax + sin a Ay)) q
+          + f2(q) + f3(q) = Bv V
+
+    f2_r = sum_st  Kq[r,s,t]    q_s q_t
+    f3_r = sum_stu Kqq[r,s,t,u] q_s q_t q_u      (Kqq symmetric in s,t,u)
+
+q_r is in metres (the peak |w| carried by mode r), forces in N, voltages in V.
+Sensor charges (self-sensing patches): ``Qs = Cq q`` in C.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ModalModel:
+    """Nonlinear modal model of a panel.
+
+    Attributes
+    ----------
+    M, K, Cs : ndarray, shape (n, n)
+        Modal mass [kg], condensed linear structural stiffness [N/m] and
+        structural damping ``diag(2 zeta_r omega_r M_rr)`` [N s/m].
+    G : ndarray, shape (n, n)
+        Aerodynamic damping matrix [N/m]; enters as ``(g_a/omega0) G q'``.
+    Ax, Ay : ndarray, shape (n, n)
+        Aerodynamic stiffness matrices [N/m] for flow along x and y.
+    Kq : ndarray, shape (n, n, n)
+        Quadratic modal stiffness [N/m^2].
+    Kqq : ndarray, shape (n, n, n, n)
+        Cubic modal stiffness [N/m^3], symmetric in its last three indices.
+    Bv : ndarray, shape (n, n_patch)
+        Modal force per patch voltage [N/V].
+    Cq : ndarray, shape (n_patch, n)
+        Sensor charge per modal coordinate [C/m].
+    omega : ndarray, shape (n,)
+        Natural frequencies [rad/s].
+    mn : ndarray of int, shape (n, 2)
+        Half-wave numbers (m, n) of each mode (0 where not identifiable).
+    nodes : ndarray, shape (n_nodes, 2)
+        Node coordinates [m].
+    w_modes : ndarray, shape (n_nodes, n)
+        Transverse displacement of each mode at the nodes (max |w| = 1).
+    a, b, h : float
+        Panel length (x), width (y), total thickness [m].
+    D110 : float
+        Reference bending stiffness [N m].
+    rho_h : float
+        Areal mass [kg/m^2].
+    patch_names : tuple of str
+        Names of the piezoelectric patches, in the order of the columns of Bv.
+    """
+
+    M: np.ndarray
+    K: np.ndarray
+    Cs: np.ndarray
+    G: np.ndarray
+    Ax: np.ndarray
+    Ay: np.ndarray
+    Kq: np.ndarray
+    Kqq: np.ndarray
+    Bv: np.ndarray
+    Cq: np.ndarray
+    omega: np.ndarray
+    mn: np.ndarray
+    nodes: np.ndarray
+    w_modes: np.ndarray
+    a: float
+    b: float
+    h: float
+    D110: float
+    rho_h: float
+    patch_names: tuple = field(default_factory=tuple)
+
+    @property
+    def n(self) -> int:
+        """Number of modes."""
+        return self.M.shape[0]
+
+    @property
+    def omega0(self) -> float:
+        """Reference frequency sqrt(D110 / (rho h a^4)) [rad/s]."""
+        return float(np.sqrt(self.D110 / (self.rho_h * self.a**4)))
+
+    def aero_stiffness(self, yaw_deg: float) -> np.ndarray:
+        """``cos(a) Ax + sin(a) Ay``, shape (n, n) [N/m]."""
+        al = np.deg2rad(yaw_deg)
+        return np.cos(al) * self.Ax + np.sin(al) * self.Ay
+
+    def linear_matrices(self, lam: float, yaw_deg: float, ca: float):
+        """Return ``(M, C, K_total)`` of the linear modal system at ``lam``, yaw, ``ca``."""
+        ga = np.sqrt(max(ca, 0.0) * max(lam, 0.0))
+        C = self.Cs + (ga / self.omega0) * self.G
+        Kt = self.K + lam * self.aero_stiffness(yaw_deg)
+        return self.M, C, Kt
+
+    def f_nl(self, q: np.ndarray) -> np.ndarray:
+        """Nonlinear modal force ``f2(q) + f3(q)`` [N]; q shape (n,) [m]."""
+        f2 = np.einsum("rst,s,t->r", self.Kq, q, q)
+        f3 = np.einsum("rstu,s,t,u->r", self.Kqq, q, q, q)
+        return f2 + f3
+
+    def jac_nl(self, q: np.ndarray) -> np.ndarray:
+        """Jacobian of ``f2 + f3`` with respect to q, shape (n, n) [N/m]."""
+        J2 = np.einsum("rst,t->rs", self.Kq, q) + np.einsum("rts,t->rs", self.Kq, q)
+        J3 = 3.0 * np.einsum("rstu,t,u->rs", self.Kqq, q, q)
+        return J2 + J3
