@@ -1,0 +1,177 @@
+"""HDF5 artifacts: atomic, checksummed writes, verified reads, and ModalModel (de)serialisation."""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+import os
+import tempfile
+import warnings
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from panelflutter_cli.cache import SCHEMA_VERSION
+from panelflutter_cli.rom import ModalModel
+
+log = logging.getLogger(__name__)
+RESERVED_ATTRS = ("key", "kind", "schema_version", "checksum")
+
+
+class ArtifactWarning(UserWarning):
+    """An artifact exists but cannot be trusted (corrupt, stale or foreign); it will be rebuilt."""
+
+
+def datasets_checksum(datasets: dict[str, np.ndarray]) -> str:
+    """sha256 over the sorted dataset names, dtypes, shapes and bytes."""
+    h = hashlib.sha256()
+    for name in sorted(datasets):
+        a = np.ascontiguousarray(datasets[name])
+        h.update(f"{name}\0{a.dtype.str}\0{a.shape}\0".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def write_h5_atomic(path, datasets: dict[str, np.ndarray], attrs: dict, *,
+                    key: str | None = None, kind: str | None = None) -> Path:
+    """Write an HDF5 artifact so that ``path`` is never half-written.
+
+    Parameters
+    ----------
+    path : path-like
+        Destination; its parent must exist.
+    datasets : dict of str -> ndarray
+        Stored as top-level datasets (numeric or bool arrays).
+    attrs : dict
+        Scalar or string attributes. Must provide ``key`` and ``kind`` (or pass them as keywords);
+        ``schema_version`` and ``checksum`` are added.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path = Path(path)
+    attrs = dict(attrs)
+    if key is not None:
+        attrs["key"] = key
+    if kind is not None:
+        attrs["kind"] = kind
+    for req in ("key", "kind"):
+        if req not in attrs:
+            raise ValueError(f"write_h5_atomic: attrs must contain {req!r}")
+    arrays = {k: np.asarray(v) for k, v in datasets.items()}
+    attrs["schema_version"] = SCHEMA_VERSION
+    attrs["checksum"] = datasets_checksum(arrays)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        with h5py.File(tmp, "w", libver="latest") as f:
+            for k, v in arrays.items():
+                f.create_dataset(k, data=v)
+            for k, v in attrs.items():
+                f.attrs[k] = v
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _reject(path: Path, why: str) -> None:
+    warnings.warn(f"artifact {path} ignored: {why}", ArtifactWarning, stacklevel=3)
+
+
+def read_h5_verified(path, key: str, kind: str):
+    """Read an artifact written by :func:`write_h5_atomic` if it is intact and matches.
+
+    Returns
+    -------
+    (datasets, attrs) or None
+        None (with an :class:`ArtifactWarning`; a log line only when the file is simply missing)
+        if the file is missing, unreadable or truncated, of another key, kind or schema version,
+        or its checksum does not match.
+    """
+    path = Path(path)
+    if not path.exists():
+        log.info("artifact %s not in cache", path)
+        return None
+    try:
+        with h5py.File(path, "r") as f:
+            attrs = {k: _plain(v) for k, v in f.attrs.items()}
+            datasets = {k: f[k][()] for k in f.keys() if isinstance(f[k], h5py.Dataset)}
+    except Exception as exc:  # h5py raises OSError, KeyError, RuntimeError on damaged files
+        _reject(path, f"unreadable ({type(exc).__name__}: {exc})")
+        return None
+    for name, want in (("kind", kind), ("key", key), ("schema_version", SCHEMA_VERSION)):
+        if attrs.get(name) != want:
+            _reject(path, f"{name} is {attrs.get(name)!r}, expected {want!r}")
+            return None
+    if attrs.get("checksum") != datasets_checksum(datasets):
+        _reject(path, "checksum mismatch (corrupted data)")
+        return None
+    return datasets, attrs
+
+
+def _plain(v):
+    if isinstance(v, bytes):
+        return v.decode()
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def save_modal(path, model: ModalModel, key: str, meta: dict | None = None) -> Path:
+    """Store every dataclass field of ``model`` (arrays as datasets, scalars and tuples as attrs)."""
+    datasets, attrs, layout = {}, {}, {}
+    for f in dataclasses.fields(model):
+        v = getattr(model, f.name)
+        if isinstance(v, np.ndarray):
+            datasets[f.name] = v
+            layout[f.name] = "array"
+        elif isinstance(v, (tuple, list)):
+            attrs[f"field:{f.name}"] = json.dumps(list(v))
+            layout[f.name] = "json"
+        elif isinstance(v, (int, float, np.number)):
+            attrs[f"field:{f.name}"] = float(v)
+            layout[f.name] = "scalar"
+        else:
+            raise TypeError(f"save_modal: cannot store field {f.name} of type {type(v).__name__}")
+    attrs["layout"] = json.dumps(layout)
+    attrs["meta"] = json.dumps(meta or {}, default=str)
+    return write_h5_atomic(path, datasets, attrs, key=key, kind="modal")
+
+
+def load_modal(path, key: str) -> ModalModel | None:
+    """Load a model saved by :func:`save_modal`; None (with a warning) if it is not trustworthy."""
+    got = read_h5_verified(path, key, "modal")
+    if got is None:
+        return None
+    datasets, attrs = got
+    try:
+        layout = json.loads(attrs["layout"])
+        kwargs = {}
+        for f in dataclasses.fields(ModalModel):
+            how = layout.get(f.name)
+            if how is None:
+                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                    raise KeyError(f"field {f.name!r} not stored")
+                continue
+            if how == "array":
+                kwargs[f.name] = datasets[f.name]
+            elif how == "json":
+                kwargs[f.name] = tuple(json.loads(attrs[f"field:{f.name}"]))
+            else:
+                kwargs[f.name] = float(attrs[f"field:{f.name}"])
+        return ModalModel(**kwargs)
+    except (KeyError, ValueError, TypeError) as exc:
+        _reject(Path(path), f"does not hold a ModalModel of this version ({exc})")
+        return None
+
+
+def load_meta(path) -> dict:
+    """The ``meta`` JSON attribute of an artifact (no verification)."""
+    with h5py.File(path, "r") as f:
+        return json.loads(_plain(f.attrs.get("meta", "{}")))

@@ -1,0 +1,1 @@
+"""Command-line interface (``flutter``): click group in :mod:`.main`, one module per subcommand."""

@@ -1,0 +1,49 @@
+"""``flutter build-modal CASE``: build (or reuse) the nonlinear modal model of a case."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from panelflutter_cli.cli.main import cli
+from panelflutter_cli.cli.options import Run, case_options
+from panelflutter_cli.pipeline import load_or_build_modal
+
+
+def modal_summary(model, path, cached: bool, wall_s: float) -> dict:
+    """JSON-able summary of a modal model (the ``--json`` output of build-modal)."""
+    return {
+        "artifact": None if path is None else str(path),
+        "cached": bool(cached),
+        "n_modes": int(model.n),
+        "frequencies_hz": (np.asarray(model.omega) / (2 * np.pi)).tolist(),
+        "mn": np.asarray(model.mn, dtype=int).tolist(),
+        "D110": float(model.D110),
+        "omega0": float(model.omega0),
+        "n_patches": int(np.asarray(model.Bv).shape[1]) if np.ndim(model.Bv) == 2 else 0,
+        "wall_s": wall_s,
+    }
+
+
+def modal_table(s: dict) -> str:
+    """Human-readable table of modes and the lambda-independent facts."""
+    lines = [f"{'mode':>4}  {'(m,n)':>7}  {'f [Hz]':>12}"]
+    for i, (mn, f) in enumerate(zip(s["mn"], s["frequencies_hz"]), start=1):
+        lines.append(f"{i:>4}  {f'({mn[0]},{mn[1]})':>7}  {f:12.3f}")
+    lines += [
+        f"D110      = {s['D110']:.6g} N m",
+        f"omega0    = {s['omega0']:.6g} rad/s",
+        f"n_patches = {s['n_patches']}",
+        f"artifact  = {s['artifact']} ({'cache hit' if s['cached'] else 'built'}, {s['wall_s']:.2f} s)",
+    ]
+    return "\n".join(lines)
+
+
+@cli.command("build-modal")
+@case_options
+def build_modal(run: Run) -> None:
+    """Build the modal model of CASE (reused from the cache when its inputs are unchanged)."""
+    t0 = time.perf_counter()
+    model, path, cached = load_or_build_modal(run.case, run.cache_dir, run.no_cache)
+    s = modal_summary(model, path, cached, time.perf_counter() - t0)
+    run.emit(s, modal_table(s))

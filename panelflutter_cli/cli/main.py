@@ -1,0 +1,33 @@
+"""The ``flutter`` click group; each subcommand module registers itself by being imported here."""
+from __future__ import annotations
+
+import logging
+
+import click
+
+from panelflutter_cli import __version__
+
+HELP = """Nonlinear supersonic panel flutter with piezoelectric control.
+
+Every subcommand takes a CASE file (YAML) plus --set KEY=VALUE, --json,
+--cache-dir DIR and --no-cache.
+
+\b
+Exit codes:
+  0    success
+  1    numerical failure
+  2    bad input (invalid case file, bad option, unusable cache directory)
+  130  interrupted
+"""
+
+
+@click.group(help=HELP, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="flutter")
+@click.option("-v", "--verbose", count=True, help="More log output on stderr (-v info, -vv debug).")
+def cli(verbose: int) -> None:
+    level = logging.WARNING - 10 * min(verbose, 2)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+
+
+# Subcommands: one import line each (the module decorates itself with @cli.command).
+from panelflutter_cli.cli import build_modal  # noqa: E402,F401

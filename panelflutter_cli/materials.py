@@ -1,0 +1,134 @@
+"""Elastic and piezoelectric material laws (frozen dataclasses) and the built-in material table."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Isotropic:
+    """Isotropic (optionally piezoelectric) material.
+
+    Attributes
+    ----------
+    E : float
+        Young's modulus [Pa].
+    nu : float
+        Poisson's ratio [-].
+    rho : float
+        Density [kg/m^3].
+    d31, d32 : float
+        Piezoelectric strain constants [m/V]; zero for a passive material.
+    e_max : float or None
+        Largest allowed electric field [V/m] (None: not limited).
+    """
+
+    E: float
+    nu: float
+    rho: float
+    d31: float = 0.0
+    d32: float = 0.0
+    e_max: float | None = None
+
+    @property
+    def G(self) -> float:
+        """Shear modulus ``E / (2 (1 + nu))`` [Pa]."""
+        return self.E / (2.0 * (1.0 + self.nu))
+
+    def Q(self) -> np.ndarray:
+        """Plane-stress reduced stiffness, shape (3, 3) [Pa], order (xx, yy, xy)."""
+        c = self.E / (1.0 - self.nu**2)
+        return np.array([[c, self.nu * c, 0.0], [self.nu * c, c, 0.0], [0.0, 0.0, self.G]])
+
+    def Qs(self) -> np.ndarray:
+        """Transverse shear stiffness, shape (2, 2) [Pa], order (yz, xz)."""
+        return self.G * np.eye(2)
+
+    @property
+    def d(self) -> np.ndarray:
+        """Piezoelectric constants ``(d31, d32, 0)``, shape (3,) [m/V]."""
+        return np.array([self.d31, self.d32, 0.0])
+
+    @property
+    def is_piezo(self) -> bool:
+        """True when d31 or d32 is nonzero."""
+        return self.d31 != 0.0 or self.d32 != 0.0
+
+
+@dataclass(frozen=True)
+class Orthotropic:
+    """Orthotropic (optionally piezoelectric) material in its principal axes (1 = fibre).
+
+    Attributes
+    ----------
+    E1, E2 : float
+        Young's moduli along 1 and 2 [Pa].
+    G12, G13, G23 : float
+        Shear moduli [Pa].
+    nu12 : float
+        Major Poisson's ratio [-]; ``nu21 = nu12 E2 / E1``.
+    rho : float
+        Density [kg/m^3].
+    d31, d32 : float
+        Piezoelectric strain constants [m/V].
+    e_max : float or None
+        Largest allowed electric field [V/m].
+    """
+
+    E1: float
+    E2: float
+    G12: float
+    G13: float
+    G23: float
+    nu12: float
+    rho: float
+    d31: float = 0.0
+    d32: float = 0.0
+    e_max: float | None = None
+
+    def Q(self) -> np.ndarray:
+        """Plane-stress reduced stiffness, shape (3, 3) [Pa], order (11, 22, 12)."""
+        nu21 = self.nu12 * self.E2 / self.E1
+        den = 1.0 - self.nu12 * nu21
+        q11, q22, q12 = self.E1 / den, self.E2 / den, self.nu12 * self.E2 / den
+        return np.array([[q11, q12, 0.0], [q12, q22, 0.0], [0.0, 0.0, self.G12]])
+
+    def Qs(self) -> np.ndarray:
+        """Transverse shear stiffness ``[[G23, 0], [0, G13]]``, shape (2, 2) [Pa], order (yz, xz)."""
+        return np.diag([self.G23, self.G13])
+
+    @property
+    def d(self) -> np.ndarray:
+        """Piezoelectric constants ``(d31, d32, 0)``, shape (3,) [m/V]."""
+        return np.array([self.d31, self.d32, 0.0])
+
+    @property
+    def is_piezo(self) -> bool:
+        """True when d31 or d32 is nonzero."""
+        return self.d31 != 0.0 or self.d32 != 0.0
+
+
+Material = Isotropic | Orthotropic
+
+#: Built-in materials (paper Table 1 unless stated otherwise).
+BUILTIN_MATERIALS: dict[str, Material] = {
+    "aluminum": Isotropic(E=72.4e9, nu=0.3, rho=2700.0),
+    # G13 is not in Table 1; taken equal to G12 (transversely isotropic ply).
+    "graphite_epoxy": Orthotropic(
+        E1=155.1e9, E2=8.1e9, G12=4.6e9, G13=4.6e9, G23=3.0e9, nu12=0.22, rho=1550.0
+    ),
+    # Table 1 gives G12 = G23; G13 taken equal to them.
+    "pzt5a": Orthotropic(
+        E1=68.3e9, E2=68.3e9, G12=26.3e9, G13=26.3e9, G23=26.3e9, nu12=0.31, rho=7700.0,
+        d31=-171e-12, d32=-171e-12, e_max=600e3,
+    ),
+    # rho = 1780 kg/m^3 is NOT in the paper's Table 1 (typical PVDF value); it does not enter
+    # the static bimorph check (Table 2).
+    "pvdf": Isotropic(E=2.0e9, nu=0.29, rho=1780.0, d31=22e-12, d32=22e-12, e_max=None),
+}
+
+
+def material_kind(material: Material) -> str:
+    """Case-file ``kind`` tag of a material: ``'isotropic'`` or ``'orthotropic'``."""
+    return "isotropic" if isinstance(material, Isotropic) else "orthotropic"

@@ -1,0 +1,64 @@
+"""Stage glue shared by the subcommands: cached construction of the modal model."""
+from __future__ import annotations
+
+import importlib
+import logging
+import time
+from pathlib import Path
+
+from panelflutter_cli.artifacts import load_modal, save_modal
+from panelflutter_cli.cache import artifact_key, artifact_path
+from panelflutter_cli.config import Case, case_to_dict, section_digest
+from panelflutter_cli.rom import ModalModel
+
+log = logging.getLogger(__name__)
+
+#: Case sections the modal model depends on (aero and the analyses do not change it).
+MODAL_SECTIONS = ("panel", "materials", "mesh", "modes", "damping", "piezo")
+
+
+def modal_key(case: Case) -> str:
+    """Content key of the modal artifact of ``case``."""
+    return artifact_key("modal", {"sections": section_digest(case, list(MODAL_SECTIONS))})
+
+
+def build_modal(case: Case) -> tuple[ModalModel, dict]:
+    """Call ``panelflutter_cli.modal_build.build_modal_model(case)`` (imported lazily)."""
+    builder = importlib.import_module("panelflutter_cli.modal_build")
+    return builder.build_modal_model(case)
+
+
+def load_or_build_modal(case: Case, cache_dir: Path | None, no_cache: bool = False):
+    """Reuse the cached modal model of ``case`` or build and store it.
+
+    Parameters
+    ----------
+    case : Case
+    cache_dir : Path or None
+        Cache directory (from :func:`panelflutter_cli.cache.cache_dir`); None disables the cache.
+    no_cache : bool
+        Neither read nor write the cache.
+
+    Returns
+    -------
+    model : ModalModel
+    path : Path or None
+        The artifact (None when the cache is not used).
+    cached : bool
+        True if the model was read from the cache.
+    """
+    use_cache = cache_dir is not None and not no_cache
+    key = modal_key(case)
+    path = artifact_path(cache_dir, "modal", key) if use_cache else None
+    if use_cache:
+        model = load_modal(path, key)
+        if model is not None:
+            log.info("modal model read from %s", path)
+            return model, path, True
+    t0 = time.perf_counter()
+    model, info = build_modal(case)
+    wall = time.perf_counter() - t0
+    log.info("modal model built in %.2f s", wall)
+    if use_cache:
+        save_modal(path, model, key, {"case": case_to_dict(case), "build_info": info, "build_wall_s": wall})
+    return model, path, False

@@ -1,0 +1,77 @@
+"""Shared fixtures: hypothesis CI profile, random ModalModel, fake modal builder, case writer."""
+from __future__ import annotations
+
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import settings
+
+from panelflutter_cli.rom import ModalModel
+
+# A numba compile exceeds hypothesis' default 200 ms deadline (ECOSYSTEM.md).
+settings.register_profile("ci", deadline=None, derandomize=True, max_examples=50)
+settings.load_profile("ci")
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIGS = REPO / "configs"
+
+
+def random_modal_model(n: int = 3, n_patch: int = 2, n_nodes: int = 7, seed: int = 0) -> ModalModel:
+    """A ModalModel filled with random (physically meaningless) arrays of the right shapes."""
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((n, n))
+    Kqq = rng.standard_normal((n, n, n, n))
+    Kqq = sum(Kqq.transpose(0, *p) for p in [(1, 2, 3), (1, 3, 2), (2, 1, 3), (2, 3, 1), (3, 1, 2), (3, 2, 1)]) / 6
+    omega = np.sort(rng.uniform(100.0, 7000.0, n))
+    return ModalModel(
+        M=np.eye(n) + 0.01 * (A @ A.T), K=np.diag(omega**2), Cs=np.diag(0.02 * omega),
+        G=rng.standard_normal((n, n)), Ax=rng.standard_normal((n, n)), Ay=rng.standard_normal((n, n)),
+        Kq=rng.standard_normal((n, n, n)), Kqq=Kqq,
+        Bv=rng.standard_normal((n, n_patch)), Cq=rng.standard_normal((n_patch, n)),
+        omega=omega, mn=rng.integers(0, 5, (n, 2)),
+        nodes=rng.uniform(0, 0.3, (n_nodes, 2)), w_modes=rng.uniform(-1, 1, (n_nodes, n)),
+        a=0.305, b=0.305, h=1.27e-3, D110=13.72, rho_h=3.429,
+        patch_names=tuple(f"p{i}" for i in range(n_patch)),
+    )
+
+
+@pytest.fixture
+def fake_builder(monkeypatch):
+    """Install a fake ``panelflutter_cli.modal_build``; returns the list of cases it was called with."""
+    calls = []
+
+    def build_modal_model(case):
+        calls.append(case)
+        return random_modal_model(n=min(case.modes.count, 4), n_patch=len(case.patches())), {"fake": True}
+
+    module = types.ModuleType("panelflutter_cli.modal_build")
+    module.build_modal_model = build_modal_model
+    monkeypatch.setitem(sys.modules, "panelflutter_cli.modal_build", module)
+    return calls
+
+
+@pytest.fixture
+def write_case(tmp_path):
+    """Write a case mapping (or raw YAML text) to a file; returns its path."""
+
+    def write(data, name: str = "case.yaml") -> Path:
+        path = tmp_path / name
+        path.write_text(data if isinstance(data, str) else yaml.safe_dump(data))
+        return path
+
+    return write
+
+
+@pytest.fixture
+def minimal_case() -> dict:
+    """Smallest valid case mapping: SS aluminium square plate."""
+    return {
+        "panel": {"a": 0.305, "b": 0.305, "boundary": "simply-supported",
+                  "layers": [{"material": "aluminum", "thickness": 1.27e-3}]},
+        "mesh": {"nx": 4, "ny": 4},
+        "modes": {"count": 3},
+    }
