@@ -141,6 +141,16 @@ class Boundary(_Model):
     y0: EdgeKind
     yb: EdgeKind
 
+    def __getitem__(self, edge: str) -> str:
+        """Edge kind by name (``boundary['x0']``), so the model can be used as a mapping."""
+        if edge not in type(self).model_fields:
+            raise KeyError(edge)
+        return getattr(self, edge)
+
+    def as_dict(self) -> dict[str, str]:
+        """``{x0, xa, y0, yb}`` -> edge kind."""
+        return self.model_dump()
+
 
 def _expand_boundary(v: Any) -> Any:
     if isinstance(v, str):

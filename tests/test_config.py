@@ -190,3 +190,11 @@ def test_user_material_overrides_builtin_properties(minimal_case):
     d = apply_overrides(minimal_case, ["materials.aluminum={kind: orthotropic, E1: 1e9, E2: 1e9, "
                                        "G12: 1e8, G13: 1e8, G23: 1e8, nu12: 0.2, rho: 10}"])
     assert isinstance(validate_case(d).material("aluminum"), Orthotropic)
+
+
+def test_boundary_expands_and_reads_like_a_mapping(minimal_case):
+    b = validate_case(minimal_case).panel.boundary
+    assert {e: b[e] for e in ("x0", "xa", "y0", "yb")} == dict.fromkeys(("x0", "xa", "y0", "yb"), "simply-supported")
+    assert b.as_dict() == {e: b[e] for e in ("x0", "xa", "y0", "yb")}
+    with pytest.raises(KeyError):
+        b["z0"]
