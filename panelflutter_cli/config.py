@@ -432,6 +432,30 @@ class Case(_Model):
 
 
 # ---------------------------------------------------------------------------------- loading
+def yaml_line_map(text: str) -> dict[tuple, int]:
+    """1-based line of every mapping key / list item of a YAML document, keyed by its path tuple."""
+    try:
+        root = yaml.compose(text)
+    except yaml.YAMLError:
+        return {}
+    out: dict[tuple, int] = {}
+
+    def walk(node, path):
+        if isinstance(node, yaml.MappingNode):
+            for k, v in node.value:
+                sub = path + (str(k.value),)
+                out[sub] = k.start_mark.line + 1
+                walk(v, sub)
+        elif isinstance(node, yaml.SequenceNode):
+            for i, v in enumerate(node.value):
+                out[path + (i,)] = v.start_mark.line + 1
+                walk(v, path + (i,))
+
+    if root is not None:
+        walk(root, ())
+    return out
+
+
 def _read_yaml(path: Path) -> dict:
     try:
         text = path.read_text()
@@ -547,11 +571,22 @@ def load_case(path: str | Path, overrides: Sequence[str] = ()) -> Case:
     """
     path = Path(path)
     data = apply_overrides(_read_yaml(path), overrides)
-    return validate_case(data, source=str(path), default_name=path.stem)
+    overridden = [tuple(o.partition("=")[0].strip().split(".")) for o in overrides]
+    lines = {k: v for k, v in yaml_line_map(path.read_text()).items()
+             if not any(_str_path(k)[: len(o)] == o or o[: len(k)] == _str_path(k) for o in overridden)}
+    return validate_case(data, source=str(path), default_name=path.stem, lines=lines)
 
 
-def validate_case(data: dict, source: str = "<case>", default_name: str = "case") -> Case:
-    """Validate a case mapping (already read and overridden); see :func:`load_case`."""
+def _str_path(path: tuple) -> tuple:
+    return tuple(str(p) for p in path)
+
+
+def validate_case(data: dict, source: str = "<case>", default_name: str = "case",
+                  lines: dict[tuple, int] | None = None) -> Case:
+    """Validate a case mapping (already read and overridden); see :func:`load_case`.
+
+    ``lines`` (path tuple -> YAML line, from :func:`yaml_line_map`) adds ``[line N]`` to messages.
+    """
     data = dict(data)
     data.setdefault("name", default_name)
     user_mats = data.get("materials") or {}
@@ -569,7 +604,7 @@ def validate_case(data: dict, source: str = "<case>", default_name: str = "case"
     try:
         case = Case.model_validate(data, context=_context(data, names))
     except ValidationError as exc:
-        raise CaseError(_format_errors(source, exc)) from None
+        raise CaseError(_format_errors(source, exc, lines or {})) from None
     problems = _cross_checks(case)
     if problems:
         raise CaseError(f"{source}: invalid case:\n" + "\n".join(f"  {p}" for p in problems))
@@ -604,8 +639,16 @@ def _cross_checks(case: Case) -> list[str]:
     return out
 
 
-def _format_errors(source: str, exc: ValidationError) -> str:
-    lines = []
+def _line_of(loc: list, lines: dict[tuple, int]) -> str:
+    for k in range(len(loc), 0, -1):
+        n = lines.get(tuple(loc[:k]))
+        if n is not None:
+            return f" [line {n}]"
+    return ""
+
+
+def _format_errors(source: str, exc: ValidationError, lines: dict[tuple, int]) -> str:
+    out = []
     errors = exc.errors(include_url=False)
     # A list whose items all failed also reports "too short": keep only the item errors.
     item_locs = [e["loc"] for e in errors]
@@ -623,10 +666,10 @@ def _format_errors(source: str, exc: ValidationError) -> str:
             msg = "required key is missing"
         err_input = err.get("input")
         if (err["type"] not in ("missing", "extra_forbidden") and _is_scalar(err_input)
-                and repr(err_input) not in msg):
+                and "got " not in msg):
             msg += f" (got {err_input!r})"
-        lines.append(f"  {'.'.join(map(str, loc)) or '<top level>'}: {msg}")
-    return f"{source}: invalid case ({len(lines)} error{'s' * (len(lines) != 1)}):\n" + "\n".join(lines)
+        out.append(f"  {'.'.join(map(str, loc)) or '<top level>'}: {msg}{_line_of(loc, lines)}")
+    return f"{source}: invalid case ({len(out)} error{'s' * (len(out) != 1)}):\n" + "\n".join(out)
 
 
 def _is_scalar(v: Any) -> bool:

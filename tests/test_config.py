@@ -198,3 +198,15 @@ def test_boundary_expands_and_reads_like_a_mapping(minimal_case):
     assert b.as_dict() == {e: b[e] for e in ("x0", "xa", "y0", "yb")}
     with pytest.raises(KeyError):
         b["z0"]
+
+
+def test_messages_carry_yaml_lines_except_for_overridden_keys(write_case):
+    path = write_case("panel:\n  a: 0.3\n  b: 0.3\n  boundary: clamped\n  layers:\n"
+                      "    - {material: aluminum, thickness: 0}\n    - material: aluminum\n"
+                      "      thickness: 1.0e-3\n      colour: red\nmesh:\n  nx: 1\n")
+    with pytest.raises(CaseError) as info:
+        load_case(path, ["mesh.nx=1"])
+    msg = str(info.value)
+    assert "panel.layers.0.thickness: Input should be greater than 0 (got 0) [line 6]" in msg
+    assert "panel.layers.1.colour: unknown key; allowed: angle_deg, material, thickness, voltage_sign [line 9]" in msg
+    assert "mesh.nx: Input should be greater than or equal to 2 (got 1)\n" in msg + "\n"  # from --set: no line
