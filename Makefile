@@ -14,7 +14,7 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 
 $(STAMP): pyproject.toml | $(PY)
-	$(PY) -m pip install -e '.[dev]'
+	$(PY) -m pip install -e '.[dev]' || $(PY) -m pip install --no-build-isolation -e '.[dev]'  # offline fallback
 	touch $(STAMP)
 
 install: $(STAMP)  ## create .venv (if missing) and pip install -e '.[dev]' (re-runs when pyproject.toml changes)
