@@ -319,7 +319,11 @@ def default_dt(ode: ModalODE, factor: float = 0.5) -> float:
     """RK4 step ``factor / omega_max`` [s], with omega_max the largest ``|eig(A)|``.
 
     RK4 is stable for ``dt |lambda| < 2.8`` on the imaginary axis; 0.5 keeps the
-    highest retained mode's numerical damping per step below ~1e-4 relative.
+    highest retained mode's numerical damping per step near 1e-4 relative
+    (``1 - |R(0.5 i)| = 0.5^6/144``). That is a stability choice, not an accuracy
+    one: the phase error of that mode is ``0.5^5/120 = 2.6e-4`` per step, and
+    nonlinear stiffening raises the effective frequencies; pass a smaller
+    ``factor`` (lco_time uses 0.1) when the high modes' phase matters.
     """
     return factor / ode.omega_max
 
@@ -434,12 +438,15 @@ def integrate_adaptive(ode: ModalODE, x0, t_end: float, rtol: float = 1e-8,
                              int(nacc), int(nfev), float(tf), xf, float(h))
 
 
-def integrate(ode: ModalODE, x0, t_end: float, method: str = "rk4", **kw) -> IntegrationResult:
-    """Dispatch to :func:`integrate_fixed` (``"rk4"``, default) or :func:`integrate_adaptive` (``"dopri5"``).
+def integrate(ode: ModalODE, x0, t_end: float, method: str = "dopri5", **kw) -> IntegrationResult:
+    """Dispatch to :func:`integrate_adaptive` (``"dopri5"``, default) or :func:`integrate_fixed` (``"rk4"``).
 
-    RK4 is the default: at the step set by the highest retained mode it is as
-    fast as the adaptive scheme (bench/bench_integrate.py) and samples uniformly,
-    which the LCO post-processing needs.
+    Adaptive Dormand-Prince is the default because it is cheaper at equal
+    accuracy: on a random 16-mode model (bench/bench_integrate.py, omega_max
+    6600 rad/s, 0.05 s) it took 0.68 s per simulated second at rtol 1e-6
+    (end-state error 1e-5) against 1.1 s for RK4 at dt = 0.1/omega_max (5e-5);
+    RK4 at the stability-driven dt = 0.5/omega_max is 0.3 s but 3e-2 in error.
+    Use ``"rk4"`` when uniform samples are needed (the LCO post-processing does).
     """
     if method == "rk4":
         return integrate_fixed(ode, x0, t_end, **kw)

@@ -79,7 +79,7 @@ def test_duffing_period_and_energy(method):
     ode = duffing_ode(w, g)
     nper = 10
     if method == "rk4":
-        r = integrate(ode, [a, 0.0], nper * T, dt=T / 2000)
+        r = integrate(ode, [a, 0.0], nper * T, method="rk4", dt=T / 2000)
     else:
         r = integrate(ode, [a, 0.0], nper * T, method="dopri5", rtol=1e-12,
                       atol=[1e-16, 1e-16 * w])

@@ -87,11 +87,11 @@ def test_above_hopf_lco_grows_with_lambda_and_matches_harmonic_balance(above):
         Q, w, amp_hb = harmonic_balance(model, lam, guess)
         assert amp_hb > 0.05
         # one harmonic vs the full periodic solution: the cubic's third harmonic is small here
-        assert r.amplitude == pytest.approx(amp_hb, rel=0.02)
-        assert r.frequency == pytest.approx(w, rel=0.01)
+        assert r.amplitude == pytest.approx(amp_hb, rel=0.01)  # seen: 0.08 %, 0.3 %
+        assert r.frequency == pytest.approx(w, rel=0.003)  # seen: 0.005 %, 0.07 %
         # phase-normalised first harmonics (Q of the dominant coordinate real > 0)
         Qhb = Q * np.exp(-1j * np.angle(Q[r.dominant]))
-        assert np.abs(r.Q - Qhb).max() < 0.03 * np.abs(Qhb).max()
+        assert np.abs(r.Q - Qhb).max() < 0.02 * np.abs(Qhb).max()  # seen: 0.2 %, 0.7 %
         # convergence record: last 3 changes below the tolerance
         rel = np.abs(np.diff(r.peak_amp[-4:])) / r.peak_amp[-1]
         assert np.all(rel < 1e-4)
