@@ -80,6 +80,28 @@ class LCOTimeResult:
     dt: float
 
 
+def state_from_harmonic(Q, omega: float, q_mean=None) -> np.ndarray:
+    """State ``[q, q']`` at phase 0 of ``q = q_mean + Re(Q e^{i omega t})`` (warm start).
+
+    Parameters
+    ----------
+    Q : array_like of complex, shape (n,)
+        First-harmonic modal amplitudes [m] (e.g. from a frequency-domain LCO).
+    omega : float
+        LCO frequency [rad/s].
+    q_mean : array_like, shape (n,), optional
+        Mean offset [m].
+
+    Returns
+    -------
+    ndarray, shape (2n,)
+        ``[q_mean + Re Q, -omega Im Q]``.
+    """
+    Q = np.asarray(Q, dtype=complex)
+    qm = np.zeros(Q.shape) if q_mean is None else np.asarray(q_mean, dtype=float)
+    return np.concatenate([qm + Q.real, -omega * Q.imag])
+
+
 def _initial_state(q0, n: int, h: float) -> np.ndarray:
     if q0 is None:
         return np.concatenate([np.full(n, 0.01 * h), np.zeros(n)])

@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 from scipy.optimize import fsolve
 
-from panelflutter_cli.lco_time import first_harmonic, lco_time, upward_crossings
+from panelflutter_cli.lco_time import (first_harmonic, lco_time, state_from_harmonic,
+                                       upward_crossings)
 from panelflutter_cli.rom import ModalModel
 
 # two-mode "panel": M = I, K = diag(w1^2, w2^2), Ax = k [[0, -1], [1, 0]], Cs = c I, ca = 0.
@@ -131,3 +132,17 @@ def test_upward_crossings_hysteresis_rejects_wiggles():
     tc = upward_crossings(t, y, 0.3)
     assert tc.size == 2
     np.testing.assert_allclose(np.diff(tc), 1.0, rtol=1e-3)
+
+
+def test_warm_start_from_harmonic_balance_solution(above):
+    model, lams, res = above
+    r0 = res[0]
+    Qg = r0.Q * np.exp(-1j * np.angle(r0.Q[0]))
+    Q, w, amp_hb = harmonic_balance(model, lams[0], [Qg[0].real, Qg[1].real, Qg[1].imag,
+                                                     r0.frequency])
+    x0 = state_from_harmonic(Q, w)
+    np.testing.assert_allclose(x0[:2], Q.real)
+    r1 = lco_time(model, lams[0], 0.0, 0.0, q0=x0, t_max=20.0)
+    assert r1.status == "converged"
+    assert r1.amplitude == pytest.approx(r0.amplitude, rel=1e-3)
+    assert r1.peak_t.size < r0.peak_t.size / 2  # seen: 56 vs 144 periods
