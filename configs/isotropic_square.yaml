@@ -7,7 +7,7 @@ panel:
   layers:
     - {material: aluminum, thickness: 1.27e-3}   # 0.05 in (the paper rounds to 0.13 cm)
 mesh: {nx: 12, ny: 12}  # paper: 12x12 MIN3 mesh (288 triangles)
-modes: {count: 16}
+modes: {count: 16, mn_max: [4, 4]}   # paper: the 16 modes (1,1)..(4,4)
 aero:
   yaw_deg: 0.0
   lambda: 0.0

@@ -283,6 +283,7 @@ class Lco(_Model):
     amplitudes: Annotated[tuple[PosReal, ...], Field(min_length=1)] | None = None
     t_end: PosReal = 2.0
     rtol: PosReal = 1e-8
+    harmonics: Annotated[int, Field(ge=1, le=9)] = 3
 
     @property
     def amplitude_grid(self) -> tuple[float, ...] | None:
@@ -417,9 +418,9 @@ class Case(_Model):
         return tuple(out)
 
     def patches(self) -> tuple[Patch, ...]:
-        """Resolved patches (``all-cells`` becomes one patch ``'all'`` of every cell)."""
+        """Resolved patches (``all-cells`` becomes one patch ``cell<c>`` per cell, c = i + nx*j)."""
         if self.piezo.patches == "all-cells":
-            return (Patch("all", tuple(range(self.mesh.n_cells))),)
+            return tuple(Patch(f"cell{c}", (c,)) for c in range(self.mesh.n_cells))
         return tuple(Patch(p.name, tuple(p.cells)) for p in self.piezo.patches)
 
     def v_max(self) -> float | None:

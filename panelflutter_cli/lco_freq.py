@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import warnings
+
 import numpy as np
 import scipy.linalg as sla
 
@@ -148,9 +150,8 @@ def _newton(hb: _HB, Xc, w, lam, target, fix: str, phase_mode: int, tol=1e-10, m
             return Xc, w, lam, err, it, True
         # column equilibration
         cs = np.linalg.norm(Jm, axis=0); cs[cs == 0] = 1.0
-        try:
-            d = sla.solve(Jm / cs, -r) / cs
-        except (sla.LinAlgError, ValueError):
+        d = _solve(Jm / cs, -r) / cs
+        if d is None:
             return Xc, w, lam, err, it, False
         step = 1.0
         dx = d[:nk].reshape(Xc.shape)
@@ -163,6 +164,20 @@ def _newton(hb: _HB, Xc, w, lam, target, fix: str, phase_mode: int, tol=1e-10, m
         if fix == "amplitude":
             lam = lam + step * d[nk + 1]
     return Xc, w, lam, err, maxit, False
+
+
+def _solve(J: np.ndarray, r: np.ndarray):
+    """Newton step; least squares where J is numerically singular (None if it fails)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sla.LinAlgWarning)
+        try:
+            return sla.solve(J, r)
+        except (sla.LinAlgWarning, sla.LinAlgError, ValueError):
+            pass
+    try:
+        return np.linalg.lstsq(J, r, rcond=None)[0]
+    except np.linalg.LinAlgError:
+        return None
 
 
 def _point(hb, Xc, w, lam, err, it, ok) -> LCOPoint:

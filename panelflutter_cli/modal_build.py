@@ -76,3 +76,23 @@ def build_from_parts(plies: list[Ply], a: float, b: float, nx: int, ny: int, bou
             "t_assemble_s": t1 - t0, "t_modes_s": t2 - t1, "t_tensors_s": t3 - t2,
             "all_frequencies_hz": (md.omega / (2 * np.pi)).tolist(), "all_mn": md.mn.tolist()}
     return model, info
+
+
+def plies_of_case(case) -> list[Ply]:
+    """FE plies (bottom to top) of a validated case."""
+    out = []
+    for p in case.plies():
+        mat = p.material
+        d = np.asarray(mat.d[:2], float) if mat.is_piezo else None
+        out.append(Ply(Q=mat.Q(), Qs=mat.Qs(), rho=float(mat.rho), thickness=float(p.thickness),
+                       angle_deg=float(p.angle_deg), d=d, voltage_sign=int(p.voltage_sign or 1)))
+    return out
+
+
+def build_modal_model(case) -> tuple[ModalModel, dict]:
+    """Build the modal model of a validated :class:`panelflutter_cli.config.Case`."""
+    patches = {p.name: np.asarray(p.cells, dtype=np.int64) for p in case.patches()}
+    mn_max = tuple(case.modes.mn_max) if case.modes.mn_max is not None else None
+    return build_from_parts(plies_of_case(case), case.panel.a, case.panel.b, case.mesh.nx, case.mesh.ny,
+                            case.panel.boundary, patches, case.modes.count, mn_max, case.modes.n_solve,
+                            case.damping.modal_zeta)
