@@ -1,0 +1,140 @@
+"""Compiled plant kernels and the discrete EKF: against the model's einsum forces, closed forms and the continuous filter."""
+import itertools
+
+import numpy as np
+import pytest
+
+from panelflutter_cli.estimation import (build_plant, compact_terms, ekf_filter, ekf_update,
+                                         linearized_A, plant_rhs, rk4_steps, taylor4_transition)
+from panelflutter_cli.lqr import kalman, measurement_noise
+from panelflutter_cli.rom import ModalModel
+from panelflutter_cli.statespace import design_model
+
+
+def random_model(n=4, seed=0, nonlinear=True):
+    rng = np.random.default_rng(seed)
+    Kq = rng.normal(size=(n, n, n))
+    K4 = rng.normal(size=(n, n, n, n))
+    Kqq = sum(K4.transpose(0, *[1 + i for i in p]) for p in itertools.permutations(range(3))) / 6
+    om = 100.0 * np.arange(1, n + 1)
+    if not nonlinear:
+        Kq, Kqq = 0 * Kq, 0 * Kqq
+    return ModalModel(
+        M=2 * np.eye(n), K=2 * np.diag(om**2), Cs=np.diag(0.04 * om), G=np.eye(n),
+        Ax=30 * rng.normal(size=(n, n)), Ay=np.zeros((n, n)), Kq=1e5 * Kq, Kqq=1e8 * Kqq,
+        Bv=rng.normal(size=(n, 2)), Cq=rng.normal(size=(2, n)), omega=om, mn=np.zeros((n, 2), int),
+        nodes=np.zeros((3, 2)), w_modes=rng.normal(size=(3, n)), a=1.0, b=1.0, h=1e-3,
+        D110=1e4, rho_h=1.0)
+
+
+def test_compact_force_and_linearisations_match_einsum():
+    m = random_model()
+    n = m.n
+    ss = design_model(m, 20.0, 30.0, 0.01)
+    pl = build_plant(m, ss).as_tuple()
+    rng = np.random.default_rng(3)
+    q, v, u = 1e-3 * rng.normal(size=n), rng.normal(size=n), rng.normal(size=2)
+    xs = np.concatenate([m.omega * q, v])
+    out = np.empty(2 * n)
+    plant_rhs(xs, u, pl, out)
+    M, C, Kt = m.linear_matrices(20.0, 30.0, 0.01)
+    acc = np.linalg.solve(M, m.Bv @ u - C @ v - Kt @ q - m.f_nl(q))
+    np.testing.assert_allclose(out[n:], acc, rtol=1e-12, atol=1e-12 * np.abs(acc).max())
+    np.testing.assert_allclose(out[:n], m.omega * v, rtol=1e-15)
+    # Jacobian: d(accel)/d(x1) = -M^-1 (Kt + J(q)) / omega
+    Aj = linearized_A(xs, pl, 1)
+    ref = -np.linalg.solve(M, Kt + m.jac_nl(q)) / m.omega[None, :]
+    np.testing.assert_allclose(Aj[n:, :n], ref, rtol=1e-11, atol=1e-12 * np.abs(ref).max())
+    # secant: S(q) q = f2 + f3, S = sym Kq(., ., q) + Kqq(., ., q, q)
+    As = linearized_A(xs, pl, 0)
+    Ssec = 0.5 * (np.einsum("rst,t->rs", m.Kq, q) + np.einsum("rts,t->rs", m.Kq, q)) \
+        + np.einsum("rstu,t,u->rs", m.Kqq, q, q)
+    ref = -np.linalg.solve(M, Kt + Ssec) / m.omega[None, :]
+    np.testing.assert_allclose(As[n:, :n], ref, rtol=1e-11, atol=1e-12 * np.abs(ref).max())
+    np.testing.assert_allclose(As[n:, :n] @ xs[:n], -np.linalg.solve(M, Kt @ q + m.f_nl(q)),
+                               rtol=1e-11)
+    # both reduce to the design A at q = 0
+    np.testing.assert_allclose(linearized_A(np.zeros(2 * n), pl, 0), ss.A, rtol=1e-13, atol=1e-13)
+
+
+def test_compact_terms_count():
+    n = 5
+    i2, j2, C2, i3, j3, k3, C3 = compact_terms(np.ones((n, n, n)), np.ones((n, n, n, n)))
+    assert C2.shape == (n, n * (n + 1) // 2) and C3.shape == (n, n * (n + 1) * (n + 2) // 6)
+    # sum of multiplicities of the distinct monomials = n^2 and n^3 terms of the full sums
+    assert C2.sum(axis=1)[0] == n**2 and C3.sum(axis=1)[0] == n**3
+
+
+def test_taylor4_transition_of_rotation():
+    th = 0.3
+    Phi = taylor4_transition(np.array([[0.0, 1.0], [-1.0, 0.0]]), th)
+    c = 1 - th**2 / 2 + th**4 / 24
+    s = th - th**3 / 6
+    np.testing.assert_allclose(Phi, [[c, s], [-s, c]], rtol=1e-15)
+
+
+@pytest.mark.parametrize("dt", [1e-3, 1e-4])
+def test_scalar_discrete_filter_closed_form(dt):
+    # A = 0, C = 1: prior P- solves P^2 - Qd P - Qd Rd = 0 with Qd = Qe dt, Rd = Re/dt
+    Qe, Re = 4.0, 0.25
+    Qd, Rd = Qe * dt, Re / dt
+    x, P = np.zeros(1), np.eye(1)
+    for _ in range(int(20 / (np.sqrt(Qe / Re) * dt))):
+        x, P, K = ekf_update(x, P, np.zeros(1), np.eye(1), np.array([[Rd]]))
+        P = P + Qd
+    Pm = 0.5 * (Qd + np.sqrt(Qd**2 + 4 * Qd * Rd))
+    assert P[0, 0] == pytest.approx(Pm, rel=1e-10)
+    assert K[0, 0] == pytest.approx(Pm / (Pm + Rd), rel=1e-10)
+    # continuous limit: P- -> sqrt(Qe Re), K/dt -> sqrt(Qe/Re), error O(sqrt(dt)) in P- - P
+    assert P[0, 0] == pytest.approx(np.sqrt(Qe * Re), rel=2 * np.sqrt(Qe / Re) * dt)
+
+
+def linear_setup():
+    m = random_model(n=2, nonlinear=False)
+    ss = design_model(m, 20.0, 0.0, 0.01)
+    Re = 1e-4 * measurement_noise(ss.C)
+    return m, ss, build_plant(m, ss, nonlinear=False), np.eye(4), Re
+
+
+def test_ekf_on_linear_plant_tends_to_continuous_kalman_gain():
+    m, ss, pl, Qe, Re = linear_setup()
+    Ke, P, _ = kalman(ss.A, ss.C, Qe, Re)
+    errs = []
+    for dt in (2e-4, 5e-5):
+        ns = int(0.4 / dt)
+        _, Pd, Kd = ekf_filter(pl, ss.C, Qe, Re, dt, np.zeros((ns, 2)), np.zeros((ns, 2)),
+                               np.zeros(4), np.eye(4))
+        errs.append(np.linalg.norm(Kd / dt - Ke) / np.linalg.norm(Ke))
+    # measured: 3.2e-2 at dt = 2e-4, 8.1e-3 at dt = 5e-5 (first order in dt)
+    assert errs[1] < 1.5e-2
+    assert errs[0] / errs[1] == pytest.approx(4.0, rel=0.25)
+
+
+def test_ekf_on_linear_plant_equals_discrete_kalman_filter():
+    m, ss, pl, Qe, Re = linear_setup()
+    dt, ns = 1e-4, 600
+    rng = np.random.default_rng(5)
+    x = ss.to_scaled(np.array([1e-3, -5e-4, 0.0, 0.1]))
+    xs, ys = [], []
+    for _ in range(ns):                 # true trajectory (u = 0) and noisy charges
+        xs.append(x)
+        ys.append(ss.C @ x + 1e-7 * rng.normal(size=2))
+        x = rk4_steps(x, np.zeros(2), dt, 1, pl.as_tuple())
+    ys = np.array(ys)
+    X, _, _ = ekf_filter(pl, ss.C, Qe, Re, dt, np.zeros((ns, 2)), ys, np.zeros(4), np.eye(4),
+                         linearization="jacobian")
+    # independent textbook discrete KF with Phi = 4th-order series of expm(A dt)
+    Z = ss.A * dt
+    Phi = np.eye(4) + Z + Z @ Z / 2 + Z @ Z @ Z / 6 + Z @ Z @ Z @ Z / 24
+    xh, P, ref = np.zeros(4), np.eye(4), []
+    for k in range(ns):
+        S = ss.C @ P @ ss.C.T + Re / dt
+        K = P @ ss.C.T @ np.linalg.inv(S)
+        xh = xh + K @ (ys[k] - ss.C @ xh)
+        P = (np.eye(4) - K @ ss.C) @ P
+        ref.append(xh)
+        xh, P = Phi @ xh, Phi @ P @ Phi.T + Qe * dt
+    ref = np.array(ref)
+    np.testing.assert_allclose(X, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
+    # and it tracks the plant: error from 100 % (x_hat0 = 0) to < 2 % of the state within 0.06 s
+    assert np.linalg.norm(X[-1] - xs[-1]) < 2e-2 * np.linalg.norm(xs[-1])
