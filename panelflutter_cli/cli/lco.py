@@ -1,0 +1,44 @@
+"""``flutter lco CASE``: linear flutter boundary and limit-cycle curve of a case."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from panelflutter_cli.cli.main import cli
+from panelflutter_cli.cli.options import Run, case_options
+from panelflutter_cli.lco_stage import load_or_run_lco
+from panelflutter_cli.pipeline import load_or_build_modal
+
+
+def _curve(r: dict) -> dict:
+    return {k: np.asarray(r[k], float).tolist() for k in ("lambda", "wmax_over_h", "frequency_hz")}
+
+
+@cli.command("lco")
+@case_options
+def lco(run: Run) -> None:
+    """Flutter boundary and LCO amplitude W_max/h against lambda (keys lco.method, lco.lambda, lco.amplitudes)."""
+    t0 = time.perf_counter()
+    case = run.case
+    model, _, _ = load_or_build_modal(case, run.cache_dir, run.no_cache)
+    res, path, cached = load_or_run_lco(model, case, run.cache_dir, run.no_cache, run.progress)
+    main = "lum-ntf" if "lum-ntf" in res else "time"
+    payload = {"artifact": None if path is None else str(path), "cached": cached,
+               "lambda_cr": res["lambda_cr"], "flutter_frequency_hz": res["flutter_frequency_hz"],
+               "flutter_modes": res["flutter_modes"], "method": res["method"], "curve": _curve(res[main]),
+               "wall_s": time.perf_counter() - t0}
+    if "time" in res and main != "time":
+        payload["curve_time"] = _curve(res["time"])
+    lines = [f"yaw = {case.aero.yaw_deg:g} deg, ca = {case.aero.ca:g}",
+             f"lambda_cr = {res['lambda_cr']:.2f}  (flutter {res['flutter_frequency_hz']:.2f} Hz, modes {res['flutter_modes']})",
+             f"{'lambda':>10} {'W/h ' + main:>14} {'f [Hz]':>9}" + (f" {'W/h time':>10} {'f time':>9}" if "curve_time" in payload else "")]
+    c = payload["curve"]
+    for i in range(len(c["lambda"])):
+        row = f"{c['lambda'][i]:10.2f} {c['wmax_over_h'][i]:14.4f} {c['frequency_hz'][i]:9.2f}"
+        if "curve_time" in payload:
+            ct = payload["curve_time"]
+            row += f" {ct['wmax_over_h'][i]:10.4f} {ct['frequency_hz'][i]:9.2f}"
+        lines.append(row)
+    lines.append(f"artifact = {payload['artifact']} ({'cache hit' if cached else 'computed'}, {payload['wall_s']:.2f} s)")
+    run.emit(payload, "\n".join(lines))

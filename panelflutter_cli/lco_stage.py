@@ -1,0 +1,146 @@
+"""LCO stage: flutter boundary plus LCO curves of a case (frequency and/or time domain), cached."""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .artifacts import read_h5_verified, write_h5_atomic
+from .cache import artifact_key, artifact_path
+from .config import section_digest
+from .errors import NumericalError
+from .flutter import flutter_boundary
+from .lco_freq import lco_at_lambdas, lco_curve
+from .lco_time import lco_time
+from .pipeline import modal_key
+
+KIND = "lco"
+
+
+def lco_key(case) -> str:
+    """Key of the LCO artifact: the modal key plus the aero and lco sections."""
+    return artifact_key(KIND, {"modal": modal_key(case), "sections": section_digest(case, ["aero", "lco"])})
+
+
+def _freq(model, case, progress):
+    lc = case.lco
+    yaw, ca = case.aero.yaw_deg, case.aero.ca
+    cb = (lambda k, n, p: progress(f"lum-ntf {k}/{n}: lambda={p.lam:.1f} W/h={p.wmax_over_h:.3f}")) if progress else None
+    if lc.lam is not None:
+        pts, fl = lco_at_lambdas(model, yaw, ca, lc.lam, lc.harmonics, cb)
+    else:
+        pts, fl = lco_curve(model, yaw, ca, lc.amplitude_grid, lc.harmonics, cb)
+    bad = [p for p in pts if not p.converged]
+    if bad:
+        raise NumericalError(f"stage lco (lum-ntf): harmonic balance did not converge at lambda={bad[0].lam:.2f} "
+                             f"(residual {bad[0].residual:.2e})")
+    return pts, fl
+
+
+def run_lco(model, case, progress=None) -> dict:
+    """Compute the LCO results of ``case`` on ``model``.
+
+    Returns
+    -------
+    dict with ``lambda_cr``, ``flutter_frequency_hz``, ``flutter_modes``, ``method`` and, per method
+    (``lum-ntf`` and/or ``time``), ``lambda``, ``wmax_over_h``, ``frequency_hz``, ``Q`` (k, n) complex,
+    plus for time: ``status``, ``peak_t``/``peak_amp`` convergence records and ``t_final``.
+    """
+    yaw, ca = case.aero.yaw_deg, case.aero.ca
+    method = case.lco.method
+    fl = flutter_boundary(model, yaw, ca)
+    out = {"lambda_cr": fl.lambda_cr, "flutter_frequency_hz": fl.frequency_hz,
+           "flutter_modes": [list(x) for x in fl.mn], "method": method}
+    lams = None
+    if method in ("lum-ntf", "both"):
+        t0 = time.perf_counter()
+        pts, _ = _freq(model, case, progress)
+        out["lum-ntf"] = {"lambda": np.array([p.lam for p in pts]),
+                          "wmax_over_h": np.array([p.wmax_over_h for p in pts]),
+                          "frequency_hz": np.array([p.frequency_hz for p in pts]),
+                          "Q": np.array([p.Q for p in pts]), "residual": np.array([p.residual for p in pts]),
+                          "wall_s": time.perf_counter() - t0}
+        lams = out["lum-ntf"]["lambda"]
+    if method in ("time", "both"):
+        if lams is None:
+            lams = np.asarray(case.lco.lam if case.lco.lam is not None else _freq(model, case, None)[0] and
+                              [p.lam for p in _freq(model, case, None)[0]], float)
+        t0 = time.perf_counter()
+        rows = []
+        for k, L in enumerate(lams):
+            r = lco_time(model, float(L), yaw, ca, t_max=case.lco.t_end, tol=1e-4)
+            if r.status in ("diverged", "not_converged"):
+                raise NumericalError(f"stage lco (time) at lambda={L:.2f}: {r.message}")
+            rows.append(r)
+            if progress:
+                progress(f"time {k + 1}/{len(lams)}: lambda={L:.1f} W/h={r.amplitude:.4f} ({r.status}, t={r.t_final:.2f} s)")
+        out["time"] = {"lambda": np.asarray(lams, float), "wmax_over_h": np.array([r.amplitude for r in rows]),
+                       "frequency_hz": np.array([r.frequency / (2 * np.pi) if r.amplitude > 0 else np.nan for r in rows]),
+                       "Q": np.array([r.Q for r in rows]), "status": [r.status for r in rows],
+                       "t_final": np.array([r.t_final for r in rows]),
+                       "peak_t": [r.peak_t for r in rows], "peak_amp": [r.peak_amp for r in rows],
+                       "wall_s": time.perf_counter() - t0}
+    return out
+
+
+def save_lco(path: Path, key: str, res: dict, meta: dict) -> None:
+    """Write the LCO artifact (flat datasets ``<method>_<name>``, ragged records with offsets)."""
+    ds = {}
+    for m in ("lum-ntf", "time"):
+        if m not in res:
+            continue
+        p = m.replace("-", "_")
+        r = res[m]
+        for name in ("lambda", "wmax_over_h", "frequency_hz", "t_final", "residual"):
+            if name in r:
+                ds[f"{p}_{name}"] = np.asarray(r[name], float)
+        ds[f"{p}_Q_real"], ds[f"{p}_Q_imag"] = np.real(r["Q"]), np.imag(r["Q"])
+        if "peak_t" in r:
+            lens = np.array([len(x) for x in r["peak_t"]], np.int64)
+            ds[f"{p}_record_offsets"] = np.concatenate([[0], np.cumsum(lens)])
+            ds[f"{p}_record_t"] = np.concatenate(r["peak_t"]) if lens.sum() else np.zeros(0)
+            ds[f"{p}_record_wmax_over_h"] = np.concatenate(r["peak_amp"]) if lens.sum() else np.zeros(0)
+    summary = {k: res[k] for k in ("lambda_cr", "flutter_frequency_hz", "flutter_modes", "method")}
+    if "time" in res:
+        summary["time_status"] = res["time"]["status"]
+    write_h5_atomic(path, ds, {"summary": json.dumps(summary), "meta": json.dumps(meta, default=str)},
+                    key=key, kind=KIND)
+
+
+def load_lco(path: Path, key: str) -> dict | None:
+    """Read a verified LCO artifact back into the dict form of :func:`run_lco` (None if absent/invalid)."""
+    got = read_h5_verified(path, key, KIND)
+    if got is None:
+        return None
+    ds, attrs = got
+    res = json.loads(attrs["summary"])
+    for m in ("lum-ntf", "time"):
+        p = m.replace("-", "_")
+        if f"{p}_lambda" not in ds:
+            continue
+        r = {n: ds[f"{p}_{n}"] for n in ("lambda", "wmax_over_h", "frequency_hz") }
+        r["Q"] = ds[f"{p}_Q_real"] + 1j * ds[f"{p}_Q_imag"]
+        if m == "time":
+            r["status"] = res.get("time_status", [])
+            off = ds[f"{p}_record_offsets"]
+            r["peak_t"] = [ds[f"{p}_record_t"][off[i]:off[i + 1]] for i in range(len(off) - 1)]
+            r["peak_amp"] = [ds[f"{p}_record_wmax_over_h"][off[i]:off[i + 1]] for i in range(len(off) - 1)]
+        res[m] = r
+    return res
+
+
+def load_or_run_lco(model, case, cache_dir, no_cache=False, progress=None):
+    """Cached :func:`run_lco`: returns ``(result, path, cached)``."""
+    use = cache_dir is not None and not no_cache
+    key = lco_key(case)
+    path = artifact_path(cache_dir, KIND, key) if use else None
+    if use:
+        res = load_lco(path, key)
+        if res is not None:
+            return res, path, True
+    res = run_lco(model, case, progress)
+    if use:
+        save_lco(path, key, res, {"yaw_deg": case.aero.yaw_deg, "ca": case.aero.ca})
+    return res, path, False
