@@ -10,7 +10,8 @@ Protocol of `simulate`:
   state for ``"lqr"``, the estimate for ``"lqg"`` / ``"lqr-ekf"``;
 * estimators run from t = 0 (they converge on the open-loop LCO before switch-on):
   ``"lqg"``: the fixed-gain continuous Kalman filter, exact ZOH discretisation;
-  ``"lqr-ekf"``: the discrete EKF of `panelflutter_cli.estimation`;
+  ``"lqr-ekf"``: the discrete EKF of `panelflutter_cli.estimation` (information-form
+  update when there are more sensors than states);
 * gains designed on the linear model at the simulated lambda (paper eqs. 21-33):
   ``Q = blockdiag(K_L, M)``, ``R = r I``, ``Q_e = I`` (scaled frame by default),
   ``R_e = diag(C C^T)`` by default;
@@ -27,7 +28,7 @@ import numpy as np
 from numba import njit
 
 from .estimation import (DEFAULT_SAMPLE_RATE_HZ, LINEARIZATIONS, build_plant, discretize_filter,
-                         ekf_predict, ekf_update, rk4_steps)
+                         ekf_predict, ekf_update, ekf_update_info, rk4_steps)
 from .lqr import kalman, lqr, measurement_noise
 from .rom import ModalModel
 from .statespace import StateSpace, design_model
@@ -169,7 +170,7 @@ class SimResult:
 
 @njit(cache=True)
 def _run(x, xh, P, ns, dt, nsub, pl, ctrl, K, vmax, k_on, C, Qd, Rd, mode, F, Gu, Gy,
-         Wh, rec, qlim):
+         Wh, rec, qlim, info, CtRi, CtRiC):
     n = pl[0].shape[0]
     m = K.shape[0]
     nr = (ns + rec - 1) // rec
@@ -186,7 +187,10 @@ def _run(x, xh, P, ns, dt, nsub, pl, ctrl, K, vmax, k_on, C, Qd, Rd, mode, F, Gu
     for k in range(ns):
         y = C @ x
         if ctrl == 3:
-            xh, P, _ = ekf_update(xh, P, y, C, Rd)
+            if info:
+                xh, P, _ = ekf_update_info(xh, P, y, C, CtRi, CtRiC)
+            else:
+                xh, P, _ = ekf_update(xh, P, y, C, Rd)
         u[:] = 0.0
         if ctrl > 0 and k >= k_on:
             if ctrl == 1:
@@ -333,10 +337,14 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
         F, Gu, Gy = discretize_filter(ss.A, ss.B, ss.C, design.Ke, dt)
     P0 = np.eye(N)  # scaled-frame prior of the estimators (estimate starts at 0)
     c = np.ascontiguousarray
+    Rd = design.Re / dt
+    info = ss.C.shape[0] > N  # many sensors: information-form EKF update
+    CtRi = c(np.linalg.solve(Rd, ss.C).T)
+    CtRiC = c(0.5 * (CtRi @ ss.C + (CtRi @ ss.C).T))
     Tq, Tu, Te, Tw, peak, nsat, st, kend, xend, _ = _run(
         c(xs0), np.zeros(N), P0, ns, dt, nsub, pl.as_tuple(), ctrl, c(design.K), float(v_max),
-        k_on, c(ss.C), c(design.Qe * dt), c(design.Re / dt), LINEARIZATIONS[linearization],
-        c(F), c(Gu), c(Gy), c(model.w_modes / h), int(record_every), 100.0 * h)
+        k_on, c(ss.C), c(design.Qe * dt), c(Rd), LINEARIZATIONS[linearization],
+        c(F), c(Gu), c(Gy), c(model.w_modes / h), int(record_every), 100.0 * h, info, CtRi, CtRiC)
     nr = (kend + record_every - 1) // record_every
     t = np.arange(nr) * record_every * dt
     Tq, Tu, Te, Tw = Tq[:nr], Tu[:nr], Te[:nr], Tw[:nr]

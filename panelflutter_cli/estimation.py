@@ -93,8 +93,9 @@ class Plant:
     om : ndarray, shape (n,)   [rad/s]
     MK, MC : ndarray, shape (n, n)   ``M^-1 K_t`` [1/s^2], ``M^-1 C`` [1/s]
     MB : ndarray, shape (n, m)       ``M^-1 Bv`` [m/(s^2 V)]
-    i2, j2, MC2 : quadratic monomials and ``M^-1 C2``, shape (n, n2)
-    i3, j3, k3, MC3 : cubic monomials and ``M^-1 C3``, shape (n, n3)
+    i2, j2, MC2 : quadratic monomials and ``(M^-1 C2)^T``, shape (n2, n)
+    i3, j3, k3, MC3 : cubic monomials and ``(M^-1 C3)^T``, shape (n3, n)
+        (stored transposed so that the kernels' inner loops are contiguous)
     """
 
     om: np.ndarray
@@ -127,8 +128,8 @@ def build_plant(model: ModalModel, ss: StateSpace, nonlinear: bool = True) -> Pl
         C2 = C3 = np.zeros((n, 0))
     c = np.ascontiguousarray
     return Plant(om=c(ss.omega, dtype=float), MK=c(Minv @ ss.Kt), MC=c(Minv @ ss.Cd),
-                 MB=c(Minv @ ss.Bv), i2=i2, j2=j2, MC2=c(Minv @ C2), i3=i3, j3=j3, k3=k3,
-                 MC3=c(Minv @ C3))
+                 MB=c(Minv @ ss.Bv), i2=i2, j2=j2, MC2=c((Minv @ C2).T), i3=i3, j3=j3, k3=k3,
+                 MC3=c((Minv @ C3).T))
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -146,11 +147,11 @@ def plant_rhs(xs, u, pl, out):
     for m in range(i2.shape[0]):
         mq = q[i2[m]] * q[j2[m]]
         for r in range(n):
-            acc[r] -= MC2[r, m] * mq
+            acc[r] -= MC2[m, r] * mq
     for m in range(i3.shape[0]):
         mq = q[i3[m]] * q[j3[m]] * q[k3[m]]
         for r in range(n):
-            acc[r] -= MC3[r, m] * mq
+            acc[r] -= MC3[m, r] * mq
     for r in range(n):
         out[n + r] = acc[r]
 
@@ -185,14 +186,14 @@ def linearized_A(xs, pl, mode):
     for m in range(i2.shape[0]):
         a, b = i2[m], j2[m]
         for r in range(n):
-            c = w2 * MC2[r, m]
+            c = w2 * MC2[m, r]
             J[r, a] += c * q[b]
             J[r, b] += c * q[a]
     for m in range(i3.shape[0]):
         a, b, d = i3[m], j3[m], k3[m]
         qab, qad, qbd = q[a] * q[b], q[a] * q[d], q[b] * q[d]
         for r in range(n):
-            c = w3 * MC3[r, m]
+            c = w3 * MC3[m, r]
             J[r, a] += c * qbd
             J[r, b] += c * qad
             J[r, d] += c * qab
@@ -230,6 +231,20 @@ def ekf_update(xh, P, y, C, Rd):
     P = IKC @ P @ IKC.T + K @ Rd @ K.T
     P = 0.5 * (P + P.T)
     return x, P, K
+
+
+@njit(cache=True)
+def ekf_update_info(xh, P, y, C, CtRi, CtRiC):
+    """Information-form update for many sensors (p > N); returns ``(x, P, K)``.
+
+    ``P+ = (P^-1 + C^T R_d^-1 C)^-1``, ``K = P+ C^T R_d^-1``: two N x N inversions
+    instead of a p x p solve (``CtRi = C^T R_d^-1``, ``CtRiC = C^T R_d^-1 C`` precomputed).
+    """
+    Pp = np.linalg.inv(np.linalg.inv(P) + CtRiC)
+    Pp = 0.5 * (Pp + Pp.T)
+    K = Pp @ CtRi
+    x = xh + K @ (y - C @ xh)
+    return x, Pp, K
 
 
 @njit(cache=True)

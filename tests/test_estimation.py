@@ -138,3 +138,20 @@ def test_ekf_on_linear_plant_equals_discrete_kalman_filter():
     np.testing.assert_allclose(X, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
     # and it tracks the plant: error from 100 % (x_hat0 = 0) to < 2 % of the state within 0.06 s
     assert np.linalg.norm(X[-1] - xs[-1]) < 2e-2 * np.linalg.norm(xs[-1])
+
+
+def test_information_form_update_equals_joseph_update():
+    from panelflutter_cli.estimation import ekf_update_info
+    rng = np.random.default_rng(2)
+    N, p = 6, 15                                   # more sensors than states
+    L = rng.normal(size=(N, N))
+    P = L @ L.T + np.eye(N)
+    C = rng.normal(size=(p, N))
+    Rd = np.diag(rng.uniform(0.5, 2.0, p))
+    x, y = rng.normal(size=N), rng.normal(size=p)
+    x1, P1, K1 = ekf_update(x, P, y, C, Rd)
+    CtRi = np.linalg.solve(Rd, C).T
+    x2, P2, K2 = ekf_update_info(x, P, y, C, CtRi, CtRi @ C)
+    np.testing.assert_allclose(K2, K1, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(P2, P1, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(x2, x1, rtol=1e-9, atol=1e-12)
