@@ -26,7 +26,7 @@ def test_paper_values_of_shipped_cases():
     assert piezo.panel.h == pytest.approx(0.05 * 0.0254, rel=1e-12)
     assert [p.voltage_sign for p in piezo.plies()] == [-1, 0, 1]
     assert piezo.v_max() == 152.0
-    assert len(piezo.patches()[0].cells) == 100
+    assert [p.cells for p in piezo.patches()] == [(c,) for c in range(100)]  # one patch per cell
     comp = load_case(CONFIGS / "composite_rect.yaml")
     assert [layer.angle_deg for layer in comp.panel.layers] == [0, 45, -45, 90, 90, -45, 45, 0]
     assert comp.panel.h == pytest.approx(1.2e-3, rel=1e-12)
