@@ -29,6 +29,7 @@ from numba import njit
 
 from .estimation import (DEFAULT_SAMPLE_RATE_HZ, LINEARIZATIONS, build_plant, discretize_filter,
                          ekf_predict, ekf_update, ekf_update_info, rk4_steps)
+from .errors import NumericalError
 from .lqr import kalman, lqr, measurement_noise
 from .rom import ModalModel
 from .statespace import StateSpace, design_model
@@ -403,6 +404,15 @@ class LambdaMaxResult:
     protocol: dict
 
 
+def _failed_result(controller: str, lam: float, message: str) -> SimResult:
+    """A SimResult standing for 'no controller could be designed' (never suppressed)."""
+    e = np.zeros(0)
+    return SimResult(t=e, q=np.zeros((0, 0)), voltages=np.zeros((0, 0)), est_error=e, wmax_h=e,
+                     status="design failed", message=message, t_stop=0.0, x_stop=e, suppressed=False,
+                     wmax_before=float("nan"), wmax_after=float("nan"), peak_voltage=0.0,
+                     saturated_fraction=0.0, wall_s=0.0, protocol={"controller": controller, "lam": float(lam)})
+
+
 def lambda_max(model: ModalModel, yaw_deg: float, ca: float, lam_lo: float, lam_hi: float,
                controller: str = "lqr-ekf", t_settle: float = 0.3, control_on: float = 0.02,
                duration: float = 0.2, lam_tol: float = 10.0, max_iter: int = 12,
@@ -442,8 +452,14 @@ def lambda_max(model: ModalModel, yaw_deg: float, ca: float, lam_lo: float, lam_
                                     status="open-loop diverged", wall_s=ol.wall_s))
                 return ol
             x0 = ol.x_stop
-        res = simulate(model, lam, yaw_deg, ca, controller=controller, duration=duration,
-                       control_on=control_on, x0=x0, **sim_kwargs)
+        try:
+            res = simulate(model, lam, yaw_deg, ca, controller=controller, duration=duration,
+                           control_on=control_on, x0=x0, **sim_kwargs)
+        except NumericalError as exc:   # no stabilising design exists at this lambda
+            history.append(dict(lam=float(lam), suppressed=False, wmax_before=float("nan"),
+                                wmax_after=float("nan"), peak_voltage=0.0,
+                                status=f"design failed: {exc}", wall_s=0.0))
+            return _failed_result(controller, lam, str(exc))
         history.append(dict(lam=float(lam), suppressed=res.suppressed, wmax_before=res.wmax_before,
                             wmax_after=res.wmax_after, peak_voltage=res.peak_voltage,
                             status=res.status, wall_s=res.wall_s))

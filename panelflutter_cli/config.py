@@ -301,6 +301,8 @@ class Control(_Model):
     ekf_linearization: Literal["secant", "jacobian"] = "jacobian"
     design_lambda: NonNegReal | None = None
     sample_rate_hz: PosReal = 20000.0
+    actuators: tuple[str, ...] | None = None
+    re_scale: PosReal = 1.0
 
 
 def _point_in_panel(v: tuple[float, float], info: ValidationInfo) -> tuple[float, float]:
@@ -327,6 +329,8 @@ class Simulation(_Model):
     duration: PosReal = 0.5
     control_on: NonNegReal = 0.25
     wmax_tol: PosReal = 1e-3
+    search_lambda: tuple[PosReal, PosReal] | None = None
+    search_tol: PosReal = 10.0
 
 
 class Placement(_Model):
@@ -635,6 +639,15 @@ def _cross_checks(case: Case) -> list[str]:
         for i, n in enumerate(case.sensors.patches):
             if n not in names:
                 out.append(f"sensors.patches.{i}: unknown patch {n!r}; known: {names}")
+    if case.control.actuators is not None:
+        for i, n in enumerate(case.control.actuators):
+            if n not in names:
+                out.append(f"control.actuators.{i}: unknown patch {n!r}; known: {names}")
+    if case.control.controller != "none" and not patches:
+        out.append("control.controller: a controller needs piezo.patches (actuators)")
+    sl = case.simulation.search_lambda
+    if sl is not None and not sl[0] < sl[1]:
+        out.append(f"simulation.search_lambda: need [low, high] with low < high, got {list(sl)}")
     if not case.simulation.control_on < case.simulation.duration:
         out.append(f"simulation.control_on: must be < simulation.duration = {case.simulation.duration}")
     return out

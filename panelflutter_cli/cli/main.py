@@ -32,3 +32,4 @@ def cli(verbose: int) -> None:
 # Subcommands: one import line each (the module decorates itself with @cli.command).
 from panelflutter_cli.cli import build_modal  # noqa: E402,F401
 from panelflutter_cli.cli import lco  # noqa: E402,F401
+from panelflutter_cli.cli import simulate  # noqa: E402,F401
