@@ -193,11 +193,15 @@ class Panel(_Model):
         return float(sum(layer.thickness for layer in self.layers))
 
 
+#: Bound on nx and ny: keeps ``all-cells`` patch lists and the FE assembly of any valid case finite.
+MAX_MESH_CELLS_PER_SIDE = 200
+
+
 class Mesh(_Model):
     """Structured mesh: ``nx`` x ``ny`` rectangular cells (each split into MIN3 triangles)."""
 
-    nx: Annotated[Int, Field(ge=2)] = 10
-    ny: Annotated[Int, Field(ge=2)] = 10
+    nx: Annotated[Int, Field(ge=2, le=MAX_MESH_CELLS_PER_SIDE)] = 10
+    ny: Annotated[Int, Field(ge=2, le=MAX_MESH_CELLS_PER_SIDE)] = 10
 
     @property
     def n_cells(self) -> int:
@@ -339,6 +343,8 @@ class Placement(_Model):
     yaw_deg: tuple[Real, ...] = (0.0,)
     lam: PosReal = Field(800.0, alias="lambda")
     n_elements: Annotated[Int, Field(ge=1)] = 12
+    re_mode: Literal["diag", "reg", "full"] = "diag"
+    group_cover: Annotated[Real, Field(gt=0.0, le=1.0)] = 0.5
 
 
 class Sweep(_Model):
@@ -440,9 +446,13 @@ class Case(_Model):
 def yaml_line_map(text: str) -> dict[tuple, int]:
     """1-based line of every mapping key / list item of a YAML document, keyed by its path tuple."""
     try:
-        root = yaml.compose(text)
-    except yaml.YAMLError:
+        _, root = parse_yaml(text, "<yaml>")
+    except CaseError:
         return {}
+    return _line_map_of(root)
+
+
+def _line_map_of(root) -> dict[tuple, int]:
     out: dict[tuple, int] = {}
 
     def walk(node, path):
@@ -457,26 +467,136 @@ def yaml_line_map(text: str) -> dict[tuple, int]:
                 walk(v, path + (i,))
 
     if root is not None:
-        walk(root, ())
+        try:
+            walk(root, ())
+        except RecursionError:  # line numbers are a courtesy; never fail for them
+            return {}
     return out
 
 
-def _read_yaml(path: Path) -> dict:
+#: Case files are small; anything larger is refused before it is parsed.
+MAX_CASE_BYTES = 1_000_000
+#: Bound on the YAML tree after alias expansion (a "billion laughs" file composes to a tiny graph
+#: whose expansion would exhaust memory in every later walk of the data).
+MAX_YAML_NODES = 100_000
+
+
+class _CaseLoader(yaml.SafeLoader):
+    """SafeLoader that rejects duplicate mapping keys (PyYAML silently keeps the last one)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"duplicate key {key!r} (first at line {seen[key]})", key_node.start_mark)
+                seen[key] = key_node.start_mark.line + 1
+            except TypeError:  # unhashable key: let PyYAML report it
+                pass
+        return super().construct_mapping(node, deep=deep)
+
+
+def _expanded_size(root) -> int:
+    """Number of nodes of the YAML tree with every alias expanded; raises ValueError on a cycle."""
+    size: dict[int, int] = {}
+    active: set[int] = set()
+    stack = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        nid = id(node)
+        if done:
+            active.discard(nid)
+            kids = _children(node)
+            size[nid] = min(1 + sum(size[id(k)] for k in kids), MAX_YAML_NODES + 1)
+            continue
+        if nid in size:
+            continue
+        if nid in active:
+            raise ValueError("an alias refers to a node that contains it (recursive structure)")
+        active.add(nid)
+        stack.append((node, True))
+        stack.extend((k, False) for k in _children(node) if id(k) not in size)
+    return size[id(root)]
+
+
+def _children(node) -> list:
+    if isinstance(node, yaml.MappingNode):
+        return [x for kv in node.value for x in kv]
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    return []
+
+
+def _plain_data(obj: Any) -> Any:
+    """JSON-able copy of constructed YAML: string keys (dates, numbers as text), lists, scalars."""
+    if isinstance(obj, dict):
+        return {k if isinstance(k, str) else (json.dumps(k) if isinstance(k, (int, float, bool)) or k is None
+                                              else str(k)): _plain_data(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain_data(v) for v in obj]
+    if isinstance(obj, (str, int, float, bool)) or obj is None:
+        return obj
+    return str(obj)  # dates, timestamps, !!binary bytes, !!set
+
+
+def parse_yaml(text: str, source: str):
+    """Parse one YAML document safely: ``(data, root_node)``.
+
+    Raises
+    ------
+    CaseError
+        On a syntax error, a duplicate key, an alias expansion beyond ``MAX_YAML_NODES`` nodes,
+        a recursive alias, nesting too deep for the parser, or an unconstructible value.
+    """
+    loader = None
     try:
-        text = path.read_text()
+        loader = _CaseLoader(text)
+        node = loader.get_single_node()
+        if node is None:
+            return None, None
+        n = _expanded_size(node)
+        if n > MAX_YAML_NODES:
+            raise CaseError(f"{source}: YAML expands to more than {MAX_YAML_NODES} nodes "
+                            f"(aliases/anchors); refusing to load it")
+        return _plain_data(loader.construct_document(node)), node
+    except CaseError:
+        raise
+    except yaml.YAMLError as exc:
+        raise CaseError(f"{source}: YAML syntax error: {exc}") from None
+    except RecursionError:
+        raise CaseError(f"{source}: YAML nesting too deep") from None
+    except (ValueError, TypeError, OverflowError) as exc:
+        raise CaseError(f"{source}: YAML value cannot be read: {exc}") from None
+    finally:
+        if loader is not None:
+            loader.dispose()
+
+
+def _read_yaml(path: Path) -> tuple[dict, dict[tuple, int]]:
+    """Data and line map of a case file (size-capped, decoded as UTF-8)."""
+    try:
+        size = path.stat().st_size
+        if size > MAX_CASE_BYTES:
+            raise CaseError(f"{path}: case file too large ({size} bytes; limit {MAX_CASE_BYTES})")
+        raw = path.read_bytes()
     except FileNotFoundError:
         raise CaseError(f"{path}: case file not found") from None
+    except IsADirectoryError:
+        raise CaseError(f"{path}: is a directory, not a case file") from None
     except OSError as exc:
         raise CaseError(f"{path}: cannot read case file ({exc.strerror or exc})") from None
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise CaseError(f"{path}: YAML syntax error: {exc}") from None
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise CaseError(f"{path}: not a UTF-8 text file (byte {exc.start}: {exc.reason})") from None
+    data, node = parse_yaml(text, str(path))
     if data is None:
         data = {}
     if not isinstance(data, dict):
         raise CaseError(f"{path}: top level must be a mapping of sections, got {type(data).__name__}")
-    return data
+    return data, _line_map_of(node)
 
 
 def apply_overrides(data: dict, overrides: Sequence[str], source: str = "--set") -> dict:
@@ -491,10 +611,7 @@ def apply_overrides(data: dict, overrides: Sequence[str], source: str = "--set")
         parts = key.strip().split(".")
         if not sep or not key.strip() or any(not p for p in parts):
             raise CaseError(f"{source}: malformed override {item!r}; expected dotted.key=value")
-        try:
-            value = yaml.safe_load(raw) if raw.strip() else None
-        except yaml.YAMLError as exc:
-            raise CaseError(f"{source}: cannot parse the value of override {item!r}: {exc}") from None
+        value = parse_yaml(raw, f"{source}: value of override {item!r}")[0] if raw.strip() else None
         node: Any = data
         for i, part in enumerate(parts[:-1]):
             node = _descend(node, part, parts[i + 1], item, source)
@@ -542,7 +659,7 @@ def _context(data: dict, material_names: set[str]) -> dict:
             nx, ny = int(mesh.get("nx", 10)), int(mesh.get("ny", 10))
             if nx >= 2 and ny >= 2:
                 ctx["n_cells"] = nx * ny
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             pass
     panel = data.get("panel") or {}
     if isinstance(panel, dict):
@@ -575,9 +692,10 @@ def load_case(path: str | Path, overrides: Sequence[str] = ()) -> Case:
         Naming the file and, one per line, every failing dotted key and what is allowed.
     """
     path = Path(path)
-    data = apply_overrides(_read_yaml(path), overrides)
+    raw, line_map = _read_yaml(path)
+    data = apply_overrides(raw, overrides)
     overridden = [tuple(o.partition("=")[0].strip().split(".")) for o in overrides]
-    lines = {k: v for k, v in yaml_line_map(path.read_text()).items()
+    lines = {k: v for k, v in line_map.items()
              if not any(_str_path(k)[: len(o)] == o or o[: len(k)] == _str_path(k) for o in overridden)}
     return validate_case(data, source=str(path), default_name=path.stem, lines=lines)
 
@@ -681,7 +799,8 @@ def _format_errors(source: str, exc: ValidationError, lines: dict[tuple, int]) -
         err_input = err.get("input")
         if (err["type"] not in ("missing", "extra_forbidden") and _is_scalar(err_input)
                 and "got " not in msg):
-            msg += f" (got {err_input!r})"
+            got = repr(err_input)
+            msg += f" (got {got if len(got) <= 80 else got[:77] + '...'})"
         out.append(f"  {'.'.join(map(str, loc)) or '<top level>'}: {msg}{_line_of(loc, lines)}")
     return f"{source}: invalid case ({len(out)} error{'s' * (len(out) != 1)}):\n" + "\n".join(out)
 
