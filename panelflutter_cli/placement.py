@@ -1,0 +1,378 @@
+"""Actuator and sensor placement by NFCG / NKFEG (paper section III.B, IV.C; NOTES section 9).
+
+Conventions
+-----------
+* Cells and patches are numbered ``c = i + nx * j`` (i along x from the leading edge at
+  yaw 0, j along y); a map ``values`` of shape (nx * ny,) is shown as ``values.reshape(ny, nx)``.
+* Gains are those of :func:`panelflutter_cli.closedloop.design_gains` with **every** patch
+  an actuator and a charge sensor (paper: 100 patches, K is 100 x 32, K_e is 32 x 100), in the
+  omega-scaled design coordinates ``x_s = [Omega q, q']`` of
+  :mod:`panelflutter_cli.statespace` (both blocks in m/s, so displacement and velocity
+  feedback weigh alike in the norms).
+* ``NFCG_i = ||row i of K_s||_2`` [V s/m], ``NKFEG_i = ||column i of K_e,s||_2`` [m/(s C)].
+
+Grouping over a yaw range (:func:`group`), deterministic:
+
+1. The yaws are visited range ends first, then by repeated bisection of the range
+   (0, 90, 45, then 15/30/60/75 in the order of their distance to the visited ones), so the
+   patches come from the extreme flow directions and interior yaws only add what those miss.
+2. At each yaw, each role's rectangle (actuator, then sensor) is compared with the patches
+   chosen so far: if at least ``cover`` (default 0.5) of its cells lie in existing patches,
+   it is *covered* (recorded, no new patch); otherwise a new patch is made from its cells not
+   yet used by another patch (a cell carries one electrode), named ``<yaw>LE`` for an
+   actuator rectangle and ``<yaw>TE`` for a sensor rectangle (the NFCG optimum lies at the
+   flow's leading edge, the NKFEG optimum at its trailing edge).
+3. Self-sensing (charge sensors): every patch of a configuration actuates and senses.
+   Otherwise (displacement sensors) only actuator rectangles are grouped.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+
+from .closedloop import design_gains
+from .errors import CaseError, NumericalError
+from .lqr import measurement_noise
+
+#: Largest accepted condition number of R_e before the Kalman design is refused.
+RE_COND_MAX = 1e12
+
+
+@dataclass(frozen=True)
+class YawPlacement:
+    """Norm maps and chosen cells at one yaw angle.
+
+    Attributes
+    ----------
+    yaw_deg : float
+    nfcg, nkfeg : ndarray, shape (n_patch,)
+        Actuator / sensor gain norms (scaled design coordinates, see module docstring).
+    actuator_cells, sensor_cells : tuple of int
+        The ``n`` best cells by NFCG / NKFEG, best first.
+    actuator_rect, sensor_rect : tuple of int
+        Best rectangle of ``n`` cells by NFCG / NKFEG, sorted.
+    lqr_residual, kalman_residual : float
+    """
+
+    yaw_deg: float
+    nfcg: np.ndarray
+    nkfeg: np.ndarray
+    actuator_cells: tuple
+    sensor_cells: tuple
+    actuator_rect: tuple
+    sensor_rect: tuple
+    lqr_residual: float
+    kalman_residual: float
+
+
+def check_re(model, re_mode: str = "diag") -> None:
+    """Refuse a singular or badly conditioned ``R_e`` of the all-patch charge sensors.
+
+    Raises
+    ------
+    CaseError
+        Naming ``placement.re_mode`` and the alternatives when ``cond(R_e) > RE_COND_MAX``
+        or a patch sees no mode.
+    """
+    Cq = np.asarray(model.Cq, float)
+    C = np.hstack([Cq, np.zeros_like(Cq)])
+    try:
+        Re = measurement_noise(C, re_mode)
+    except ValueError as exc:
+        raise CaseError(f"placement.re_mode={re_mode!r}: {exc}") from None
+    cond = float(np.linalg.cond(Re))
+    if not np.isfinite(cond) or cond > RE_COND_MAX:
+        p, N = C.shape
+        raise CaseError(
+            f"placement.re_mode={re_mode!r}: R_e = C C^T of {p} charge sensors is singular or badly "
+            f"conditioned (cond {cond:.2e} > {RE_COND_MAX:.0e}; rank <= {N} states < {p} sensors); "
+            "use placement.re_mode 'diag' (diag(C C^T), default) or 'reg' (C C^T + eps I)")
+
+
+def gain_norms(model, lam: float, yaw_deg: float, ca: float, r: float = 1.0,
+               re_mode: str = "diag") -> tuple[np.ndarray, np.ndarray]:
+    """NFCG and NKFEG of every patch at one design point.
+
+    Parameters
+    ----------
+    model : ModalModel
+        With one patch per cell (``Bv`` (n, n_patch), ``Cq`` (n_patch, n)).
+    lam, yaw_deg, ca : float
+        Design lambda, flow yaw [deg], aerodynamic damping coefficient.
+    r : float
+        LQR control weight ``R = r I``.
+    re_mode : {"diag", "reg", "full"}
+        ``R_e`` from ``C C^T`` (see `panelflutter_cli.lqr.measurement_noise`).
+
+    Returns
+    -------
+    nfcg : ndarray, shape (n_patch,)
+        ``||K_s[i, :]||_2`` [V s/m].
+    nkfeg : ndarray, shape (n_patch,)
+        ``||K_e,s[:, i]||_2``.
+
+    Raises
+    ------
+    CaseError
+        Singular / badly conditioned ``R_e``.
+    NumericalError
+        A Riccati equation without an accurate stabilising solution.
+    """
+    check_re(model, re_mode)
+    d = design_gains(model, lam, yaw_deg, ca, actuators=None, sensors="charge", r=r, re_mode=re_mode)
+    return np.linalg.norm(d.K, axis=1), np.linalg.norm(d.Ke, axis=0)
+
+
+def best_cells(values, n: int) -> tuple[int, ...]:
+    """Indices of the ``n`` largest values, largest first (ties: lower index first)."""
+    v = np.asarray(values, float).ravel()
+    if not 1 <= n <= v.size:
+        raise ValueError(f"`n` must lie in [1, {v.size}], got {n}.")
+    order = np.lexsort((np.arange(v.size), -v))
+    return tuple(int(c) for c in order[:n])
+
+
+def rectangles(nx: int, ny: int, n: int) -> list[tuple[int, int]]:
+    """Shapes ``(w, h)`` (cells along x, along y) with ``w h = n`` that fit the mesh."""
+    return [(w, n // w) for w in range(1, n + 1) if n % w == 0 and w <= nx and n // w <= ny]
+
+
+def rect_cells(i0: int, j0: int, w: int, h: int, nx: int) -> tuple[int, ...]:
+    """Cells ``i + nx j`` of the rectangle ``i0 <= i < i0 + w``, ``j0 <= j < j0 + h``, sorted."""
+    return tuple(sorted(i + nx * j for j in range(j0, j0 + h) for i in range(i0, i0 + w)))
+
+
+def best_rectangle(values, nx: int, ny: int, n: int) -> tuple[int, ...]:
+    """Rectangle of ``n`` cells maximising the summed value.
+
+    Every factorisation ``w x h = n`` that fits the ``nx x ny`` mesh and every position is tried
+    (summed-area table); ties go to the first in the order (w ascending, j0, i0).
+
+    Parameters
+    ----------
+    values : array_like, shape (nx * ny,)
+        Map, cell ``i + nx j``.
+    nx, ny, n : int
+
+    Returns
+    -------
+    tuple of int
+        Sorted cells of the rectangle.
+    """
+    v = np.asarray(values, float).reshape(ny, nx)
+    shapes = rectangles(nx, ny, n)
+    if not shapes:
+        raise ValueError(f"no rectangle of {n} cells fits a {nx} x {ny} mesh.")
+    S = np.zeros((ny + 1, nx + 1))
+    S[1:, 1:] = v.cumsum(0).cumsum(1)
+    best, arg = -np.inf, None
+    for w, h in shapes:
+        tot = S[h:, w:] - S[:-h, w:] - S[h:, :-w] + S[:-h, :-w]  # (ny-h+1, nx-w+1)
+        j0, i0 = np.unravel_index(int(np.argmax(tot)), tot.shape)
+        if tot[j0, i0] > best:
+            best, arg = tot[j0, i0], (int(i0), int(j0), w, h)
+    return rect_cells(*arg, nx)
+
+
+def visit_order(yaws) -> list[float]:
+    """Yaws ordered range ends first, then farthest from the visited ones (ties: smaller yaw)."""
+    ys = sorted({float(y) for y in yaws})
+    if len(ys) <= 2:
+        return ys
+    order = [ys[0], ys[-1]]
+    rest = ys[1:-1]
+    while rest:
+        dist = [min(abs(y - o) for o in order) for y in rest]
+        k = int(np.argmax(dist))  # first maximum = smallest yaw among ties
+        order.append(rest.pop(k))
+    return order
+
+
+def _label(yaw: float) -> str:
+    return f"{yaw:g}"
+
+
+def group(configs_by_yaw: dict, cover: float = 0.5) -> dict:
+    """Group the optimal rectangles of several yaws into one configuration (module docstring).
+
+    Parameters
+    ----------
+    configs_by_yaw : dict
+        ``yaw [deg] -> {"actuator": cells, "sensor": cells or None}``.
+    cover : float
+        Fraction of a rectangle's cells that existing patches must hold for it to count as
+        covered (0 < cover <= 1).
+
+    Returns
+    -------
+    dict
+        ``{"patches": [{"name", "cells"}], "actuators": [names], "sensors": [names] or None,
+        "log": [{"yaw_deg", "role", "covered_fraction", "action", "patch"}]}``; sensors are the
+        patches themselves when any sensor rectangle is given (self-sensing), else None.
+    """
+    if not 0 < cover <= 1:
+        raise ValueError("`cover` must lie in (0, 1].")
+    by = {float(k): v for k, v in configs_by_yaw.items()}
+    patches: list[dict] = []
+    used: set[int] = set()
+    log = []
+    self_sensing = any(v.get("sensor") for v in by.values())
+    for yaw in visit_order(by):
+        for role, tag in (("actuator", "LE"), ("sensor", "TE")):
+            cells = by[yaw].get(role)
+            if not cells:
+                continue
+            cells = set(int(c) for c in cells)
+            frac = len(cells & used) / len(cells)
+            if frac >= cover:
+                log.append({"yaw_deg": yaw, "role": role, "covered_fraction": frac, "action": "covered",
+                            "patch": None})
+                continue
+            name = _label(yaw) + tag
+            new = sorted(cells - used)
+            patches.append({"name": name, "cells": new})
+            used |= set(new)
+            log.append({"yaw_deg": yaw, "role": role, "covered_fraction": frac, "action": "new patch",
+                        "patch": name})
+    names = [p["name"] for p in patches]
+    return {"patches": patches, "actuators": names, "sensors": list(names) if self_sensing else None,
+            "log": log}
+
+
+def single_yaw_configuration(yp: YawPlacement, self_sensing: bool) -> dict:
+    """The optimal configuration of one yaw: LE actuator rectangle (+ TE sensor rectangle)."""
+    return group({yp.yaw_deg: {"actuator": yp.actuator_rect,
+                               "sensor": yp.sensor_rect if self_sensing else None}}, cover=1.0)
+
+
+def placement_case(case):
+    """The case with ``piezo.patches: all-cells`` (one patch per cell) and no patch selections."""
+    if case.piezo.patches == "all-cells" and case.control.actuators is None and case.sensors.patches is None:
+        return case
+    return case.model_copy(update={
+        "piezo": case.piezo.model_copy(update={"patches": "all-cells"}),
+        "control": case.control.model_copy(update={"actuators": None}),
+        "sensors": case.sensors.model_copy(update={"patches": None})})
+
+
+def place_yaw(model, case, yaw_deg: float) -> YawPlacement:
+    """Norm maps, best cells and best rectangles at one yaw (case ``placement`` section)."""
+    p = case.placement
+    nx, ny = case.mesh.nx, case.mesh.ny
+    n_patch = model.Bv.shape[1]
+    if n_patch != nx * ny:
+        raise CaseError(f"placement needs one patch per cell (piezo.patches: all-cells): the model has "
+                        f"{n_patch} patches for {nx * ny} cells")
+    try:
+        d = design_gains(model, p.lam, yaw_deg, case.aero.ca, actuators=None, sensors="charge",
+                         r=case.control.r, re_mode=p.re_mode)
+    except NumericalError as exc:
+        raise NumericalError(f"stage place: yaw {yaw_deg:g} deg, lambda {p.lam:g}: {exc}") from None
+    nf, nk = np.linalg.norm(d.K, axis=1), np.linalg.norm(d.Ke, axis=0)
+    n = p.n_elements
+    return YawPlacement(yaw_deg=float(yaw_deg), nfcg=nf, nkfeg=nk, actuator_cells=best_cells(nf, n),
+                        sensor_cells=best_cells(nk, n), actuator_rect=best_rectangle(nf, nx, ny, n),
+                        sensor_rect=best_rectangle(nk, nx, ny, n), lqr_residual=d.lqr_residual,
+                        kalman_residual=d.kalman_residual)
+
+
+def place(model, case, yaws=None) -> list[YawPlacement]:
+    """:func:`place_yaw` at each yaw (default ``case.placement.yaw_deg``)."""
+    check_re(model, case.placement.re_mode)
+    yaws = case.placement.yaw_deg if yaws is None else yaws
+    return [place_yaw(model, case, float(y)) for y in yaws]
+
+
+def configurations(results: list[YawPlacement], self_sensing: bool, cover: float = 0.5) -> dict:
+    """``opt0``, ``opt45`` (when those yaws are in `results`) and ``grouped`` over all of them."""
+    by = {r.yaw_deg: r for r in results}
+    out = {}
+    for key, yaw in (("opt0", 0.0), ("opt45", 45.0)):
+        if yaw in by:
+            out[key] = single_yaw_configuration(by[yaw], self_sensing)
+    out["grouped"] = group({r.yaw_deg: {"actuator": r.actuator_rect,
+                                        "sensor": r.sensor_rect if self_sensing else None}
+                            for r in results}, cover=cover)
+    return out
+
+
+def is_self_sensing(case) -> bool:
+    """Charge sensors (self-sensing patches) rather than displacement sensors."""
+    return case.sensors.kind == "charge"
+
+
+def optimal_configurations(case, yaws=(0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0), *, model=None,
+                           cache_dir=None, no_cache: bool = False) -> dict:
+    """Placement configurations ``opt0``, ``opt45`` and ``grouped`` of a case.
+
+    Parameters
+    ----------
+    case : Case
+        Any case of the panel; its patches are replaced by one per cell for the placement
+        (``placement.lambda``, ``placement.n_elements``, ``placement.re_mode``,
+        ``placement.group_cover``, ``aero.ca``, ``control.r``, ``sensors.kind`` are used).
+    yaws : sequence of float
+        Yaw angles [deg] grouped into ``grouped``; 0 and 45 are added for ``opt0``/``opt45``.
+    model : ModalModel, optional
+        The all-cells modal model (default: built or read from `cache_dir`).
+
+    Returns
+    -------
+    dict
+        ``{"opt0" | "opt45" | "grouped": {"patches": [{"name", "cells"}], "actuators": [names],
+        "sensors": [names] or None, "log": [...]}}``; ``sensors`` None means the case's own
+        (displacement) sensors.
+    """
+    pcase = placement_case(case)
+    if model is None:
+        from .pipeline import load_or_build_modal
+
+        model, _, _ = load_or_build_modal(pcase, cache_dir, no_cache)
+    yaws = [float(y) for y in yaws]
+    need = sorted(set(yaws) | {0.0, 45.0})
+    res = {r.yaw_deg: r for r in place(model, pcase, need)}
+    ss = is_self_sensing(case)
+    out = {"opt0": single_yaw_configuration(res[0.0], ss), "opt45": single_yaw_configuration(res[45.0], ss)}
+    out["grouped"] = group({y: {"actuator": res[y].actuator_rect, "sensor": res[y].sensor_rect if ss else None}
+                            for y in yaws}, cover=case.placement.group_cover)
+    return out
+
+
+def _flow(obj) -> str:
+    return json.dumps(obj)
+
+
+def config_fragment(configuration: dict) -> str:
+    """YAML for ``piezo.patches``, ``control.actuators`` and ``sensors.patches`` of a configuration.
+
+    Merge the keys into a case (``piezo.v_max`` and the other keys stay), or pass them as
+    ``--set`` items (:func:`fragment_overrides`).
+    """
+    lines = ["piezo:", "  patches:"]
+    for p in configuration["patches"]:
+        lines.append(f"    - {{name: {_flow(p['name'])}, cells: {_flow([int(c) for c in p['cells']])}}}")
+    lines += ["control:", f"  actuators: {_flow(list(configuration['actuators']))}"]
+    if configuration.get("sensors") is not None:
+        lines += ["sensors:", "  kind: charge", f"  patches: {_flow(list(configuration['sensors']))}"]
+    return "\n".join(lines) + "\n"
+
+
+def fragment_overrides(configuration: dict) -> list[str]:
+    """The configuration as ``--set KEY=VALUE`` items (values in YAML flow style)."""
+    pats = [{"name": p["name"], "cells": [int(c) for c in p["cells"]]} for p in configuration["patches"]]
+    out = [f"piezo.patches={_flow(pats)}", f"control.actuators={_flow(list(configuration['actuators']))}"]
+    if configuration.get("sensors") is not None:
+        out += ["sensors.kind=charge", f"sensors.patches={_flow(list(configuration['sensors']))}"]
+    return out
+
+
+def sweep_fragment(configs: dict) -> str:
+    """YAML of ``sweep.configurations`` (name -> patch list) for several configurations."""
+    lines = ["sweep:", "  configurations:"]
+    for name, conf in configs.items():
+        lines.append(f"    {name}:")
+        for p in conf["patches"]:
+            lines.append(f"      - {{name: {_flow(p['name'])}, cells: {_flow([int(c) for c in p['cells']])}}}")
+    return "\n".join(lines) + "\n"
