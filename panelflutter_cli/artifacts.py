@@ -7,6 +7,7 @@ import json
 import logging
 import os
 import tempfile
+import time
 import warnings
 from pathlib import Path
 
@@ -14,10 +15,16 @@ import h5py
 import numpy as np
 
 from panelflutter_cli.cache import SCHEMA_VERSION
+from panelflutter_cli.errors import CacheDirError
 from panelflutter_cli.rom import ModalModel
 
 log = logging.getLogger(__name__)
 RESERVED_ATTRS = ("key", "kind", "schema_version", "checksum")
+#: Test hook: seconds to sleep inside :func:`write_h5_atomic` with the temporary file open and
+#: half-finished (used to SIGKILL a writer mid-write in tests/test_cache_faults.py).
+WRITE_DELAY_ENV = "FLUTTER_TEST_WRITE_DELAY"
+#: A temporary file of an artifact older than this is the leftover of a killed writer and is removed.
+STALE_TMP_S = 600.0
 
 
 class ArtifactWarning(UserWarning):
@@ -65,23 +72,52 @@ def write_h5_atomic(path, datasets: dict[str, np.ndarray], attrs: dict, *,
     arrays = {k: np.asarray(v) for k, v in datasets.items()}
     attrs["schema_version"] = SCHEMA_VERSION
     attrs["checksum"] = datasets_checksum(arrays)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    _remove_stale_temps(path)
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise CacheDirError(f"cannot write artifact {path}: {exc.strerror or exc}") from None
     os.close(fd)
     try:
+        # No object timestamps (track_times=False): the same inputs give the same file bytes.
         with h5py.File(tmp, "w", libver="latest") as f:
             for k, v in arrays.items():
-                f.create_dataset(k, data=v)
+                f.create_dataset(k, data=v, track_times=False)
+            delay = os.environ.get(WRITE_DELAY_ENV)
+            if delay:
+                f.flush()
+                time.sleep(float(delay))
             for k, v in attrs.items():
                 f.attrs[k] = v
+        with open(tmp, "rb") as fh:  # durable before it becomes visible under its final name
+            os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and not isinstance(exc, CacheDirError):
+            raise CacheDirError(f"cannot write artifact {path}: {exc.strerror or exc}") from None
         raise
     return path
 
 
+def _remove_stale_temps(path: Path) -> None:
+    """Remove temporary files of ``path`` left by killed writers (older than ``STALE_TMP_S``).
+
+    Younger ones may belong to a concurrent writer and are left alone; no reader ever opens them.
+    """
+    now = time.time()
+    for tmp in path.parent.glob(f".{path.name}.*.tmp"):
+        try:
+            if now - tmp.stat().st_mtime > STALE_TMP_S:
+                tmp.unlink()
+                warnings.warn(f"removed stale temporary file {tmp} (left by an interrupted write)",
+                              ArtifactWarning, stacklevel=3)
+        except OSError:
+            pass
+
+
 def _reject(path: Path, why: str) -> None:
-    warnings.warn(f"artifact {path} ignored: {why}", ArtifactWarning, stacklevel=3)
+    warnings.warn(f"artifact {path} ignored: {why}; rebuilding it", ArtifactWarning, stacklevel=3)
 
 
 def read_h5_verified(path, key: str, kind: str):

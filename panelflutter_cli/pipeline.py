@@ -58,7 +58,10 @@ def load_or_build_modal(case: Case, cache_dir: Path | None, no_cache: bool = Fal
     t0 = time.perf_counter()
     model, info = build_modal(case)
     wall = time.perf_counter() - t0
-    log.info("modal model built in %.2f s", wall)
+    # Timings go to the log, not into the artifact: the same case must give the same file bytes.
+    timings = {k: v for k, v in info.items() if k.endswith("_s")}
+    log.info("modal model built in %.2f s %s", wall, timings)
     if use_cache:
-        save_modal(path, model, key, {"case": case_to_dict(case), "build_info": info, "build_wall_s": wall})
+        stable = {k: v for k, v in info.items() if k not in timings}
+        save_modal(path, model, key, {"case": case_to_dict(case), "build_info": stable})
     return model, path, False

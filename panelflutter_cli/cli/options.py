@@ -4,7 +4,10 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import logging
 import sys
+import traceback
+import warnings
 from pathlib import Path
 from typing import Any, Callable
 
@@ -57,22 +60,49 @@ def _jsonable(obj):
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings as one plain ``warning: ...`` line on stderr (no source line, no file:lineno)."""
+    click.echo(f"warning: {message}", err=True)
+
+
 def handle_errors(func: Callable) -> Callable:
-    """Map FlutterError subclasses to their exit code and KeyboardInterrupt to 130, no traceback."""
+    """Map errors to exit codes without a traceback: FlutterError to its code, Ctrl-C to 130.
+
+    Any other exception is a bug: it is reported as ``internal error`` with exit 1 (the
+    traceback only with ``-vv``). Warnings are printed as ``warning: ...`` lines, every
+    :class:`~panelflutter_cli.artifacts.ArtifactWarning` each time it occurs.
+    """
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
         ctx = click.get_current_context()
-        try:
-            return func(*args, **kwargs)
-        except FlutterError as exc:
-            click.echo(f"error: {exc}", err=True)
-            if ctx.params.get("json_out"):
-                click.echo(json.dumps({"error": str(exc), "exit_code": exc.exit_code}))
-            ctx.exit(exc.exit_code)
-        except KeyboardInterrupt:
-            click.echo("interrupted", err=True)
-            ctx.exit(EXIT_INTERRUPTED)
+        json_out = ctx.params.get("json_out")
+
+        def fail(message: str, code: int) -> None:
+            click.echo(f"error: {message}", err=True)
+            if json_out:
+                click.echo(json.dumps({"error": message, "exit_code": code}))
+            ctx.exit(code)
+
+        from panelflutter_cli.artifacts import ArtifactWarning
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", ArtifactWarning)  # a rebuilt artifact is reported every time
+            warnings.showwarning = _show_warning
+            try:
+                return func(*args, **kwargs)
+            except FlutterError as exc:
+                fail(str(exc), exc.exit_code)
+            except KeyboardInterrupt:
+                click.echo("interrupted", err=True)
+                ctx.exit(EXIT_INTERRUPTED)
+            except (click.exceptions.Exit, click.ClickException, click.Abort):
+                raise
+            except Exception as exc:  # noqa: BLE001 - last resort: never a traceback
+                if logging.getLogger().isEnabledFor(logging.DEBUG):
+                    click.echo(traceback.format_exc(), err=True)
+                fail(f"internal error in {ctx.info_name}: {type(exc).__name__}: {exc} "
+                     f"(a bug; rerun with -vv for the traceback)", EXIT_NUMERICAL)
 
     return wrapper
 
