@@ -376,3 +376,38 @@ def sweep_fragment(configs: dict) -> str:
         for p in conf["patches"]:
             lines.append(f"      - {{name: {_flow(p['name'])}, cells: {_flow([int(c) for c in p['cells']])}}}")
     return "\n".join(lines) + "\n"
+
+
+def draw_map(ax, values, nx: int, ny: int, a: float, b: float, cells=None, title: str | None = None,
+             cmap: str = "viridis"):
+    """Heat map of a cell map on the panel ``[0, a] x [0, b]`` with ``cells`` outlined.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    values : array_like, shape (nx * ny,)
+        Cell ``i + nx j`` -> value (normalised here by its maximum).
+    a, b : float
+        Panel lengths [m] (x is the yaw-0 flow direction, leading edge at x = 0).
+    cells : iterable of int, optional
+        Cells drawn with a white frame.
+
+    Returns
+    -------
+    The image artist (for a colour bar).
+    """
+    from matplotlib.patches import Rectangle
+
+    v = np.asarray(values, float).reshape(ny, nx)
+    im = ax.imshow(v / v.max(), origin="lower", extent=(0, a, 0, b), cmap=cmap, vmin=0, vmax=1,
+                   interpolation="nearest")
+    dx, dy = a / nx, b / ny
+    for c in cells or ():
+        i, j = int(c) % nx, int(c) // nx
+        ax.add_patch(Rectangle((i * dx, j * dy), dx, dy, fill=False, ec="w", lw=1.2))
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    if title:
+        ax.set_title(title, fontsize=9)
+    ax.set_aspect("equal")
+    return im

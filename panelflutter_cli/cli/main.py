@@ -33,3 +33,5 @@ def cli(verbose: int) -> None:
 from panelflutter_cli.cli import build_modal  # noqa: E402,F401
 from panelflutter_cli.cli import lco  # noqa: E402,F401
 from panelflutter_cli.cli import simulate  # noqa: E402,F401
+from panelflutter_cli.cli import place  # noqa: E402,F401
+from panelflutter_cli.cli import sweep_yaw  # noqa: E402,F401
