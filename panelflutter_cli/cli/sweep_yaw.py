@@ -1,0 +1,41 @@
+"""``flutter sweep-yaw CASE``: lambda_cr, LCO curve and lambda_max per configuration over sweep.yaw_deg."""
+from __future__ import annotations
+
+import click
+
+from panelflutter_cli.cli.main import cli
+from panelflutter_cli.cli.options import Run, case_options
+
+
+def table(res) -> str:
+    """``yaw | lambda_cr | lambda_max <configuration> ...`` as aligned text."""
+    names = list(res.lambda_max)
+    head = f"{'yaw [deg]':>9} {'lambda_cr':>10}" + "".join(f" {('lmax ' + n)[:14]:>14}" for n in names)
+    rows = [head]
+    for k, yaw in enumerate(res.yaw_deg):
+        rows.append(f"{yaw:9.1f} {res.lambda_cr[k]:10.1f}" + "".join(f" {res.lambda_max[n][k]:14.1f}" for n in names))
+    return "\n".join(rows)
+
+
+@cli.command("sweep-yaw")
+@click.option("--jobs", type=click.IntRange(min=1), default=2, show_default=True,
+              help="Worker processes of the loky backend.")
+@click.option("--backend", type=click.Choice(["loky", "dask"]), default=None,
+              help="joblib backend [default: sweep.backend].")
+@click.option("--scheduler", metavar="ADDRESS", default=None,
+              help="Dask scheduler address, e.g. tcp://10.0.0.5:8786 [default: sweep.scheduler].")
+@click.option("--no-progress", is_flag=True, help="No progress bar (the per-point log lines stay).")
+@case_options
+def sweep_yaw(run: Run, jobs: int, backend: str | None, scheduler: str | None, no_progress: bool) -> None:
+    """Yaw sweep (keys sweep.*, plus those of lco, control, simulation); resumable, cached per point."""
+    from panelflutter_cli.sweep import run_sweep
+
+    backend = backend or run.case.sweep.backend
+    if backend == "dask" and not (scheduler or run.case.sweep.scheduler):
+        raise click.BadParameter("--backend dask needs --scheduler ADDRESS (or sweep.scheduler in the case)",
+                                 param_hint="--scheduler")
+    res = run_sweep(run.case, run.cache_dir, run.no_cache, jobs=jobs, backend=backend, scheduler=scheduler,
+                    progress=run.progress, bar=not no_progress)
+    state = "read from the cache" if res.cached else f"{res.n_computed} of {len(res.points)} points computed"
+    text = table(res) + f"\nartifact {res.artifact} ({state}, {res.wall_s:.1f} s)"
+    run.emit(res.to_json(), text)
