@@ -1,0 +1,121 @@
+"""Fig. 6: optimal self-sensing actuator (NFCG) and sensor (NKFEG) placement on the SS isotropic square.
+
+Case ``isotropic_square_piezo`` (10x10 mesh, one PZT5A patch per cell, 16 modes (1,1)..(4,4),
+c_a = 0.01, zeta = 0.01, r = 1) at ``placement.lambda`` = 800 for yaw 0, 15, ..., 90 deg; the
+12 best cells and the best 12-cell rectangle per yaw, and the grouped configuration over
+0..90 deg (:func:`panelflutter_cli.placement.group`). Quick mode: 6x6 mesh, 9 modes, 6 cells,
+yaw 0/45/90.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+try:
+    from studies import common
+except ImportError:
+    import common
+
+from panelflutter_cli import placement as pl
+
+NAME = "fig06_placement_isotropic"
+YAWS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
+QUICK = ["mesh.nx=6", "mesh.ny=6", "modes.count=9", "modes.mn_max=[3,3]", "placement.n_elements=6"]
+
+
+def span(cells, nx: int) -> str:
+    """``i a-b, j c-d`` of a set of cells."""
+    i, j = [c % nx for c in cells], [c // nx for c in cells]
+    return f"i {min(i)}-{max(i)}, j {min(j)}-{max(j)}"
+
+
+def compute(case_name: str, quick: bool) -> dict:
+    """Placement maps, cells, rectangles and configurations of one case."""
+    yaws = [0.0, 45.0, 90.0] if quick else YAWS
+    c = common.case(case_name, QUICK if quick else [])
+    c = pl.placement_case(c)
+    model = common.model_of(c)
+    t0 = time.perf_counter()
+    res = pl.place(model, c, yaws)
+    confs = pl.configurations(res, pl.is_self_sensing(c), c.placement.group_cover)
+    return {"quick": quick, "case": case_name, "nx": c.mesh.nx, "ny": c.mesh.ny, "a": c.panel.a, "b": c.panel.b,
+            "lambda": c.placement.lam, "n_elements": c.placement.n_elements, "yaw_deg": yaws,
+            "coordinates": "NFCG/NKFEG in the omega-scaled design coordinates; cell c = i + nx j",
+            "nfcg": [r.nfcg for r in res], "nkfeg": [r.nkfeg for r in res],
+            "actuator_cells": [list(r.actuator_cells) for r in res], "sensor_cells": [list(r.sensor_cells) for r in res],
+            "actuator_rect": [list(r.actuator_rect) for r in res], "sensor_rect": [list(r.sensor_rect) for r in res],
+            "residuals": [[r.lqr_residual, r.kalman_residual] for r in res],
+            "configurations": confs, "grouped": confs["grouped"], "wall_s": time.perf_counter() - t0}
+
+
+def leading_fraction(cells, nx: int, ny: int, yaw: float) -> float:
+    """Fraction of cells upstream of the panel centre along the flow direction at ``yaw``."""
+    t = np.deg2rad(yaw)
+    i, j = np.array(cells) % nx, np.array(cells) // nx
+    s = (i + 0.5 - nx / 2) / nx * np.cos(t) + (j + 0.5 - ny / 2) / ny * np.sin(t)
+    return float(np.mean(s < 0))
+
+
+def main(quick: bool = False) -> dict:
+    """Compute Fig. 6; writes ``studies/out/fig06_placement_isotropic.json``."""
+    res = compute("isotropic_square_piezo", quick)
+    nx, ny = res["nx"], res["ny"]
+    summary = []
+    for k, yaw in enumerate(res["yaw_deg"]):
+        summary.append((f"yaw {yaw:g}: actuator rectangle (NFCG)", span(res["actuator_rect"][k], nx),
+                        "LE" if yaw in (0.0, 90.0) else None))
+        summary.append((f"yaw {yaw:g}: sensor rectangle (NKFEG)", span(res["sensor_rect"][k], nx),
+                        "TE" if yaw in (0.0, 90.0) else None))
+        summary.append((f"yaw {yaw:g}: best NFCG cells upstream (fraction)",
+                        leading_fraction(res["actuator_cells"][k], nx, ny, yaw), 1.0))
+        summary.append((f"yaw {yaw:g}: best NKFEG cells downstream (fraction)",
+                        1.0 - leading_fraction(res["sensor_cells"][k], nx, ny, yaw), 1.0))
+    g = res["grouped"]
+    summary.append(("grouped: patches", " ".join(p["name"] for p in g["patches"]), "0LE 90LE 0TE 90TE"))
+    summary.append(("grouped: % of panel covered", 100.0 * sum(len(p["cells"]) for p in g["patches"]) / (nx * ny), 48.0))
+    res["summary"] = summary
+    common.save_json(NAME, res)
+    return res
+
+
+def plot_grid(res: dict, maps=("nfcg", "nkfeg"), name: str = NAME) -> None:
+    """Heat maps (rows: NFCG, NKFEG; columns: yaws) and the grouped configuration."""
+    import matplotlib.pyplot as plt
+
+    nx, ny, a, b = res["nx"], res["ny"], res["a"], res["b"]
+    yaws = res["yaw_deg"]
+    ncol = len(yaws) + 1
+    fig, axs = plt.subplots(len(maps), ncol, figsize=(2.3 * ncol, 2.4 * len(maps)), squeeze=False,
+                            layout="constrained")
+    rect = {"nfcg": "actuator_rect", "nkfeg": "sensor_rect"}
+    for r, m in enumerate(maps):
+        for k, yaw in enumerate(yaws):
+            im = pl.draw_map(axs[r, k], res[m][k], nx, ny, a, b, res[rect[m]][k], f"{m.upper()}, yaw {yaw:g}")
+        fig.colorbar(im, ax=axs[r, :len(yaws)].tolist(), shrink=0.8, label="norm / max")
+    ax = axs[0, -1]
+    lab = np.full(nx * ny, np.nan)
+    for q, p in enumerate(res["grouped"]["patches"]):
+        lab[list(p["cells"])] = q
+        i, j = np.mean([c % nx for c in p["cells"]]), np.mean([c // nx for c in p["cells"]])
+        ax.text((i + 0.5) * a / nx, (j + 0.5) * b / ny, p["name"], ha="center", va="center", fontsize=7)
+    ax.imshow(lab.reshape(ny, nx), origin="lower", extent=(0, a, 0, b), cmap="Pastel1", interpolation="nearest")
+    ax.set_title("grouped 0-90 deg", fontsize=9)
+    ax.set_aspect("equal")
+    for r in range(1, len(maps)):
+        axs[r, -1].axis("off")
+    for axr in axs:
+        for x in axr:
+            x.tick_params(labelsize=6)
+            x.xaxis.label.set_size(7)
+            x.yaxis.label.set_size(7)
+    common.save_png(fig, name)
+
+
+def plot(res: dict) -> None:
+    """Fig. 6 grid."""
+    plot_grid(res)
+
+
+if __name__ == "__main__":
+    plot(common.cli_main(main))
