@@ -479,10 +479,14 @@ MAX_CASE_BYTES = 1_000_000
 #: Bound on the YAML tree after alias expansion (a "billion laughs" file composes to a tiny graph
 #: whose expansion would exhaust memory in every later walk of the data).
 MAX_YAML_NODES = 100_000
+#: Bound on the nesting depth of a case file (real ones need fewer than 10 levels).
+MAX_YAML_DEPTH = 64
+# libyaml's parser is ~100x faster and caps nesting itself; the pure-Python one is the fallback.
+_BaseLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
-class _CaseLoader(yaml.SafeLoader):
-    """SafeLoader that rejects duplicate mapping keys (PyYAML silently keeps the last one)."""
+class _CaseLoader(_BaseLoader):
+    """Safe loader that rejects duplicate mapping keys (PyYAML silently keeps the last one)."""
 
     def construct_mapping(self, node, deep=False):
         seen: dict = {}
@@ -498,9 +502,13 @@ class _CaseLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
-def _expanded_size(root) -> int:
-    """Number of nodes of the YAML tree with every alias expanded; raises ValueError on a cycle."""
+def _expanded_size(root) -> tuple[int, int]:
+    """Node count (capped at MAX_YAML_NODES + 1) and depth of the tree with every alias expanded.
+
+    Raises ValueError on a cycle (an alias inside the node it refers to).
+    """
     size: dict[int, int] = {}
+    depth: dict[int, int] = {}
     active: set[int] = set()
     stack = [(root, False)]
     while stack:
@@ -510,6 +518,7 @@ def _expanded_size(root) -> int:
             active.discard(nid)
             kids = _children(node)
             size[nid] = min(1 + sum(size[id(k)] for k in kids), MAX_YAML_NODES + 1)
+            depth[nid] = 1 + max((depth[id(k)] for k in kids), default=0)
             continue
         if nid in size:
             continue
@@ -518,7 +527,7 @@ def _expanded_size(root) -> int:
         active.add(nid)
         stack.append((node, True))
         stack.extend((k, False) for k in _children(node) if id(k) not in size)
-    return size[id(root)]
+    return size[id(root)], depth[id(root)]
 
 
 def _children(node) -> list:
@@ -556,14 +565,18 @@ def parse_yaml(text: str, source: str):
         node = loader.get_single_node()
         if node is None:
             return None, None
-        n = _expanded_size(node)
+        n, levels = _expanded_size(node)
         if n > MAX_YAML_NODES:
             raise CaseError(f"{source}: YAML expands to more than {MAX_YAML_NODES} nodes "
                             f"(aliases/anchors); refusing to load it")
+        if levels > MAX_YAML_DEPTH:
+            raise CaseError(f"{source}: YAML nesting too deep ({levels} levels; limit {MAX_YAML_DEPTH})")
         return _plain_data(loader.construct_document(node)), node
     except CaseError:
         raise
     except yaml.YAMLError as exc:
+        if "exceeded maximum nesting depth" in str(exc):  # libyaml's own limit
+            raise CaseError(f"{source}: YAML nesting too deep: {exc}") from None
         raise CaseError(f"{source}: YAML syntax error: {exc}") from None
     except RecursionError:
         raise CaseError(f"{source}: YAML nesting too deep") from None
