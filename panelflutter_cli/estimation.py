@@ -86,16 +86,25 @@ class Plant:
     ``x_s = [x1, v]``, ``q = x1 / omega``::
 
         x1' = omega v
-        v'  = MB u - MC v - MK q - MC2 m2(q) - MC3 m3(q)
+        v'  = MB u - MC v - MK q - (M^-1 C2) m2(q) - (M^-1 C3) m3(q)
+
+    Block-sparse monomial coefficients: entries with ``|c| <= drop_rtol * max|c|`` are
+    round-off of the FE tensors (for the simply supported isotropic plate 3/4 of them
+    vanish by the parity of the modes and come out at ~1e-14 of the largest).  The
+    monomials are grouped by the set of rows they act on; group ``g`` holds monomials
+    ``gp[g]:gp[g+1]`` (in the stored order of i, j, k), rows ``rows[rp[g]:rp[g+1]]`` and a
+    dense row-major block ``(n_rows_g, n_mono_g)`` at ``vals[vp[g]:vp[g+1]]``.  A model
+    without such zeros has one group: the dense matrix.
 
     Attributes
     ----------
     om : ndarray, shape (n,)   [rad/s]
     MK, MC : ndarray, shape (n, n)   ``M^-1 K_t`` [1/s^2], ``M^-1 C`` [1/s]
     MB : ndarray, shape (n, m)       ``M^-1 Bv`` [m/(s^2 V)]
-    i2, j2, MC2 : quadratic monomials and ``(M^-1 C2)^T``, shape (n2, n)
-    i3, j3, k3, MC3 : cubic monomials and ``(M^-1 C3)^T``, shape (n3, n)
-        (stored transposed so that the kernels' inner loops are contiguous)
+    i2, j2 : ndarray of int64, shape (n2,)  quadratic monomials ``q_i q_j`` (grouped order)
+    g2 : tuple (gp, rp, rows, vp, vals)     blocks of ``M^-1 C2`` [1/(s^2 m)]
+    i3, j3, k3 : ndarray of int64, shape (n3,)  cubic monomials (grouped order)
+    g3 : tuple (gp, rp, rows, vp, vals)     blocks of ``M^-1 C3`` [1/(s^2 m^2)]
     """
 
     om: np.ndarray
@@ -104,20 +113,55 @@ class Plant:
     MB: np.ndarray
     i2: np.ndarray
     j2: np.ndarray
-    MC2: np.ndarray
+    g2: tuple
     i3: np.ndarray
     j3: np.ndarray
     k3: np.ndarray
-    MC3: np.ndarray
+    g3: tuple
 
     def as_tuple(self) -> tuple:
         """Arrays in the order the compiled kernels take them."""
-        return (self.om, self.MK, self.MC, self.MB, self.i2, self.j2, self.MC2,
-                self.i3, self.j3, self.k3, self.MC3)
+        return (self.om, self.MK, self.MC, self.MB, self.i2, self.j2, self.g2,
+                self.i3, self.j3, self.k3, self.g3)
 
 
-def build_plant(model: ModalModel, ss: StateSpace, nonlinear: bool = True) -> Plant:
-    """Plant arrays for `model` at the design point and actuators of `ss`."""
+def block_sparse(Cm: np.ndarray, drop_rtol: float):
+    """Group the columns (monomials) of ``Cm`` (n, n_mono) by their rows above the threshold.
+
+    Returns
+    -------
+    order : ndarray of int64, shape (n_kept,)
+        Kept monomials, grouped (columns with no entry above the threshold are dropped).
+    blocks : tuple (gp, rp, rows, vp, vals)
+        As described in `Plant`.
+    """
+    n, n_mono = Cm.shape
+    keep = np.abs(Cm) > drop_rtol * max(np.abs(Cm).max(initial=0.0), np.finfo(float).tiny)
+    pats = {}
+    for p in range(n_mono):
+        key = tuple(np.nonzero(keep[:, p])[0])
+        if key:
+            pats.setdefault(key, []).append(p)
+    gp, rp, vp = [0], [0], [0]
+    rows, vals, order = [], [], []
+    for key, cols in pats.items():
+        order += cols
+        rows += list(key)
+        vals.append(Cm[np.ix_(list(key), cols)].ravel())
+        gp.append(len(order))
+        rp.append(len(rows))
+        vp.append(vp[-1] + len(key) * len(cols))
+    i64 = lambda a: np.asarray(a, dtype=np.int64)  # noqa: E731
+    flat = np.ascontiguousarray(np.concatenate(vals)) if vals else np.zeros(0)
+    return i64(order), (i64(gp), i64(rp), i64(rows), i64(vp), flat)
+
+
+def build_plant(model: ModalModel, ss: StateSpace, nonlinear: bool = True,
+                drop_rtol: float = 1e-12) -> Plant:
+    """Plant arrays for `model` at the design point and actuators of `ss`.
+
+    ``drop_rtol``: threshold of the block-sparse monomial coefficients (see `Plant`).
+    """
     Minv = np.linalg.inv(ss.M)
     n = model.n
     if nonlinear:
@@ -127,33 +171,60 @@ def build_plant(model: ModalModel, ss: StateSpace, nonlinear: bool = True) -> Pl
         i2 = j2 = i3 = j3 = k3 = e
         C2 = C3 = np.zeros((n, 0))
     c = np.ascontiguousarray
+    o2, g2 = block_sparse(Minv @ C2, drop_rtol)
+    o3, g3 = block_sparse(Minv @ C3, drop_rtol)
     return Plant(om=c(ss.omega, dtype=float), MK=c(Minv @ ss.Kt), MC=c(Minv @ ss.Cd),
-                 MB=c(Minv @ ss.Bv), i2=i2, j2=j2, MC2=c((Minv @ C2).T), i3=i3, j3=j3, k3=k3,
-                 MC3=c((Minv @ C3).T))
+                 MB=c(Minv @ ss.Bv), i2=c(i2[o2]), j2=c(j2[o2]), g2=g2,
+                 i3=c(i3[o3]), j3=c(j3[o3]), k3=c(k3[o3]), g3=g3)
 
 
 # ----------------------------------------------------------------------------- kernels
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=True)
+def _blocks_matvec(g, mono, out, off):
+    """``out[off + r] -= sum_p C[r, p] mono[p]`` over the blocks ``g``."""
+    gp, rp, rows, vp, vals = g
+    for b in range(gp.shape[0] - 1):
+        p0, p1 = gp[b], gp[b + 1]
+        w = p1 - p0
+        mv = mono[p0:p1]
+        for k in range(rp[b], rp[b + 1]):
+            base = vp[b] + (k - rp[b]) * w
+            blk = vals[base:base + w]
+            acc = 0.0
+            for p in range(w):
+                acc += blk[p] * mv[p]
+            out[off + rows[k]] -= acc
+
+
+@njit(cache=True)
+def _rhs(xs, u, pl, out, q, m2, m3):
+    """Scaled-state derivative into `out` (2n,), scratch `q` (n,), `m2` (n2,), `m3` (n3,)."""
+    om, MK, MC, MB, i2, j2, g2, i3, j3, k3, g3 = pl
+    n = om.shape[0]
+    m = MB.shape[1]
+    for r in range(n):
+        q[r] = xs[r] / om[r]
+        out[r] = om[r] * xs[n + r]
+    for r in range(n):
+        acc = 0.0
+        for s in range(m):
+            acc += MB[r, s] * u[s]
+        for s in range(n):
+            acc -= MC[r, s] * xs[n + s] + MK[r, s] * q[s]
+        out[n + r] = acc
+    for p in range(i2.shape[0]):
+        m2[p] = q[i2[p]] * q[j2[p]]
+    for p in range(i3.shape[0]):
+        m3[p] = q[i3[p]] * q[j3[p]] * q[k3[p]]
+    _blocks_matvec(g2, m2, out, n)
+    _blocks_matvec(g3, m3, out, n)
+
+
+@njit(cache=True)
 def plant_rhs(xs, u, pl, out):
     """Scaled-state derivative of the nonlinear plant (in place into `out`, shape (2n,))."""
-    om, MK, MC, MB, i2, j2, MC2, i3, j3, k3, MC3 = pl
-    n = om.shape[0]
-    q = xs[:n] / om
-    v = xs[n:]
-    for r in range(n):
-        out[r] = om[r] * v[r]
-    acc = MB @ u - MC @ v - MK @ q
-    for m in range(i2.shape[0]):
-        mq = q[i2[m]] * q[j2[m]]
-        for r in range(n):
-            acc[r] -= MC2[m, r] * mq
-    for m in range(i3.shape[0]):
-        mq = q[i3[m]] * q[j3[m]] * q[k3[m]]
-        for r in range(n):
-            acc[r] -= MC3[m, r] * mq
-    for r in range(n):
-        out[n + r] = acc[r]
+    _rhs(xs, u, pl, out, np.empty(pl[0].shape[0]), np.empty(pl[4].shape[0]), np.empty(pl[7].shape[0]))
 
 
 @njit(cache=True)
@@ -165,38 +236,60 @@ def rk4_steps(xs, u, h, nsub, pl):
     k2 = np.empty(N)
     k3 = np.empty(N)
     k4 = np.empty(N)
+    xt = np.empty(N)
+    q = np.empty(N // 2)
+    m2 = np.empty(pl[4].shape[0])
+    m3 = np.empty(pl[7].shape[0])
     for _ in range(nsub):
-        plant_rhs(x, u, pl, k1)
-        plant_rhs(x + 0.5 * h * k1, u, pl, k2)
-        plant_rhs(x + 0.5 * h * k2, u, pl, k3)
-        plant_rhs(x + h * k3, u, pl, k4)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        _rhs(x, u, pl, k1, q, m2, m3)
+        for i in range(N):
+            xt[i] = x[i] + 0.5 * h * k1[i]
+        _rhs(xt, u, pl, k2, q, m2, m3)
+        for i in range(N):
+            xt[i] = x[i] + 0.5 * h * k2[i]
+        _rhs(xt, u, pl, k3, q, m2, m3)
+        for i in range(N):
+            xt[i] = x[i] + h * k3[i]
+        _rhs(xt, u, pl, k4, q, m2, m3)
+        for i in range(N):
+            x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return x
+
+
+@njit(cache=True)
+def _blocks_jac(g, ia, ja, ka, q, w, J):
+    """Add ``w d(sum_p C[:, p] mono_p)/dq`` of the blocks ``g`` into ``J`` (cubic if ka has entries)."""
+    gp, rp, rows, vp, vals = g
+    cubic = ka.shape[0] > 0
+    for b in range(gp.shape[0] - 1):
+        p0, p1 = gp[b], gp[b + 1]
+        wd = p1 - p0
+        for p in range(p0, p1):
+            a, c = ia[p], ja[p]
+            if cubic:
+                d = ka[p]
+                da, dc, dd = w * q[c] * q[d], w * q[a] * q[d], w * q[a] * q[c]
+            else:
+                d = 0
+                da, dc, dd = w * q[c], w * q[a], 0.0
+            for k in range(rp[b], rp[b + 1]):
+                v = vals[vp[b] + (k - rp[b]) * wd + (p - p0)]
+                r = rows[k]
+                J[r, a] += v * da
+                J[r, c] += v * dc
+                if cubic:
+                    J[r, d] += v * dd
 
 
 @njit(cache=True)
 def linearized_A(xs, pl, mode):
     """``A_bar`` (scaled, shape (2n, 2n)) at `xs`: mode 0 secant (paper), 1 Jacobian."""
-    om, MK, MC, MB, i2, j2, MC2, i3, j3, k3, MC3 = pl
+    om, MK, MC, MB, i2, j2, g2, i3, j3, k3, g3 = pl
     n = om.shape[0]
     q = xs[:n] / om
-    w2 = 0.5 if mode == 0 else 1.0
-    w3 = 1.0 / 3.0 if mode == 0 else 1.0
     J = MK.copy()
-    for m in range(i2.shape[0]):
-        a, b = i2[m], j2[m]
-        for r in range(n):
-            c = w2 * MC2[m, r]
-            J[r, a] += c * q[b]
-            J[r, b] += c * q[a]
-    for m in range(i3.shape[0]):
-        a, b, d = i3[m], j3[m], k3[m]
-        qab, qad, qbd = q[a] * q[b], q[a] * q[d], q[b] * q[d]
-        for r in range(n):
-            c = w3 * MC3[m, r]
-            J[r, a] += c * qbd
-            J[r, b] += c * qad
-            J[r, d] += c * qab
+    _blocks_jac(g2, i2, j2, np.zeros(0, np.int64), q, 0.5 if mode == 0 else 1.0, J)
+    _blocks_jac(g3, i3, j3, k3, q, 1.0 / 3.0 if mode == 0 else 1.0, J)
     A = np.zeros((2 * n, 2 * n))
     for r in range(n):
         A[r, n + r] = om[r]
@@ -208,27 +301,32 @@ def linearized_A(xs, pl, mode):
 
 @njit(cache=True)
 def taylor4_transition(A, dt):
-    """``I + Z + Z^2/2 + Z^3/6 + Z^4/24`` with ``Z = A dt`` (shape (N, N))."""
+    """``I + Z + Z^2/2 + Z^3/6 + Z^4/24`` with ``Z = A dt`` (shape (N, N)), Horner form."""
     N = A.shape[0]
     Z = A * dt
-    Phi = np.eye(N)
-    term = np.eye(N)
-    for k in range(1, 5):
-        term = term @ Z / k
-        Phi = Phi + term
+    Phi = np.eye(N) + Z / 4.0
+    for k in (3.0, 2.0, 1.0):
+        Phi = Z @ Phi / k
+        for i in range(N):
+            Phi[i, i] += 1.0
     return Phi
 
 
 @njit(cache=True)
 def ekf_update(xh, P, y, C, Rd):
-    """Measurement update (Joseph form); returns ``(x, P, K)``, K shape (N, p)."""
-    PCt = P @ C.T
-    S = C @ PCt + Rd
+    """Measurement update (Joseph form); returns ``(x, P, K)``, K shape (N, p).
+
+    The Joseph form ``(I-KC) P (I-KC)^T + K R_d K^T`` is evaluated expanded as
+    ``P - K (C P) - (C P)^T K^T + K S K^T`` with ``S = C P C^T + R_d``: the same expression
+    for any K (not only the optimal one), in O(N^2 p) instead of two N^3 products.
+    """
+    CP = C @ P
+    S = CP @ C.T + Rd
     S = 0.5 * (S + S.T)
-    K = np.linalg.solve(S, PCt.T).T
+    K = np.linalg.solve(S, CP).T
     x = xh + K @ (y - C @ xh)
-    IKC = np.eye(P.shape[0]) - K @ C
-    P = IKC @ P @ IKC.T + K @ Rd @ K.T
+    KCP = K @ CP
+    P = P - KCP - KCP.T + K @ S @ K.T
     P = 0.5 * (P + P.T)
     return x, P, K
 
