@@ -1,0 +1,152 @@
+"""sweep-yaw: identical results for any number of workers and on Dask, cached reruns, resumption."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from panelflutter_cli import sweep
+from panelflutter_cli.cli.main import cli
+from panelflutter_cli.config import load_case
+
+# 6x6 mesh, 4 modes, short horizon and a coarse search: the whole sweep is a few seconds.
+TINY = {
+    "panel": {"a": 0.305, "b": 0.305, "boundary": "simply-supported",
+              "layers": [{"material": "pzt5a", "thickness": 0.254e-3},
+                         {"material": "aluminum", "thickness": 0.762e-3},
+                         {"material": "pzt5a", "thickness": 0.254e-3}]},
+    "mesh": {"nx": 6, "ny": 6},
+    "modes": {"count": 4, "mn_max": [2, 2]},
+    "aero": {"yaw_deg": 0.0, "lambda": 0.0, "ca": 0.01},
+    "damping": {"modal_zeta": 0.01},
+    "piezo": {"patches": [{"name": "P", "cells": [14, 15, 20, 21]}], "v_max": 152.0},
+    "control": {"controller": "lqr-ekf", "r": 1.0, "ekf_linearization": "secant"},
+    "lco": {"amplitudes": [0.2, 0.5]},
+    "simulation": {"duration": 0.2, "control_on": 0.02, "search_tol": 100.0},
+    "sweep": {"yaw_deg": [0.0, 45.0],
+              "configurations": {
+                  "lete": [{"name": "LE", "cells": [6, 12, 18, 24]}, {"name": "TE", "cells": [11, 17, 23, 29]}],
+                  "le": [{"name": "LE", "cells": [6, 12, 18, 24, 7, 13, 19, 25]}]}},
+}
+N_TASKS = 2 * (1 + 2)
+
+
+@pytest.fixture(scope="module")
+def case_path(tmp_path_factory):
+    p = tmp_path_factory.mktemp("sweep") / "tiny.yaml"
+    p.write_text(yaml.safe_dump(TINY, sort_keys=False))
+    return p
+
+
+@pytest.fixture(scope="module")
+def reference(case_path, tmp_path_factory):
+    """The sweep computed in this process (jobs = 1) into its own cache."""
+    cdir = tmp_path_factory.mktemp("cache_ref")
+    return sweep.run_sweep(load_case(case_path), cdir, jobs=1, bar=False), cdir
+
+
+def _same(a, b):
+    np.testing.assert_array_equal(a.yaw_deg, b.yaw_deg)
+    np.testing.assert_array_equal(a.lambda_cr, b.lambda_cr)
+    assert list(a.lambda_max) == list(b.lambda_max)
+    for n in a.lambda_max:
+        np.testing.assert_array_equal(a.lambda_max[n], b.lambda_max[n])   # bit-identical, no tolerance
+    for la, lb in zip(a.lco, b.lco):
+        np.testing.assert_array_equal(la["wmax_over_h"], lb["wmax_over_h"])
+        np.testing.assert_array_equal(la["lambda"], lb["lambda"])
+
+
+def test_plan_layout(case_path):
+    tasks = sweep.plan(load_case(case_path))
+    assert [(t.kind, t.yaw_deg, t.configuration) for t in tasks] == [
+        ("base", 0.0, None), ("lmax", 0.0, "lete"), ("lmax", 0.0, "le"),
+        ("base", 45.0, None), ("lmax", 45.0, "lete"), ("lmax", 45.0, "le")]
+    assert len({t.key for t in tasks}) == N_TASKS
+    # the configuration replaces piezo.patches and the yaw is applied
+    assert tasks[1].case["piezo"]["patches"][1]["name"] == "TE" and tasks[4].case["aero"]["yaw_deg"] == 45.0
+
+
+def test_reference_is_physical(reference):
+    res, _ = reference
+    assert res.n_computed == N_TASKS and not res.cached
+    assert np.all(np.isfinite(res.lambda_cr)) and np.all(res.lambda_cr > 100)
+    for n, v in res.lambda_max.items():   # lambda_max is never below the open-loop boundary
+        assert np.all(v >= res.lambda_cr - 1e-9), n
+    # the LE/TE pair suppresses beyond 1.1 lambda_cr at yaw 0 (measured 607 vs lambda_cr 369)
+    assert res.lambda_max["lete"][0] > 1.1 * res.lambda_cr[0]
+    assert len(res.lco[0]["wmax_over_h"]) == 2
+
+
+def test_jobs_2_identical_to_jobs_1(reference, case_path, tmp_path):
+    res2 = sweep.run_sweep(load_case(case_path), tmp_path, jobs=2, bar=False)
+    assert res2.n_computed == N_TASKS
+    _same(reference[0], res2)
+
+
+def test_rerun_is_cached_without_recomputation(reference, case_path, monkeypatch):
+    res, cdir = reference
+    calls = []
+    monkeypatch.setattr(sweep, "compute_point", lambda *a: calls.append(a) or pytest.fail("recomputed"))
+    again = sweep.run_sweep(load_case(case_path), cdir, jobs=1, bar=False)
+    assert calls == [] and again.cached and again.n_computed == 0
+    assert again.wall_s < 2.0
+    _same(res, again)
+
+
+def test_interrupted_sweep_resumes(reference, case_path, tmp_path, monkeypatch):
+    real = sweep.compute_point
+    calls = []
+
+    def flaky(task, cache_dir):
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        calls.append(task.index)
+        return real(task, cache_dir)
+
+    monkeypatch.setattr(sweep, "compute_point", flaky)
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run_sweep(load_case(case_path), tmp_path, jobs=1, bar=False)
+    assert len(calls) == 3
+    done = list(calls)
+    calls.clear()
+    monkeypatch.setattr(sweep, "compute_point", lambda t, c: calls.append(t.index) or real(t, c))
+    res = sweep.run_sweep(load_case(case_path), tmp_path, jobs=1, bar=False)
+    assert sorted(calls) == sorted(set(range(N_TASKS)) - set(done))   # only the unfinished points
+    assert res.n_computed == N_TASKS - 3
+    _same(reference[0], res)
+
+
+def test_dask_local_cluster_equals_loky(reference, case_path, tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        res = sweep.run_sweep(load_case(case_path), tmp_path, backend="dask",
+                              scheduler=cluster.scheduler_address, bar=False)
+    assert res.n_computed == N_TASKS
+    _same(reference[0], res)
+
+
+def test_cli_json_keys_and_table(reference, case_path):
+    _, cdir = reference
+    r = CliRunner().invoke(cli, ["sweep-yaw", str(case_path), "--cache-dir", str(cdir), "--json", "--no-progress"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert {"artifact", "yaw_deg", "lambda_cr", "lambda_max"} <= set(out)
+    assert out["yaw_deg"] == [0.0, 45.0] and set(out["lambda_max"]) == {"lete", "le"}
+    assert out["lambda_max"]["lete"] == reference[0].lambda_max["lete"].tolist()
+    t = CliRunner().invoke(cli, ["sweep-yaw", str(case_path), "--cache-dir", str(cdir), "--no-progress"])
+    assert t.exit_code == 0 and "lmax lete" in t.stdout and "lambda_cr" in t.stdout
+
+
+def test_cli_dask_needs_scheduler(case_path, tmp_path):
+    r = CliRunner().invoke(cli, ["sweep-yaw", str(case_path), "--cache-dir", str(tmp_path), "--backend", "dask"])
+    assert r.exit_code == 2 and "--scheduler" in r.output
+
+
+def test_configurations_need_a_controller(case_path):
+    case = load_case(case_path, ["control.controller=none"])
+    with pytest.raises(Exception, match="needs a controller"):
+        sweep.plan(case)
