@@ -41,6 +41,18 @@ def datasets_checksum(datasets: dict[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
+def attrs_digest(attrs: dict) -> str:
+    """sha256 of the canonical JSON of every attribute except ``checksum`` (values as read back)."""
+    plain = {k: _plain(v) for k, v in attrs.items() if k != "checksum"}
+    blob = json.dumps(plain, sort_keys=True, separators=(",", ":"), default=repr)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def artifact_checksum(datasets: dict[str, np.ndarray], attrs: dict) -> str:
+    """Checksum stored in every artifact: the datasets *and* the attributes (JSON summaries live there)."""
+    return hashlib.sha256(f"{datasets_checksum(datasets)}:{attrs_digest(attrs)}".encode()).hexdigest()
+
+
 def write_h5_atomic(path, datasets: dict[str, np.ndarray], attrs: dict, *,
                     key: str | None = None, kind: str | None = None) -> Path:
     """Write an HDF5 artifact so that ``path`` is never half-written.
@@ -53,7 +65,7 @@ def write_h5_atomic(path, datasets: dict[str, np.ndarray], attrs: dict, *,
         Stored as top-level datasets (numeric or bool arrays).
     attrs : dict
         Scalar or string attributes. Must provide ``key`` and ``kind`` (or pass them as keywords);
-        ``schema_version`` and ``checksum`` are added.
+        ``schema_version`` and ``checksum`` (over datasets and attributes) are added.
 
     Returns
     -------
@@ -71,7 +83,8 @@ def write_h5_atomic(path, datasets: dict[str, np.ndarray], attrs: dict, *,
             raise ValueError(f"write_h5_atomic: attrs must contain {req!r}")
     arrays = {k: np.asarray(v) for k, v in datasets.items()}
     attrs["schema_version"] = SCHEMA_VERSION
-    attrs["checksum"] = datasets_checksum(arrays)
+    attrs = {k: _plain(v) for k, v in attrs.items()}
+    attrs["checksum"] = artifact_checksum(arrays, attrs)
     _remove_stale_temps(path)
     try:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -79,6 +92,9 @@ def write_h5_atomic(path, datasets: dict[str, np.ndarray], attrs: dict, *,
         raise CacheDirError(f"cannot write artifact {path}: {exc.strerror or exc}") from None
     os.close(fd)
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600: a shared cache must be readable
         # No object timestamps (track_times=False): the same inputs give the same file bytes.
         with h5py.File(tmp, "w", libver="latest") as f:
             for k, v in arrays.items():
@@ -145,8 +161,8 @@ def read_h5_verified(path, key: str, kind: str):
         if attrs.get(name) != want:
             _reject(path, f"{name} is {attrs.get(name)!r}, expected {want!r}")
             return None
-    if attrs.get("checksum") != datasets_checksum(datasets):
-        _reject(path, "checksum mismatch (corrupted data)")
+    if attrs.get("checksum") != artifact_checksum(datasets, attrs):
+        _reject(path, "checksum mismatch (corrupted data or attributes)")
         return None
     return datasets, attrs
 

@@ -11,7 +11,8 @@ from pathlib import Path
 from panelflutter_cli.errors import CacheDirError
 
 #: Bump when the layout of an artifact changes incompatibly.
-SCHEMA_VERSION = 1
+#: 2: the checksum covers the attributes too (JSON summaries), not only the datasets.
+SCHEMA_VERSION = 2
 DEFAULT_CACHE_DIR = ".flutter-cache"
 ENV_VAR = "FLUTTER_CACHE_DIR"
 
