@@ -112,6 +112,19 @@ def configurations(case: Case) -> dict[str, list[dict]]:
     return {name: [{"name": p.name, "cells": list(p.cells)} for p in patches] for name, patches in confs.items()}
 
 
+def with_configurations(case: Case, confs: dict, yaw_deg=None) -> Case:
+    """The case with ``sweep.configurations`` set (name -> list of {name, cells}, or a dict with a
+    ``"patches"`` entry as :func:`panelflutter_cli.placement.optimal_configurations` returns it)
+    and, if given, ``sweep.yaw_deg``."""
+    d = case_to_dict(case)
+    d["sweep"]["configurations"] = {n: [{"name": p["name"], "cells": list(p["cells"])}
+                                        for p in (c["patches"] if isinstance(c, dict) else c)]
+                                    for n, c in confs.items()}
+    if yaw_deg is not None:
+        d["sweep"]["yaw_deg"] = [float(y) for y in yaw_deg]
+    return validate_case(d, source="sweep configurations")
+
+
 def point_case(case: Case, yaw_deg: float, patches: list[dict] | None = None) -> Case:
     """The case at ``yaw_deg``, with ``patches`` (list of {name, cells}) replacing ``piezo.patches``.
 

@@ -1,0 +1,73 @@
+"""Fig. 8: lambda_max / lambda_cr vs yaw (LQR/EKF) for the yaw-0-optimal, yaw-45-optimal and grouped placements.
+
+The ratio divides by lambda_cr of the same panel *without* piezoelectric layers (aluminium,
+0.05 in, same mesh and modes) at yaw 0, as the paper does (its lambda_cr = 512).
+Configurations come from :func:`panelflutter_cli.placement.optimal_configurations`; every patch
+of a configuration acts and senses (self-sensing). Full run: 10x10 mesh, 16 modes, horizon 0.3 s,
+bisection to ``simulation.search_tol`` = 50; quick run: 6x6 mesh, 4 modes, yaws 0 and 45.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+import common
+from panelflutter_cli.flutter import flutter_boundary
+from panelflutter_cli.placement import optimal_configurations
+from panelflutter_cli.sweep import run_sweep, with_configurations
+
+NAME = "fig08_lambda_max_isotropic"
+YAWS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
+PAPER = {"opt0": {0.0: 3.41, 45.0: 3.03, 90.0: 1.56}, "opt45": {0.0: 3.0, 45.0: 3.71, 90.0: 3.0},
+         "grouped_min": 3.52, "lambda_cr_plain": 512.0}
+
+
+def overrides(quick: bool) -> list[str]:
+    ov = ["control.controller=lqr-ekf", "control.ekf_linearization=secant", "simulation.control_on=0.02"]
+    if quick:
+        return ov + common.mesh_overrides(True) + ["modes.count=4", "modes.mn_max=[2, 2]", "placement.n_elements=4",
+                                                   "simulation.duration=0.2", "simulation.search_tol=100"]
+    return ov + ["simulation.duration=0.3", "simulation.search_tol=50"]
+
+
+def main(quick: bool = False, jobs: int = 2) -> dict:
+    yaws = [0.0, 45.0] if quick else YAWS
+    ov = overrides(quick)
+    base = common.case("isotropic_square_piezo", ov)
+    confs = optimal_configurations(base, yaws, cache_dir=common.cache_dir())
+    case = with_configurations(base, confs, yaws)
+    res = run_sweep(case, common.cache_dir(), jobs=jobs, progress=print, bar=False)
+    plain = common.case("isotropic_square_piezo", ov + [
+        "panel.layers=[{material: aluminum, thickness: 1.27e-3}]", "piezo.patches=none", "control.controller=none"])
+    lcr_plain = float(flutter_boundary(common.model_of(plain), 0.0, plain.aero.ca).lambda_cr)
+    ratio = {k: (v / lcr_plain).tolist() for k, v in res.lambda_max.items()}
+    summary = [("lambda_cr without piezo layers (yaw 0)", lcr_plain, PAPER["lambda_cr_plain"]),
+               ("lambda_cr with piezo layers (yaw 0)", float(res.lambda_cr[0]), 449.0)]
+    for conf in ("opt0", "opt45"):
+        for yaw, paper in PAPER[conf].items():
+            if yaw in yaws:
+                summary.append((f"{conf} lambda_max/lambda_cr at {yaw:g} deg", ratio[conf][yaws.index(yaw)], paper))
+    summary.append(("grouped min lambda_max/lambda_cr", float(np.min(ratio["grouped"])), PAPER["grouped_min"]))
+    out = {"yaw_deg": yaws, "lambda_cr": lcr_plain, "lambda_cr_note": "panel without piezo layers, yaw 0",
+           "lambda_cr_piezo": res.lambda_cr.tolist(), "ratio": ratio,
+           "lambda_max": {k: v.tolist() for k, v in res.lambda_max.items()},
+           "configurations": {k: v["patches"] for k, v in confs.items()}, "sweep_artifact": str(res.artifact),
+           "quick": quick, "summary": summary}
+    common.save_json(NAME + ("_quick" if quick else ""), out)
+    return out
+
+
+def plot(out: dict) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    for k, mk in (("opt0", "o-"), ("opt45", "s-"), ("grouped", "^-")):
+        ax.plot(out["yaw_deg"], out["ratio"][k], mk, label=k)
+    ax.set_xlabel("flow yaw angle [deg]")
+    ax.set_ylabel(r"$\lambda_{max}/\lambda_{cr}$")
+    ax.set_title(f"LQR/EKF, isotropic square ($\\lambda_{{cr}}$ = {out['lambda_cr']:.0f})")
+    ax.legend()
+    common.save_png(fig, NAME + ("_quick" if out["quick"] else ""))
+
+
+if __name__ == "__main__":
+    plot(common.cli_main(main))

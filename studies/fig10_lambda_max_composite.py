@@ -1,0 +1,69 @@
+"""Fig. 10: lambda_max vs yaw (LQR/EKF, PZT5A actuators, three displacement sensors) of the composite panel.
+
+Actuator configurations from :func:`panelflutter_cli.placement.optimal_configurations` of
+``composite_rect_piezo.yaml``; sensors at (3a/4, b/2), (3a/4, 3b/4), (a/2, 3b/4) (the case's).
+``lambda_cr_open`` is the flutter boundary of ``composite_rect.yaml`` (no piezo) on the same mesh
+and modes. Full run: 10x10 mesh, 16 modes, horizon 0.3 s, ``search_tol`` 50; quick: 6x6, 4 modes, 2 yaws.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+import common
+from panelflutter_cli.flutter import flutter_boundary
+from panelflutter_cli.placement import optimal_configurations
+from panelflutter_cli.sweep import run_sweep, with_configurations
+
+NAME = "fig10_lambda_max_composite"
+YAWS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
+PAPER = {"opt45_min": 750.0, "grouped_min": 900.0, "open_min": 185.0, "open": {0.0: 315.0, 45.0: 250.0, 90.0: 185.0}}
+
+
+def overrides(quick: bool) -> list[str]:
+    ov = ["control.controller=lqr-ekf", "simulation.control_on=0.02"]
+    if quick:
+        return ov + common.mesh_overrides(True) + ["modes.count=4", "placement.n_elements=4",
+                                                   "simulation.duration=0.2", "simulation.search_tol=100"]
+    return ov + ["mesh.nx=10", "mesh.ny=10", "simulation.duration=0.3", "simulation.search_tol=50"]
+
+
+def main(quick: bool = False, jobs: int = 2) -> dict:
+    yaws = [0.0, 90.0] if quick else YAWS
+    ov = overrides(quick)
+    base = common.case("composite_rect_piezo", ov)
+    confs = optimal_configurations(base, yaws, cache_dir=common.cache_dir())
+    res = run_sweep(with_configurations(base, confs, yaws), common.cache_dir(), jobs=jobs, progress=print, bar=False)
+    open_case = common.case("composite_rect", [o for o in ov if o.startswith(("mesh.", "modes."))])
+    m_open = common.model_of(open_case)
+    lcr_open = [float(flutter_boundary(m_open, y, open_case.aero.ca).lambda_cr) for y in yaws]
+    lmax = {k: v.tolist() for k, v in res.lambda_max.items()}
+    summary = [(f"open-loop lambda_cr at {y:g} deg", lcr_open[yaws.index(y)], p)
+               for y, p in PAPER["open"].items() if y in yaws]
+    summary += [("open-loop min lambda_cr", min(lcr_open), PAPER["open_min"]),
+                ("opt45 min lambda_max", float(np.min(lmax["opt45"])), PAPER["opt45_min"]),
+                ("grouped min lambda_max", float(np.min(lmax["grouped"])), PAPER["grouped_min"]),
+                ("opt0 min lambda_max", float(np.min(lmax["opt0"])), None)]
+    out = {"yaw_deg": yaws, "lambda_max": lmax, "lambda_cr_open": lcr_open,
+           "lambda_cr_piezo": res.lambda_cr.tolist(),
+           "configurations": {k: v["patches"] for k, v in confs.items()}, "sweep_artifact": str(res.artifact),
+           "quick": quick, "summary": summary}
+    common.save_json(NAME + ("_quick" if quick else ""), out)
+    return out
+
+
+def plot(out: dict) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    for k, mk in (("opt0", "o-"), ("opt45", "s-"), ("grouped", "^-")):
+        ax.plot(out["yaw_deg"], out["lambda_max"][k], mk, label=k)
+    ax.plot(out["yaw_deg"], out["lambda_cr_open"], "k--", label="open loop, no piezo")
+    ax.set_xlabel("flow yaw angle [deg]")
+    ax.set_ylabel(r"$\lambda_{max}$")
+    ax.set_title("LQR/EKF, [0/45/-45/90]s composite")
+    ax.legend()
+    common.save_png(fig, NAME + ("_quick" if out["quick"] else ""))
+
+
+if __name__ == "__main__":
+    plot(common.cli_main(main))
