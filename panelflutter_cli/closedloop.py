@@ -441,7 +441,13 @@ def lambda_max(model: ModalModel, yaw_deg: float, ca: float, lam_lo: float, lam_
 
     def judge(lam):
         if x0_provider is not None:
-            x0 = np.asarray(x0_provider(lam), dtype=float)
+            try:
+                x0 = np.asarray(x0_provider(lam), dtype=float)
+            except NumericalError as exc:   # no converged open-loop LCO to start from
+                history.append(dict(lam=float(lam), suppressed=False, wmax_before=float("nan"),
+                                    wmax_after=float("nan"), peak_voltage=0.0,
+                                    status=f"open-loop LCO failed: {exc}", wall_s=0.0))
+                return _failed_result(controller, lam, str(exc))
         else:
             kw = {k: v for k, v in sim_kwargs.items() if k in ("h", "sample_rate_hz", "max_omega_dt",
                                                               "actuators", "sensors")}
