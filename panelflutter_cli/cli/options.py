@@ -99,7 +99,8 @@ def handle_errors(func: Callable) -> Callable:
             except (click.exceptions.Exit, click.ClickException, click.Abort):
                 raise
             except Exception as exc:  # noqa: BLE001 - last resort: never a traceback
-                if logging.getLogger().isEnabledFor(logging.DEBUG):
+                verbose = ctx.find_root().params.get("verbose") or 0
+                if verbose >= 2 or logging.getLogger().isEnabledFor(logging.DEBUG):
                     click.echo(traceback.format_exc(), err=True)
                 fail(f"internal error in {ctx.info_name}: {type(exc).__name__}: {exc} "
                      f"(a bug; rerun with -vv for the traceback)", EXIT_NUMERICAL)
