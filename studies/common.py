@@ -1,0 +1,114 @@
+"""Shared helpers of the paper studies: case loading, cached modal models, output files."""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+
+from panelflutter_cli.cache import cache_dir as _resolve_cache_dir  # noqa: E402
+from panelflutter_cli.config import load_case  # noqa: E402
+from panelflutter_cli.pipeline import load_or_build_modal  # noqa: E402
+
+STUDIES = Path(__file__).resolve().parent
+REPO = STUDIES.parent
+CONFIGS = REPO / "configs"
+OUT = STUDIES / "out"
+
+
+def cache_dir() -> Path:
+    """Modal-model cache: ``$FLUTTER_CACHE_DIR`` if set, else ``studies/.cache`` (created)."""
+    return _resolve_cache_dir(os.environ.get("FLUTTER_CACHE_DIR") or STUDIES / ".cache")
+
+
+def out_dir() -> Path:
+    """Output directory ``studies/out/`` (created)."""
+    OUT.mkdir(parents=True, exist_ok=True)
+    return OUT
+
+
+def case(name: str, overrides=()):
+    """Load ``configs/<name>.yaml`` with ``--set``-style overrides, e.g. ``["mesh.nx=6"]``."""
+    return load_case(CONFIGS / f"{name}.yaml", list(overrides))
+
+
+def model_of(case_obj):
+    """Cached modal model of a case (built on first use)."""
+    model, _, _ = load_or_build_modal(case_obj, cache_dir())
+    return model
+
+
+def mesh_overrides(quick: bool, full: int = 12, coarse: int = 6) -> list[str]:
+    """``mesh.nx/ny`` overrides: the paper's 12x12 mesh, or 6x6 in quick mode."""
+    n = coarse if quick else full
+    return [f"mesh.nx={n}", f"mesh.ny={n}"]
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        if np.iscomplexobj(obj):
+            return {"real": _jsonable(obj.real), "imag": _jsonable(obj.imag)}
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if np.isfinite(v) else None
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    if isinstance(obj, complex):
+        return {"real": obj.real, "imag": obj.imag}
+    return obj
+
+
+def save_json(name: str, obj) -> Path:
+    """Write ``studies/out/<name>.json`` (numpy arrays as lists, non-finite floats as null)."""
+    path = out_dir() / f"{name}.json"
+    path.write_text(json.dumps(_jsonable(obj), indent=1))
+    return path
+
+
+def save_png(fig, name: str) -> Path:
+    """Save a matplotlib figure as ``studies/out/<name>.png`` and close it."""
+    import matplotlib.pyplot as plt
+
+    path = out_dir() / f"{name}.png"
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def print_summary(rows) -> None:
+    """Print ``(quantity, ours, paper)`` rows as a small table."""
+    print(f"{'quantity':<44} {'ours':>12} {'paper':>12}")
+    for q, ours, paper in rows:
+        print(f"{q:<44} {_fmt(ours):>12} {_fmt(paper):>12}")
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        return f"{float(v):.4g}" if np.isfinite(v) else "nan"
+    return str(v)
+
+
+def cli_main(main) -> dict:
+    """Run ``main(quick=...)`` with a ``--quick`` flag from sys.argv and print its summary."""
+    import sys
+
+    quick = "--quick" in sys.argv[1:]
+    res = main(quick=quick)
+    print_summary(res.get("summary", []))
+    return res

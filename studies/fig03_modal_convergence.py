@@ -1,0 +1,99 @@
+"""Fig. 3: modal convergence, lambda at W_max/h = 1 against the number of modes (yaw 0 and 45 deg).
+
+SS isotropic square, 12x12 mesh, c_a = 0.01; mode sets (1,1)..(m,m) for m = 2..6 at both yaw
+angles plus the six x-modes (1,1)..(6,1) at yaw 0. Harmonic balance with the case's harmonics.
+Where the branch ends before W_max/h = 1 (``converged`` False) ``lambda_at_1`` is nan and
+``wmax_reached`` is the largest amplitude of the converged part of the branch.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+try:
+    from studies import common
+except ImportError:
+    import common
+
+from panelflutter_cli.lco_freq import lco_curve
+
+NAME = "fig03_modal_convergence"
+TARGET = 1.0  # W_max/h
+
+
+def mode_sets(quick: bool):
+    """(label, mn_max) of the square mode sets and of the x-only set."""
+    square = [[2, 2], [3, 3]] if quick else [[2, 2], [3, 3], [4, 4], [5, 5], [6, 6]]
+    xonly = [[4, 1]] if quick else [[6, 1]]
+    return square, xonly
+
+
+def lambda_at(name: str, mn_max, yaw: float, overrides, harmonics=None) -> dict:
+    """lambda_cr and lambda at W_max/h = TARGET for one mode set."""
+    ov = overrides + [f"modes.mn_max=[{mn_max[0]},{mn_max[1]}]", f"modes.count={mn_max[0] * mn_max[1]}",
+                      f"aero.yaw_deg={yaw}"]
+    c = common.case(name, ov)
+    model = common.model_of(c)
+    H = c.lco.harmonics if harmonics is None else harmonics
+    t0 = time.perf_counter()
+    pts, fl = lco_curve(model, yaw, c.aero.ca, [0.25, 0.5, 0.75, TARGET], harmonics=H)
+    p = pts[-1]
+    # lco_curve continues from a failed point; only an all-converged branch counts
+    good = all(q.converged for q in pts)
+    ok = [q.wmax_over_h for q in pts[: next((i for i, q in enumerate(pts) if not q.converged), len(pts))]]
+    return {"wmax_reached": max(ok) if ok else 0.0, "n_modes": model.n, "mn_max": mn_max, "lambda_cr": fl.lambda_cr,
+            "lambda_at_1": p.lam if good else np.nan, "frequency_hz_at_1": p.frequency_hz if good else np.nan,
+            "converged": good, "harmonics": H, "wall_s": time.perf_counter() - t0}
+
+
+def main(quick: bool = False) -> dict:
+    """Compute the convergence table; writes ``studies/out/fig03_modal_convergence.json``."""
+    square, xonly = mode_sets(quick)
+    mesh = common.mesh_overrides(quick)
+    res = {"quick": quick, "target_wmax_over_h": TARGET}
+    for yaw in (0, 45):
+        rows = [lambda_at("isotropic_square", s, yaw, mesh) for s in square]
+        res[f"yaw_{yaw}"] = {k: [r[k] for r in rows] for k in rows[0]}
+    xs = [lambda_at("isotropic_square", s, 0, mesh) for s in xonly]
+    res["yaw_0_xmodes"] = {k: [r[k] for r in xs] for k in xs[0]}
+    summary = []
+    for yaw in (0, 45):
+        d = res[f"yaw_{yaw}"]
+        n, lam = d["n_modes"], d["lambda_at_1"]
+        for i in range(len(n)):
+            summary.append((f"yaw {yaw}: lambda(W/h=1), {n[i]} modes", lam[i], None))
+        if 16 in n and 25 in n:
+            rel = abs(lam[n.index(25)] - lam[n.index(16)]) / lam[n.index(16)]
+            d["rel_change_16_to_25"] = rel
+            summary.append((f"yaw {yaw}: rel. change 16 -> 25 modes", rel, None))
+        if 25 in n and 36 in n:
+            d["rel_change_25_to_36"] = abs(lam[n.index(36)] - lam[n.index(25)]) / lam[n.index(25)]
+            summary.append((f"yaw {yaw}: rel. change 25 -> 36 modes", d["rel_change_25_to_36"], None))
+    x = res["yaw_0_xmodes"]
+    summary.append((f"yaw 0: lambda(W/h=1), {x['n_modes'][0]} x-modes", x["lambda_at_1"][0], None))
+    res["summary"] = summary
+    common.save_json(NAME, res)
+    return res
+
+
+def plot(res: dict) -> None:
+    """lambda(W/h = 1) vs number of modes, one panel per yaw angle."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for ax, yaw in zip(axes, (0, 45)):
+        d = res[f"yaw_{yaw}"]
+        ax.plot(d["n_modes"], d["lambda_at_1"], "o-", label="(1,1)..(m,m)")
+        if yaw == 0:
+            x = res["yaw_0_xmodes"]
+            ax.plot(x["n_modes"], x["lambda_at_1"], "s", label=f"{x['n_modes'][0]} x-modes")
+        ax.set(xlabel="number of modes", title=f"{'ab'[yaw == 45]}) yaw {yaw} deg")
+        ax.grid(alpha=0.3)
+        ax.legend()
+    axes[0].set_ylabel(r"$\lambda$ at $W_{max}/h = 1$")
+    common.save_png(fig, NAME)
+
+
+if __name__ == "__main__":
+    plot(common.cli_main(main))
