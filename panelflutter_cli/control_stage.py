@@ -102,9 +102,12 @@ def run_simulation(model, case, lam=None, progress=None, ol: OpenLoopLCO | None 
     ol = ol or OpenLoopLCO(model, yaw, ca, progress=progress)
     x0 = ol(lam)
     ctl = case.control.controller
-    return _simulate(model, lam, yaw, ca, controller=ctl, duration=case.simulation.duration,
-                     control_on=case.simulation.control_on if ctl != "none" else case.simulation.duration,
-                     x0=x0, **sim_kwargs(model, case))
+    try:
+        return _simulate(model, lam, yaw, ca, controller=ctl, duration=case.simulation.duration,
+                         control_on=case.simulation.control_on if ctl != "none" else case.simulation.duration,
+                         x0=x0, **sim_kwargs(model, case))
+    except NumericalError as exc:
+        raise NumericalError(f"stage simulate ({ctl} design at lambda={lam:.2f}): {exc}") from exc
 
 
 def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None) -> dict:
@@ -165,7 +168,8 @@ def load_summary(path, key, kind):
 
 
 def save_lambda_max(path, key, out: dict) -> None:
-    hist = out["history"]
+    hist = [{k: v for k, v in h.items() if k != "wall_s"} for h in out["history"]]
+    out = dict(out, history=hist)
     ds = {"lam": np.array([h["lam"] for h in hist], float),
           "suppressed": np.array([bool(h["suppressed"]) for h in hist])}
     write_h5_atomic(path, ds, {"summary": json.dumps(out, default=float)}, key=key, kind="lambda_max")

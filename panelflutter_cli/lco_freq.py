@@ -96,15 +96,18 @@ class _HB:
     def nonlinear(self, Xc: np.ndarray):
         """AFT nonlinear force coefficients (2H+1, n) and Jacobian (nk, nk)."""
         m = self.model
+        n = m.n
         B = self.basis(self.N)
         P = np.linalg.pinv(B)
         q = B @ Xc                                                 # (N, n)
-        f2 = np.einsum("rst,js,jt->jr", m.Kq, q, q)
-        f3 = np.einsum("rstu,js,jt,ju->jr", m.Kqq, q, q, q)
-        F = P @ (f2 + f3)
+        qq = np.einsum("js,jt->jst", q, q).reshape(-1, n * n)      # (N, n^2)
+        K3 = m.Kqq.reshape(n, n, n * n)                            # [r, s, (t u)]
+        K2 = m.Kq.reshape(n, n * n)
+        f = qq @ K2.T + np.einsum("rsk,jk,js->jr", K3, qq, q, optimize=True)
+        F = P @ f
         Kqs = m.Kq + m.Kq.transpose(0, 2, 1)
-        J = np.einsum("rst,jt->jrs", Kqs, q) + 3 * np.einsum("rstu,jt,ju->jrs", m.Kqq, q, q)
-        Jf = np.einsum("kj,jrs,jl->krls", P, J, B)
+        J = np.einsum("rst,jt->jrs", Kqs, q, optimize=True) + 3.0 * (qq @ K3.reshape(n * n, n * n).T).reshape(-1, n, n)
+        Jf = np.einsum("kj,jrs,jl->krls", P, J, B, optimize=True)
         nk = Xc.size
         return F, Jf.reshape(nk, nk)
 
@@ -190,7 +193,9 @@ def _point(hb, Xc, w, lam, err, it, ok) -> LCOPoint:
 def _initial(hb: _HB, amplitude: float):
     fl = flutter_boundary(hb.model, hb.yaw_deg, hb.ca)
     if not np.isfinite(fl.lambda_cr):
-        raise ValueError("no linear flutter boundary below lambda = 5000: no LCO to trace")
+        from .errors import NumericalError
+        raise NumericalError(f"stage lco (lum-ntf): no linear flutter boundary below lambda = 5000 at yaw "
+                             f"{hb.yaw_deg:g} deg: no LCO to trace")
     n = hb.model.n
     Xc = np.zeros((2 * hb.H + 1, n))
     v = fl.eigvec
@@ -203,6 +208,61 @@ def _initial(hb: _HB, amplitude: float):
     Qc = (Xc[1] - 1j * Xc[2]) * np.exp(-1j * phi)
     Xc[1], Xc[2] = Qc.real, -Qc.imag
     return Xc, 2 * np.pi * fl.frequency_hz, fl.lambda_cr, p, fl
+
+
+def _valid(hb: _HB, Xc, lam, ok) -> bool:
+    """A converged solution that is a genuine LCO at its fundamental frequency.
+
+    The phase condition is also met by the same orbit described at 1/k of its frequency
+    (first harmonic zero, motion carried by harmonic k): reject solutions whose first
+    harmonic holds less than half of the motion.
+    """
+    if not ok or not lam > 0:
+        return False
+    if _wmax(hb, Xc)[0] < 1e-6:          # the trivial solution also satisfies the equations
+        return False
+    return float(np.linalg.norm(Xc[1:3])) >= 0.5 * float(np.linalg.norm(Xc[1:]))
+
+
+class _Branch:
+    """Pseudo-arclength-free continuation of the LCO branch in W_max/h (secant predictor, step control)."""
+
+    MAX_STEP, MIN_STEP, MAXIT = 0.1, 2e-3, 30
+
+    def __init__(self, hb: _HB, start: float):
+        self.hb = hb
+        Xc, w, lam, self.p, self.flutter = _initial(hb, start)
+        Xc, w, lam, err, it, ok = _newton(hb, Xc, w, lam, start, "amplitude", self.p)
+        if not _valid(hb, Xc, lam, ok):
+            raise_nonconvergence(start, lam, err)
+        self.pts = [(start, Xc, w, lam, err, it)]
+        self.step = self.MAX_STEP
+        self.failed = None             # (amplitude, residual) where the branch could not be continued
+
+    def advance(self, a_target: float) -> bool:
+        """Continue the branch up to amplitude ``a_target``; False if it cannot be reached."""
+        while self.failed is None and self.pts[-1][0] < a_target - 1e-12:
+            a_new = min(a_target, self.pts[-1][0] + self.step)
+            Xg, wg, lg = _predict(self.hb, self.pts[-1], self.pts[-2] if len(self.pts) > 1 else None, a_new)
+            Xn, wn, ln, err, it, ok = _newton(self.hb, Xg, wg, lg, a_new, "amplitude", self.p, maxit=self.MAXIT)
+            if _valid(self.hb, Xn, ln, ok):
+                self.pts.append((a_new, Xn, wn, ln, err, it))
+                self.step = min(self.MAX_STEP, 1.5 * self.step)
+            else:
+                self.step *= 0.5
+                if self.step < self.MIN_STEP:
+                    self.failed = (a_new, err)
+        return self.failed is None
+
+    def point(self) -> LCOPoint:
+        a, Xc, w, lam, err, it = self.pts[-1]
+        return _point(self.hb, Xc, w, lam, err, it, True)
+
+
+def _failed_point(hb: _HB, lam: float, amp: float, err: float) -> LCOPoint:
+    n = hb.model.n
+    return LCOPoint(float(lam), float(amp), float("nan"), np.full(n, np.nan + 0j),
+                    np.full((2 * hb.H + 1, n), np.nan), float(err), 0, False)
 
 
 def lco_curve(model: ModalModel, yaw_deg: float, ca: float, amplitudes, harmonics: int = 1,
@@ -219,61 +279,77 @@ def lco_curve(model: ModalModel, yaw_deg: float, ca: float, amplitudes, harmonic
     Returns
     -------
     points : list of LCOPoint, in the order of ``sorted(amplitudes)``
+        Points beyond the end of the continuable branch (e.g. an internal resonance) are
+        returned with ``converged=False``, lambda NaN and the last residual.
     flutter : FlutterResult of the linear system
     """
     hb = _HB(model, float(yaw_deg), float(ca), int(harmonics))
     targets = sorted(float(a) for a in amplitudes)
-    start = min(1e-3, 0.5 * targets[0])
-    Xc, w, lam, p, fl = _initial(hb, start)
-    Xc, w, lam, err, it, ok = _newton(hb, Xc, w, lam, start, "amplitude", p)
-    prev_amp = start
+    br = _Branch(hb, min(1e-3, 0.5 * targets[0]))
     out = []
     for k, A in enumerate(targets):
-        # sub-steps keep the continuation on the branch for large jumps
-        nsub = max(1, int(np.ceil((A - prev_amp) / 0.1)))
-        for s in range(1, nsub + 1):
-            a_s = prev_amp + (A - prev_amp) * s / nsub
-            amp_now, _ = _wmax(hb, Xc)
-            Xc = Xc * (a_s / amp_now)
-            Xc, w, lam, err, it, ok = _newton(hb, Xc, w, lam, a_s, "amplitude", p)
-        prev_amp = A
-        out.append(_point(hb, Xc, w, lam, err, it, ok))
+        if br.advance(A):
+            out.append(br.point())
+        else:
+            out.append(_failed_point(hb, float("nan"), A, br.failed[1]))
         if progress:
             progress(k + 1, len(targets), out[-1])
-    return out, fl
+    return out, br.flutter
+
+
+def raise_nonconvergence(amp, lam, err):
+    """Harmonic balance failed at its very first (small-amplitude) point."""
+    from .errors import NumericalError
+    raise NumericalError(f"stage lco (lum-ntf): harmonic balance did not converge at W/h={amp:g}, "
+                         f"lambda={lam:.2f} (residual {err:.2e})")
+
+
+def _predict(hb, prev, older, a_new):
+    """Secant predictor in amplitude (or rescaling from the last point when only one exists)."""
+    a1, X1, w1, l1 = prev[:4]
+    if older is None:
+        amp, _ = _wmax(hb, X1)
+        return X1 * (a_new / amp), w1, l1
+    a0, X0, w0, l0 = older[:4]
+    t = (a_new - a1) / (a1 - a0)
+    return X1 + t * (X1 - X0), w1 + t * (w1 - w0), l1 + t * (l1 - l0)
 
 
 def lco_at_lambdas(model: ModalModel, yaw_deg: float, ca: float, lambdas, harmonics: int = 1,
                    progress=None) -> tuple[list[LCOPoint], object]:
-    """LCO amplitude at given lambda values (0 amplitude below the flutter boundary)."""
+    """LCO amplitude at given lambda values (0 amplitude at or below the flutter boundary).
+
+    The branch is continued in amplitude until it passes each lambda; the point is then
+    solved at fixed lambda from the interpolated neighbours.
+    """
     hb = _HB(model, float(yaw_deg), float(ca), int(harmonics))
     fl = flutter_boundary(model, yaw_deg, ca)
     lams = [float(x) for x in lambdas]
-    out: list[LCOPoint | None] = [None] * len(lams)
-    order = np.argsort(lams)
-    state = None
     n = model.n
-    for cnt, k in enumerate(order, 1):
+    out: list[LCOPoint | None] = [None] * len(lams)
+    br = None
+    for cnt, k in enumerate(np.argsort(lams), 1):
         L = lams[k]
         if not np.isfinite(fl.lambda_cr) or L <= fl.lambda_cr:
             out[k] = LCOPoint(L, 0.0, float("nan"), np.zeros(n, complex), np.zeros((2 * hb.H + 1, n)), 0.0, 0, True)
         else:
-            if state is None:
-                Xc, w, lam0, p, _ = _initial(hb, 1e-3)
-                state = _newton(hb, Xc, w, lam0, 1e-3, "amplitude", p)[:3] + (p,)
-            Xc, w, lam0, p = state
-            # amplitude continuation towards L, then a fixed-lambda solve
-            while lam0 < L:
-                amp, _ = _wmax(hb, Xc)
-                a_new = amp * 1.25 + 0.02
-                Xg = Xc * (a_new / amp)
-                Xn, wn, ln, err, it, ok = _newton(hb, Xg, w, lam0, a_new, "amplitude", p)
-                if not ok or ln > L * 1.5:
-                    break
-                Xc, w, lam0 = Xn, wn, ln
-            Xs, ws, _, err, it, ok = _newton(hb, Xc, w, L, None, "lambda", p)
-            out[k] = _point(hb, Xs, ws, L, err, it, ok)
-            state = (Xs, ws, L, p) if ok else state
+            br = br or _Branch(hb, 1e-3)
+            while br.failed is None and br.pts[-1][3] < L:
+                br.advance(br.pts[-1][0] + br.step)
+            if br.pts[-1][3] < L:
+                out[k] = _failed_point(hb, L, float("nan"), br.failed[1] if br.failed else np.nan)
+            else:
+                # bracket [j-1, j] with lambda_{j-1} < L <= lambda_j; interpolate the guess
+                lam_pts = np.array([p[3] for p in br.pts])
+                j = int(np.argmax(lam_pts >= L))
+                j = max(j, 1)
+                a0, X0, w0, l0 = br.pts[j - 1][:4]
+                a1, X1, w1, l1 = br.pts[j][:4]
+                t = (L - l0) / (l1 - l0) if l1 != l0 else 1.0
+                Xs, ws, _, err, it, ok = _newton(hb, X0 + t * (X1 - X0), w0 + t * (w1 - w0), L, None, "lambda",
+                                                 br.p, maxit=_Branch.MAXIT)
+                out[k] = _point(hb, Xs, ws, L, err, it, _valid(hb, Xs, L, ok)) if _valid(hb, Xs, L, ok) \
+                    else _failed_point(hb, L, float("nan"), err)
         if progress:
             progress(cnt, len(lams), out[k])
     return out, fl

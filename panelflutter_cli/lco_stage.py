@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import numpy as np
@@ -33,9 +32,13 @@ def _freq(model, case, progress):
     else:
         pts, fl = lco_curve(model, yaw, ca, lc.amplitude_grid, lc.harmonics, cb)
     bad = [p for p in pts if not p.converged]
-    if bad:
-        raise NumericalError(f"stage lco (lum-ntf): harmonic balance did not converge at lambda={bad[0].lam:.2f} "
-                             f"(residual {bad[0].residual:.2e})")
+    if len(bad) == len(pts):
+        raise NumericalError(f"stage lco (lum-ntf): harmonic balance did not converge at any point "
+                             f"(first residual {bad[0].residual:.2e})")
+    if bad and progress:
+        progress(f"warning: the harmonic-balance branch could not be continued to {len(bad)} of {len(pts)} points "
+                 f"(last residual {bad[0].residual:.2e}; an internal resonance of the LCO with a higher mode "
+                 f"ends the branch): those points are NaN and flagged converged=false")
     return pts, fl
 
 
@@ -55,19 +58,19 @@ def run_lco(model, case, progress=None) -> dict:
            "flutter_modes": [list(x) for x in fl.mn], "method": method}
     lams = None
     if method in ("lum-ntf", "both"):
-        t0 = time.perf_counter()
         pts, _ = _freq(model, case, progress)
         out["lum-ntf"] = {"lambda": np.array([p.lam for p in pts]),
                           "wmax_over_h": np.array([p.wmax_over_h for p in pts]),
                           "frequency_hz": np.array([p.frequency_hz for p in pts]),
                           "Q": np.array([p.Q for p in pts]), "residual": np.array([p.residual for p in pts]),
-                          "wall_s": time.perf_counter() - t0}
-        lams = out["lum-ntf"]["lambda"]
+                          "converged": np.array([p.converged for p in pts])}
+        lams = out["lum-ntf"]["lambda"][out["lum-ntf"]["converged"]]
     if method in ("time", "both"):
         if lams is None:
-            lams = np.asarray(case.lco.lam if case.lco.lam is not None else _freq(model, case, None)[0] and
-                              [p.lam for p in _freq(model, case, None)[0]], float)
-        t0 = time.perf_counter()
+            if case.lco.lam is not None:
+                lams = np.asarray(case.lco.lam, float)
+            else:
+                lams = np.array([p.lam for p in _freq(model, case, None)[0] if p.converged], float)
         rows = []
         for k, L in enumerate(lams):
             r = lco_time(model, float(L), yaw, ca, t_max=case.lco.t_end, tol=1e-4)
@@ -80,8 +83,7 @@ def run_lco(model, case, progress=None) -> dict:
                        "frequency_hz": np.array([r.frequency / (2 * np.pi) if r.amplitude > 0 else np.nan for r in rows]),
                        "Q": np.array([r.Q for r in rows]), "status": [r.status for r in rows],
                        "t_final": np.array([r.t_final for r in rows]),
-                       "peak_t": [r.peak_t for r in rows], "peak_amp": [r.peak_amp for r in rows],
-                       "wall_s": time.perf_counter() - t0}
+                       "peak_t": [r.peak_t for r in rows], "peak_amp": [r.peak_amp for r in rows]}
     return out
 
 
@@ -93,7 +95,7 @@ def save_lco(path: Path, key: str, res: dict, meta: dict) -> None:
             continue
         p = m.replace("-", "_")
         r = res[m]
-        for name in ("lambda", "wmax_over_h", "frequency_hz", "t_final", "residual"):
+        for name in ("lambda", "wmax_over_h", "frequency_hz", "t_final", "residual", "converged"):
             if name in r:
                 ds[f"{p}_{name}"] = np.asarray(r[name], float)
         ds[f"{p}_Q_real"], ds[f"{p}_Q_imag"] = np.real(r["Q"]), np.imag(r["Q"])
@@ -120,7 +122,9 @@ def load_lco(path: Path, key: str) -> dict | None:
         p = m.replace("-", "_")
         if f"{p}_lambda" not in ds:
             continue
-        r = {n: ds[f"{p}_{n}"] for n in ("lambda", "wmax_over_h", "frequency_hz") }
+        r = {n: ds[f"{p}_{n}"] for n in ("lambda", "wmax_over_h", "frequency_hz")}
+        if f"{p}_converged" in ds:
+            r["converged"] = ds[f"{p}_converged"].astype(bool)
         r["Q"] = ds[f"{p}_Q_real"] + 1j * ds[f"{p}_Q_imag"]
         if m == "time":
             r["status"] = res.get("time_status", [])

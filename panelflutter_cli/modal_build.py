@@ -44,7 +44,9 @@ def build_from_parts(plies: list[Ply], a: float, b: float, nx: int, ny: int, bou
     md = fmodes.solve_modes(KL, Mb, fb, fe.Kb.shape[0], mesh, n_solve)
     idx = fmodes.select_modes(md, count, tuple(mn_max) if mn_max is not None else None)
     if idx.size == 0:
-        raise ValueError("no mode satisfies modes.count / modes.mn_max")
+        from .errors import CaseError
+        raise CaseError(f"modes.mn_max: no computed mode has (m, n) <= {tuple(mn_max)} "
+                        f"(with modes.count = {count}); allowed: M, N >= 1 within the mesh resolution")
     Phi = md.Phi[:, idx]
     t2 = time.perf_counter()
     Pf = Phi[fb]

@@ -51,6 +51,8 @@ def fake_builder(monkeypatch):
     module = types.ModuleType("panelflutter_cli.modal_build")
     module.build_modal_model = build_modal_model
     monkeypatch.setitem(sys.modules, "panelflutter_cli.modal_build", module)
+    import panelflutter_cli
+    monkeypatch.setattr(panelflutter_cli, "modal_build", module, raising=False)
     return calls
 
 

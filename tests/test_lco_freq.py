@@ -67,8 +67,6 @@ def test_fixed_lambda_solve_reproduces_the_curve(xmodel, curves, H, k):
     np.testing.assert_allclose([g.frequency_hz for g in got], [p.frequency_hz for p in pts[:k]], rtol=1e-6)
 
 
-@pytest.mark.xfail(strict=True, reason="lco_at_lambdas H=3 at lambda(W/h=1.5) alone converges to a "
-                   "period-tripled HB solution (80 Hz, zero first harmonic) instead of the 240 Hz LCO")
 def test_fixed_lambda_solve_h3_large_amplitude(xmodel, curves):
     p = curves[3][0][-1]
     (g,), _ = lco_at_lambdas(xmodel, YAW, CA, [p.lam], harmonics=3)

@@ -12,7 +12,11 @@ from panelflutter_cli.pipeline import load_or_build_modal
 
 
 def _curve(r: dict) -> dict:
-    return {k: np.asarray(r[k], float).tolist() for k in ("lambda", "wmax_over_h", "frequency_hz")}
+    c = {k: [None if not np.isfinite(v) else float(v) for v in np.asarray(r[k], float)]
+         for k in ("lambda", "wmax_over_h", "frequency_hz")}
+    if "converged" in r:
+        c["converged"] = [bool(x) for x in r["converged"]]
+    return c
 
 
 @cli.command("lco")
@@ -34,11 +38,14 @@ def lco(run: Run) -> None:
              f"lambda_cr = {res['lambda_cr']:.2f}  (flutter {res['flutter_frequency_hz']:.2f} Hz, modes {res['flutter_modes']})",
              f"{'lambda':>10} {'W/h ' + main:>14} {'f [Hz]':>9}" + (f" {'W/h time':>10} {'f time':>9}" if "curve_time" in payload else "")]
     c = payload["curve"]
+    f = lambda v, spec: f"{v:{spec}}" if v is not None else f"{'nan':>{spec.split('.')[0]}}"
+    ct = payload.get("curve_time")
+    tmap = {} if ct is None else {l: i for i, l in enumerate(ct["lambda"])}
     for i in range(len(c["lambda"])):
-        row = f"{c['lambda'][i]:10.2f} {c['wmax_over_h'][i]:14.4f} {c['frequency_hz'][i]:9.2f}"
-        if "curve_time" in payload:
-            ct = payload["curve_time"]
-            row += f" {ct['wmax_over_h'][i]:10.4f} {ct['frequency_hz'][i]:9.2f}"
+        row = f"{f(c['lambda'][i], '10.2f')} {f(c['wmax_over_h'][i], '14.4f')} {f(c['frequency_hz'][i], '9.2f')}"
+        if ct is not None:
+            j = tmap.get(c["lambda"][i])
+            row += "" if j is None else f" {f(ct['wmax_over_h'][j], '10.4f')} {f(ct['frequency_hz'][j], '9.2f')}"
         lines.append(row)
     lines.append(f"artifact = {payload['artifact']} ({'cache hit' if cached else 'computed'}, {payload['wall_s']:.2f} s)")
     run.emit(payload, "\n".join(lines))

@@ -56,11 +56,13 @@ def simulate(run: Run, find_lambda_max: bool) -> None:
         summ = {"controller": ctl, "lambda": case.aero.lam, "suppressed": bool(res.suppressed),
                 "wmax_over_h_before": res.wmax_before, "wmax_over_h_after": res.wmax_after,
                 "peak_voltage": res.peak_voltage, "saturated_fraction": res.saturated_fraction,
-                "sim_wall_s": res.wall_s, "protocol": cs.protocol_text(case)}
+                "protocol": cs.protocol_text(case)}
         if path:
             cs.save_simulation(path, key, res, summ)
     payload = dict(summ, artifact=None if path is None else str(path), cached=cached,
                    wall_s=time.perf_counter() - t0)
+    if not cached:
+        payload["sim_wall_s"] = res.wall_s
     lines = [f"controller   {ctl}", f"lambda       {case.aero.lam:g}  (yaw {case.aero.yaw_deg:g} deg)",
              f"W/h before   {summ['wmax_over_h_before']:.4f}", f"W/h after    {summ['wmax_over_h_after']:.3e}",
              f"suppressed   {summ['suppressed']}", f"peak voltage {summ['peak_voltage']:.1f} V",

@@ -74,10 +74,14 @@ def solve_modes(K: np.ndarray, M: np.ndarray, free_b: np.ndarray, nb: int, mesh:
 
 
 def select_modes(modes: Modes, count: int | None, mn_max: tuple[int, int] | None) -> np.ndarray:
-    """Indices of the retained modes: those with m <= M, n <= N (if given), then the lowest ``count``."""
+    """Indices of the retained modes: the lowest mode of each label (m, n) with m <= M, n <= N
+    (if given), then the lowest ``count``."""
     idx = np.arange(modes.omega.size)
     if mn_max is not None:
         idx = idx[(modes.mn[:, 0] <= mn_max[0]) & (modes.mn[:, 1] <= mn_max[1])]
+        # one mode per label, the lowest: high shear/rotation modes can alias onto a low label
+        _, first = np.unique(modes.mn[idx], axis=0, return_index=True)
+        idx = idx[np.sort(first)]
     if count is not None:
         idx = idx[:count]
     return idx
