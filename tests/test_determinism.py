@@ -84,27 +84,7 @@ def test_write_h5_atomic_is_byte_stable_over_time(tmp_path):
     assert (tmp_path / "a.h5").read_bytes() == (tmp_path / "b.h5").read_bytes()
 
 
-VOLATILE_SIMULATION_KEYS = {"sim_wall_s"}  # stored today by control_stage/cli.simulate (docs/reliability.md)
-
-
 @pytest.mark.slow  # a closed-loop numba compile can take 10-40 s when its cache is cold
-def test_simulation_artifact_identical_except_its_wall_time(tmp_path):
-    d1, d2 = _two_runs(tmp_path, "simulate")
-    (p1,), (p2,) = sorted(d1.glob("simulation-*.h5")), sorted(d2.glob("simulation-*.h5"))
-    with h5py.File(p1, "r") as f1, h5py.File(p2, "r") as f2:
-        assert sorted(f1) == sorted(f2)
-        for k in f1:
-            np.testing.assert_array_equal(f1[k][()], f2[k][()], err_msg=k)
-        s1, s2 = json.loads(f1.attrs["summary"]), json.loads(f2.attrs["summary"])
-    assert set(s1) >= VOLATILE_SIMULATION_KEYS
-    assert {k: v for k, v in s1.items() if k not in VOLATILE_SIMULATION_KEYS} == \
-           {k: v for k, v in s2.items() if k not in VOLATILE_SIMULATION_KEYS}
-    assert _volatile_attrs(p1) == sorted(VOLATILE_SIMULATION_KEYS)
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the simulation summary stores sim_wall_s (a wall-clock time); "
-                                        "remove it from the artifact (docs/reliability.md)")
 def test_simulation_artifact_bitwise_identical(tmp_path):
     d1, d2 = _two_runs(tmp_path, "simulate")
     (p1,), (p2,) = sorted(d1.glob("simulation-*.h5")), sorted(d2.glob("simulation-*.h5"))
