@@ -170,10 +170,34 @@ class SimResult:
 
 
 @njit(cache=True)
+def _mv(A, x, out, add):
+    """``out = A @ x`` (``add``: ``out += A @ x``) without BLAS calls or temporaries."""
+    for r in range(A.shape[0]):
+        acc = 0.0
+        for s in range(A.shape[1]):
+            acc += A[r, s] * x[s]
+        out[r] = out[r] + acc if add else acc
+
+
+@njit(cache=True)
+def _absmax_mv(A, x):
+    """``max |A @ x|``."""
+    best = 0.0
+    for r in range(A.shape[0]):
+        acc = 0.0
+        for s in range(A.shape[1]):
+            acc += A[r, s] * x[s]
+        if abs(acc) > best:
+            best = abs(acc)
+    return best
+
+
+@njit(cache=True)
 def _run(x, xh, P, ns, dt, nsub, pl, ctrl, K, vmax, k_on, C, Qd, Rd, mode, F, Gu, Gy,
          Wh, rec, qlim, info, CtRi, CtRiC):
     n = pl[0].shape[0]
     m = K.shape[0]
+    N = x.shape[0]
     nr = (ns + rec - 1) // rec
     Tq = np.zeros((nr, n))
     Tu = np.zeros((nr, m))
@@ -181,12 +205,15 @@ def _run(x, xh, P, ns, dt, nsub, pl, ctrl, K, vmax, k_on, C, Qd, Rd, mode, F, Gu
     Tw = np.zeros(nr)
     om = pl[0]
     u = np.zeros(m)
+    y = np.zeros(C.shape[0])
+    q = np.zeros(n)
+    xn = np.zeros(N)
     peak = 0.0
     nsat = 0
     status = 0
     k = 0
     for k in range(ns):
-        y = C @ x
+        _mv(C, x, y, False)
         if ctrl == 3:
             if info:
                 xh, P, _ = ekf_update_info(xh, P, y, C, CtRi, CtRiC)
@@ -194,12 +221,10 @@ def _run(x, xh, P, ns, dt, nsub, pl, ctrl, K, vmax, k_on, C, Qd, Rd, mode, F, Gu
                 xh, P, _ = ekf_update(xh, P, y, C, Rd)
         u[:] = 0.0
         if ctrl > 0 and k >= k_on:
-            if ctrl == 1:
-                u = -(K @ x)
-            else:
-                u = -(K @ xh)
+            _mv(K, x if ctrl == 1 else xh, u, False)
             sat = False
             for j in range(m):
+                u[j] = -u[j]
                 if u[j] > vmax:
                     u[j] = vmax
                     sat = True
@@ -210,14 +235,18 @@ def _run(x, xh, P, ns, dt, nsub, pl, ctrl, K, vmax, k_on, C, Qd, Rd, mode, F, Gu
                     peak = abs(u[j])
             if sat:
                 nsat += 1
-        q = x[:n] / om
-        wk = np.max(np.abs(Wh @ q))
+        for j in range(n):
+            q[j] = x[j] / om[j]
+        wk = _absmax_mv(Wh, q)
         i = k // rec
         if k % rec == 0:
             Tq[i] = q
             Tu[i] = u
             if ctrl >= 2:
-                Te[i] = np.sqrt(np.sum((xh - x) ** 2))
+                e2 = 0.0
+                for j in range(N):
+                    e2 += (xh[j] - x[j]) ** 2
+                Te[i] = np.sqrt(e2)
             Tw[i] = wk
         elif wk > Tw[i]:
             Tw[i] = wk
@@ -225,13 +254,14 @@ def _run(x, xh, P, ns, dt, nsub, pl, ctrl, K, vmax, k_on, C, Qd, Rd, mode, F, Gu
         if ctrl == 3:
             xh, P = ekf_predict(xh, P, u, dt, nsub, Qd, pl, mode)
         elif ctrl == 2:
-            xh = F @ xh + Gu @ u + Gy @ y
+            _mv(F, xh, xn, False)
+            _mv(Gu, u, xn, True)
+            _mv(Gy, y, xn, True)
+            xh, xn = xn, xh
         bad = False
-        for j in range(x.shape[0]):
-            if not np.isfinite(x[j]):
+        for j in range(N):
+            if not np.isfinite(x[j]) or (j < n and abs(x[j] / om[j]) > qlim):
                 bad = True
-        if not bad and np.max(np.abs(x[:n] / om)) > qlim:
-            bad = True
         if bad:
             status = 1
             break

@@ -105,6 +105,10 @@ class Plant:
     g2 : tuple (gp, rp, rows, vp, vals)     blocks of ``M^-1 C2`` [1/(s^2 m)]
     i3, j3, k3 : ndarray of int64, shape (n3,)  cubic monomials (grouped order)
     g3 : tuple (gp, rp, rows, vp, vals)     blocks of ``M^-1 C3`` [1/(s^2 m^2)]
+    jq2, jg2 : Jacobian of the quadratic force as blocks acting on ``q[jq2]``:
+        ``vec(d f2/dq) = G2 q`` with rows ``r * n + s`` (same block format)
+    ja3, jb3, jg3 : Jacobian of the cubic force as blocks acting on ``q[ja3] q[jb3]``:
+        ``vec(d f3/dq) = G3 m2(q)`` (a dense, vectorisable product instead of scattered updates)
     """
 
     om: np.ndarray
@@ -118,11 +122,16 @@ class Plant:
     j3: np.ndarray
     k3: np.ndarray
     g3: tuple
+    jq2: np.ndarray
+    jg2: tuple
+    ja3: np.ndarray
+    jb3: np.ndarray
+    jg3: tuple
 
     def as_tuple(self) -> tuple:
         """Arrays in the order the compiled kernels take them."""
         return (self.om, self.MK, self.MC, self.MB, self.i2, self.j2, self.g2,
-                self.i3, self.j3, self.k3, self.g3)
+                self.i3, self.j3, self.k3, self.g3, self.jq2, self.jg2, self.ja3, self.jb3, self.jg3)
 
 
 def block_sparse(Cm: np.ndarray, drop_rtol: float):
@@ -171,18 +180,57 @@ def build_plant(model: ModalModel, ss: StateSpace, nonlinear: bool = True,
         i2 = j2 = i3 = j3 = k3 = e
         C2 = C3 = np.zeros((n, 0))
     c = np.ascontiguousarray
-    o2, g2 = block_sparse(Minv @ C2, drop_rtol)
-    o3, g3 = block_sparse(Minv @ C3, drop_rtol)
+    MC2, MC3 = Minv @ C2, Minv @ C3
+    o2, g2 = block_sparse(MC2, drop_rtol)
+    o3, g3 = block_sparse(MC3, drop_rtol)
+    G2, G3, (pa, pb) = jacobian_operators(MC2, i2, j2, MC3, i3, j3, k3)
+    oj2, jg2 = block_sparse(G2, drop_rtol)
+    oj3, jg3 = block_sparse(G3, drop_rtol)
     return Plant(om=c(ss.omega, dtype=float), MK=c(Minv @ ss.Kt), MC=c(Minv @ ss.Cd),
                  MB=c(Minv @ ss.Bv), i2=c(i2[o2]), j2=c(j2[o2]), g2=g2,
-                 i3=c(i3[o3]), j3=c(j3[o3]), k3=c(k3[o3]), g3=g3)
+                 i3=c(i3[o3]), j3=c(j3[o3]), k3=c(k3[o3]), g3=g3,
+                 jq2=c(oj2), jg2=jg2, ja3=c(pa[oj3]), jb3=c(pb[oj3]), jg3=jg3)
+
+
+def jacobian_operators(C2, i2, j2, C3, i3, j3, k3):
+    """Linear operators of the force Jacobians: ``vec(d f2/dq) = G2 q``, ``vec(d f3/dq) = G3 m2(q)``.
+
+    Parameters
+    ----------
+    C2 : ndarray, shape (n, n2) and i2, j2 its monomials; C3 : ndarray, shape (n, n3) and i3, j3, k3.
+
+    Returns
+    -------
+    G2 : ndarray, shape (n*n, n)
+    G3 : ndarray, shape (n*n, n(n+1)/2)
+        Rows ``r * n + s``; columns of G3 are the pairs ``(pa, pb)``, ``pa <= pb``.
+    (pa, pb) : ndarray of int64
+    """
+    n = C2.shape[0] if C2.size else C3.shape[0]
+    pa, pb = np.triu_indices(n)
+    pair = np.zeros((n, n), dtype=np.int64)
+    pair[pa, pb] = np.arange(pa.size)
+    pair[pb, pa] = np.arange(pa.size)
+    r = np.arange(n)[:, None]
+    G2 = np.zeros((n * n, n))
+    for s_, t_ in ((i2, j2), (j2, i2)):      # d(q_i q_j)/dq_i = q_j and vice versa
+        np.add.at(G2, (r * n + s_[None, :], np.broadcast_to(t_[None, :], C2.shape)), C2)
+    G3 = np.zeros((n * n, pa.size))
+    for s_, t_, u_ in ((i3, j3, k3), (j3, i3, k3), (k3, i3, j3)):
+        np.add.at(G3, (r * n + s_[None, :], np.broadcast_to(pair[t_, u_][None, :], C3.shape)), C3)
+    return G2, G3, (pa.astype(np.int64), pb.astype(np.int64))
 
 
 # ----------------------------------------------------------------------------- kernels
 
-@njit(cache=True, fastmath=True)
-def _blocks_matvec(g, mono, out, off):
-    """``out[off + r] -= sum_p C[r, p] mono[p]`` over the blocks ``g``."""
+# Reassociation and FMA contraction only (lets the dot products vectorise); NaN/inf semantics kept
+# so that the divergence guard of the closed loop still sees a blown-up state.
+_FAST = {"reassoc", "contract"}
+
+
+@njit(cache=True, fastmath=_FAST)
+def _blocks_matvec(g, mono, out, off, w_out=-1.0):
+    """``out[off + r] += w_out * sum_p C[r, p] mono[p]`` over the blocks ``g`` (default: -=)."""
     gp, rp, rows, vp, vals = g
     for b in range(gp.shape[0] - 1):
         p0, p1 = gp[b], gp[b + 1]
@@ -194,13 +242,13 @@ def _blocks_matvec(g, mono, out, off):
             acc = 0.0
             for p in range(w):
                 acc += blk[p] * mv[p]
-            out[off + rows[k]] -= acc
+            out[off + rows[k]] += w_out * acc
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FAST)
 def _rhs(xs, u, pl, out, q, m2, m3):
     """Scaled-state derivative into `out` (2n,), scratch `q` (n,), `m2` (n2,), `m3` (n3,)."""
-    om, MK, MC, MB, i2, j2, g2, i3, j3, k3, g3 = pl
+    om, MK, MC, MB, i2, j2, g2, i3, j3, k3, g3 = pl[:11]
     n = om.shape[0]
     m = MB.shape[1]
     for r in range(n):
@@ -257,39 +305,21 @@ def rk4_steps(xs, u, h, nsub, pl):
 
 
 @njit(cache=True)
-def _blocks_jac(g, ia, ja, ka, q, w, J):
-    """Add ``w d(sum_p C[:, p] mono_p)/dq`` of the blocks ``g`` into ``J`` (cubic if ka has entries)."""
-    gp, rp, rows, vp, vals = g
-    cubic = ka.shape[0] > 0
-    for b in range(gp.shape[0] - 1):
-        p0, p1 = gp[b], gp[b + 1]
-        wd = p1 - p0
-        for p in range(p0, p1):
-            a, c = ia[p], ja[p]
-            if cubic:
-                d = ka[p]
-                da, dc, dd = w * q[c] * q[d], w * q[a] * q[d], w * q[a] * q[c]
-            else:
-                d = 0
-                da, dc, dd = w * q[c], w * q[a], 0.0
-            for k in range(rp[b], rp[b + 1]):
-                v = vals[vp[b] + (k - rp[b]) * wd + (p - p0)]
-                r = rows[k]
-                J[r, a] += v * da
-                J[r, c] += v * dc
-                if cubic:
-                    J[r, d] += v * dd
-
-
-@njit(cache=True)
 def linearized_A(xs, pl, mode):
     """``A_bar`` (scaled, shape (2n, 2n)) at `xs`: mode 0 secant (paper), 1 Jacobian."""
-    om, MK, MC, MB, i2, j2, g2, i3, j3, k3, g3 = pl
+    om, MK, MC, MB, i2, j2, g2, i3, j3, k3, g3, jq2, jg2, ja3, jb3, jg3 = pl
     n = om.shape[0]
     q = xs[:n] / om
     J = MK.copy()
-    _blocks_jac(g2, i2, j2, np.zeros(0, np.int64), q, 0.5 if mode == 0 else 1.0, J)
-    _blocks_jac(g3, i3, j3, k3, q, 1.0 / 3.0 if mode == 0 else 1.0, J)
+    Jf = J.reshape(n * n)
+    mq = np.empty(jq2.shape[0])
+    for p in range(jq2.shape[0]):
+        mq[p] = q[jq2[p]]
+    _blocks_matvec(jg2, mq, Jf, 0, 0.5 if mode == 0 else 1.0)
+    m2 = np.empty(ja3.shape[0])
+    for p in range(ja3.shape[0]):
+        m2[p] = q[ja3[p]] * q[jb3[p]]
+    _blocks_matvec(jg3, m2, Jf, 0, 1.0 / 3.0 if mode == 0 else 1.0)
     A = np.zeros((2 * n, 2 * n))
     for r in range(n):
         A[r, n + r] = om[r]
@@ -313,22 +343,93 @@ def taylor4_transition(A, dt):
 
 
 @njit(cache=True)
+def _spd_solve(S, B):
+    """``S^-1 B`` for a small symmetric positive definite S (p, p) by Cholesky loops; B (p, k).
+
+    Falls back to `np.linalg.solve` when S is not numerically positive definite.
+    """
+    p = S.shape[0]
+    L = np.zeros((p, p))
+    for i in range(p):
+        for j in range(i + 1):
+            acc = S[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            if i == j:
+                if not acc > 0.0:
+                    return np.linalg.solve(S, B)
+                L[i, i] = np.sqrt(acc)
+            else:
+                L[i, j] = acc / L[j, j]
+    X = B.copy()
+    for c in range(X.shape[1]):
+        for i in range(p):                  # L z = b
+            acc = X[i, c]
+            for k in range(i):
+                acc -= L[i, k] * X[k, c]
+            X[i, c] = acc / L[i, i]
+        for i in range(p - 1, -1, -1):      # L^T x = z
+            acc = X[i, c]
+            for k in range(i + 1, p):
+                acc -= L[k, i] * X[k, c]
+            X[i, c] = acc / L[i, i]
+    return X
+
+
+@njit(cache=True)
 def ekf_update(xh, P, y, C, Rd):
     """Measurement update (Joseph form); returns ``(x, P, K)``, K shape (N, p).
 
     The Joseph form ``(I-KC) P (I-KC)^T + K R_d K^T`` is evaluated expanded as
     ``P - K (C P) - (C P)^T K^T + K S K^T`` with ``S = C P C^T + R_d``: the same expression
-    for any K (not only the optimal one), in O(N^2 p) instead of two N^3 products.
+    for any K (not only the optimal one), in O(N^2 p) instead of two N^3 products; the
+    N x p and p x p products are plain loops (p is small: one sensor per patch).
     """
-    CP = C @ P
-    S = CP @ C.T + Rd
+    N = P.shape[0]
+    p = C.shape[0]
+    CP = np.zeros((p, N))
+    for i in range(p):
+        for k in range(N):
+            c = C[i, k]
+            if c != 0.0:
+                for j in range(N):
+                    CP[i, j] += c * P[k, j]
+    S = Rd.copy()
+    for i in range(p):
+        for j in range(p):
+            acc = 0.0
+            for k in range(N):
+                acc += CP[i, k] * C[j, k]
+            S[i, j] += acc
     S = 0.5 * (S + S.T)
-    K = np.linalg.solve(S, CP).T
-    x = xh + K @ (y - C @ xh)
-    KCP = K @ CP
-    P = P - KCP - KCP.T + K @ S @ K.T
-    P = 0.5 * (P + P.T)
-    return x, P, K
+    K = _spd_solve(S, CP).T.copy()                # (N, p)
+    innov = y.copy()
+    for i in range(p):
+        for k in range(N):
+            innov[i] -= C[i, k] * xh[k]
+    x = xh.copy()
+    KS = np.zeros((N, p))
+    for r in range(N):
+        for i in range(p):
+            x[r] += K[r, i] * innov[i]
+            acc = 0.0
+            for j in range(p):
+                acc += K[r, j] * S[j, i]
+            KS[r, i] = acc
+    Kt = K.T.copy()                               # (p, N): contiguous inner loops below
+    Pn = P.copy()
+    for r in range(N):
+        for i in range(p):
+            a = K[r, i]
+            b = KS[r, i] - CP[i, r]
+            for c in range(N):
+                Pn[r, c] += b * Kt[i, c] - a * CP[i, c]
+    for r in range(N):
+        for c in range(r + 1, N):
+            v = 0.5 * (Pn[r, c] + Pn[c, r])
+            Pn[r, c] = v
+            Pn[c, r] = v
+    return x, Pn, K
 
 
 @njit(cache=True)

@@ -7,7 +7,7 @@ import pytest
 
 from panelflutter_cli.closedloop import design_gains, simulate
 from panelflutter_cli.config import load_case
-from panelflutter_cli.control_stage import OpenLoopLCO, find_lambda_max, io_plan
+from panelflutter_cli.control_stage import OpenLoopLCO, find_lambda_max, io_plan, run_simulation
 from panelflutter_cli.flutter import flutter_boundary
 from panelflutter_cli.lco_time import lco_time
 from panelflutter_cli.pipeline import load_or_build_modal
@@ -130,11 +130,30 @@ def test_voltages_never_exceed_v_max(ekf_runs):
     assert ekf_runs["sat"].saturated_fraction > 0.0       # the 5 V run does hit the limit
 
 
-@pytest.mark.slow
-def test_lambda_max_ordering_lqr_ekf_vs_lqg(setup):
+def test_lqr_ekf_beats_lqg_at_the_same_lambda(setup):
+    """Physical ordering on the quick model: at 700 both suppress, LQR/EKF deeper and with less voltage.
+
+    (The lambda_max ratio is not measurable on this 9-mode model: it is linearly stable again
+    near lambda = 790, so an expanding search "suppresses" a decayed response there.)"""
     model = setup["model"]
     ol = OpenLoopLCO(model, 0.0, 0.01)
-    lm = {c: find_lambda_max(model, quick_case(extra=[f"control.controller={c}", "simulation.search_tol=20"]),
-                             ol=ol)["lambda_max"] for c in ("lqg", "lqr-ekf")}
+    r = {c: run_simulation(model, quick_case(extra=[f"control.controller={c}"]), 700.0, ol=ol)
+         for c in ("lqg", "lqr-ekf")}
+    print({c: (v.wmax_before, v.wmax_after, v.peak_voltage) for c, v in r.items()})
+    assert r["lqg"].wmax_before > 0.3                      # a real LCO (observed 0.49)
+    assert r["lqg"].suppressed and r["lqr-ekf"].suppressed
+    assert r["lqr-ekf"].wmax_after < 0.5 * r["lqg"].wmax_after        # observed 2.2e-5 vs 1.7e-4
+    assert r["lqr-ekf"].peak_voltage < r["lqg"].peak_voltage          # observed 25 V vs 42 V
+
+
+@pytest.mark.slow
+def test_lambda_max_ratio_full_model(tmp_path):
+    """Paper case (10x10, 16 modes, LE/TE): LQR/EKF lambda_max >= 1.5 x LQG (measured 1053 / 597)."""
+    case = load_case(CONFIGS / "isotropic_piezo_le_te.yaml")
+    model, _, _ = load_or_build_modal(case, tmp_path)
+    ol = OpenLoopLCO(model, 0.0, 0.01)
+    lm = {c: find_lambda_max(model, load_case(CONFIGS / "isotropic_piezo_le_te.yaml",
+                                              [f"control.controller={c}"]), ol=ol)["lambda_max"]
+          for c in ("lqg", "lqr-ekf")}
     print(lm)
-    assert lm["lqr-ekf"] >= lm["lqg"]
+    assert lm["lqr-ekf"] >= 1.5 * lm["lqg"]
