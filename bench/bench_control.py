@@ -6,8 +6,9 @@ LQR/EKF loop suppresses the LCO), started from the converged open-loop LCO, cont
 0.02 s. Each controller is run ``reps`` times after a warm-up run (numba compile); the table
 gives the median and the spread of wall time, and the median CPU time of the process. Timings on a shared machine vary 2-3x run to run.
 
-Run: ``python bench/bench_control.py [t_sim] [reps] [--profile]``; ``--profile`` adds a
-cProfile of one LQR/EKF run (top entries by total time).
+Run: ``python bench/bench_control.py [t_sim] [reps] [sample_rate_hz] [--profile]``; ``--profile``
+adds a cProfile of one LQR/EKF run (top entries by total time); ``sample_rate_hz`` overrides
+``control.sample_rate_hz`` (default: the case's 20 kHz).
 """
 from __future__ import annotations
 
@@ -29,9 +30,10 @@ REPO = Path(__file__).resolve().parents[1]
 CONTROLLERS = ("none", "lqg", "lqr-ekf")
 
 
-def setup(lam: float):
+def setup(lam: float, rate_hz: float | None = None):
     """Model, case, converged LCO state and simulate() keyword arguments at `lam`."""
-    case = load_case(REPO / "configs" / "isotropic_piezo_le_te.yaml", [f"aero.lambda={lam}"])
+    extra = [] if rate_hz is None else [f"control.sample_rate_hz={rate_hz}"]
+    case = load_case(REPO / "configs" / "isotropic_piezo_le_te.yaml", [f"aero.lambda={lam}", *extra])
     model, _, _ = load_or_build_modal(case, cache_dir(None))
     x0 = OpenLoopLCO(model, case.aero.yaw_deg, case.aero.ca)(lam)
     return model, case, x0, sim_kwargs(model, case)
@@ -42,8 +44,9 @@ def run_one(model, case, x0, kw, controller: str, t_sim: float):
                     duration=t_sim, control_on=0.02, x0=x0, **kw)
 
 
-def main(t_sim: float = 0.3, reps: int = 3, lam: float = 900.0, profile: bool = False) -> dict:
-    model, case, x0, kw = setup(lam)
+def main(t_sim: float = 0.3, reps: int = 3, lam: float = 900.0, profile: bool = False,
+         rate_hz: float | None = None) -> dict:
+    model, case, x0, kw = setup(lam, rate_hz)
     rows = {}
     for ctl in CONTROLLERS:
         run_one(model, case, x0, kw, ctl, 0.01)  # warm-up: numba compile / cache load
@@ -75,4 +78,4 @@ def main(t_sim: float = 0.3, reps: int = 3, lam: float = 900.0, profile: bool = 
 if __name__ == "__main__":
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
     main(float(args[0]) if args else 0.3, int(args[1]) if len(args) > 1 else 3,
-         profile="--profile" in sys.argv)
+         profile="--profile" in sys.argv, rate_hz=float(args[2]) if len(args) > 2 else None)

@@ -78,7 +78,9 @@ def plot(res):
                 ax[1, j].plot(t, V[:, k], col, ls=ls, lw=0.6, label=f"{ctl} {res['patches'][k]}")
             ax[2, j].semilogy(t, np.maximum(r["est_error"], 1e-12), col, lw=0.8, label=ctl)
         ax[0, j].set_title(f"lambda = {lam:g}, yaw 0"); ax[0, j].set_ylabel("W_max/h"); ax[0, j].legend(fontsize=7)
-        ax[1, j].set_ylabel("V [V]"); ax[1, j].legend(fontsize=7)
+        ax[1, j].set_ylabel("V [V]")
+        if ax[1, j].get_legend_handles_labels()[0]:
+            ax[1, j].legend(fontsize=7)
         ax[2, j].set_ylabel("||x_hat - x|| (scaled)"); ax[2, j].set_xlabel("t [s]")
     fig.tight_layout()
     return common.save_png(fig, NAME)
