@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help install test test-all reproduce bench clean
+.PHONY: help install test test-all reproduce bench clean regression-update
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
@@ -28,6 +28,10 @@ test-all: install  ## every test, slow ones included
 reproduce: install  ## recompute the paper's figures (studies/run_all.py)
 	@if [ -f studies/run_all.py ]; then $(PY) studies/run_all.py; \
 	else echo "studies/run_all.py does not exist yet: nothing to reproduce"; fi
+
+regression-update: install  ## recompute tests/regression/*.json from the quick studies and show what changed
+	$(PY) -m tests.regression.regress update
+	@git --no-pager diff --stat -- tests/regression || true
 
 bench: install  ## benchmarks (bench/run_all.py); timings are informative, never pass/fail
 	@if [ -f bench/run_all.py ]; then $(PY) bench/run_all.py; \
