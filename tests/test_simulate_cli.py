@@ -54,6 +54,8 @@ def test_find_lambda_max_json(tmp_path):
              "--set", "simulation.search_tol=70"], tmp_path)
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout.strip().splitlines()[-1])
-    assert {"artifact", "controller", "lambda_max", "lambda_cr", "bracket", "monotone_ok", "protocol",
-            "wall_s"} <= set(out)
+    assert {"artifact", "controller", "lambda", "suppressed", "wmax_over_h_before", "wmax_over_h_after",
+            "peak_voltage", "wall_s", "lambda_max", "lambda_cr", "bracket", "monotone_ok", "protocol"} <= set(out)
     assert out["bracket"][0] <= out["lambda_max"] <= out["bracket"][1] or not out["monotone_ok"]
+    if out["monotone_ok"]:   # the row of the table at lambda_max is a suppressed run
+        assert out["lambda"] == out["lambda_max"] and out["suppressed"] is True

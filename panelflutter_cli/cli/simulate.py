@@ -31,7 +31,12 @@ def simulate(run: Run, find_lambda_max: bool) -> None:
             out = cs.find_lambda_max(model, case, run.progress)
             if path:
                 cs.save_lambda_max(path, key, out)
+        at = [h for h in out["history"] if h["lam"] == out["lambda_max"]]
+        at = at[-1] if at else {}
         payload = {"artifact": None if path is None else str(path), "cached": cached, "controller": ctl,
+                   "lambda": out["lambda_max"], "suppressed": bool(at.get("suppressed", False)),
+                   "wmax_over_h_before": at.get("wmax_before"), "wmax_over_h_after": at.get("wmax_after"),
+                   "peak_voltage": at.get("peak_voltage"),
                    "lambda_max": out["lambda_max"], "lambda_cr": out["lambda_cr"], "bracket": out["bracket"],
                    "monotone_ok": out["monotone_ok"], "message": out["message"], "protocol": out["protocol"],
                    "wall_s": time.perf_counter() - t0}
