@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-import common
+try:
+    from studies import common
+except ImportError:  # run as a script from studies/
+    import common
 from panelflutter_cli.flutter import flutter_boundary
 from panelflutter_cli.placement import optimal_configurations
 from panelflutter_cli.sweep import run_sweep, with_configurations

@@ -23,3 +23,5 @@ def test_every_study_has_a_record():
     from pathlib import Path
     studies = {p.stem for p in (Path(regress.ROOT) / "studies").glob("*.py")} - {"common", "run_all", "__init__"}
     assert studies <= set(regress.STUDIES), f"studies without a regression entry: {studies - set(regress.STUDIES)}"
+    missing = [n for n in regress.STUDIES if not regress.record_path(n).exists()]
+    assert not missing, f"no record for {missing}: run `make regression-update`"
