@@ -5,7 +5,7 @@ Protocol of `simulate`:
 * plant: the nonlinear modal equations, fixed-step RK4 in scaled coordinates with
   ``nsub`` substeps per control sample, ``nsub`` chosen so that
   ``(dt / nsub) * max|eig(A)| <= max_omega_dt`` (default 0.5);
-* controller: sampled at ``sample_rate_hz`` (default 20 kHz), zero-order hold, switched on
+* controller: sampled at ``sample_rate_hz`` (default 10 kHz, about 10 x the highest retained mode frequency of the 16-mode panel), zero-order hold, switched on
   at ``control_on`` (``u = 0`` before), ``u = clip(-K x, -v_max, v_max)``; ``x`` is the true
   state for ``"lqr"``, the estimate for ``"lqg"`` / ``"lqr-ekf"``;
 * estimators run from t = 0 (they converge on the open-loop LCO before switch-on):
@@ -311,7 +311,7 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
     x0 : array_like, shape (2n,) or (n,), optional
         Initial physical state ``[q, q']`` or ``q`` (then q' = 0); default ``q_1 = 0.01 h``.
     sample_rate_hz : float
-        Controller / estimator rate [Hz] (default 20 kHz).
+        Controller / estimator rate [Hz] (default 10 kHz, about 10 x the highest retained mode frequency of the 16-mode panel).
     linearization : {"secant", "jacobian"}
         EKF covariance linearisation.
     wmax_tol : float

@@ -304,7 +304,7 @@ class Control(_Model):
     r: PosReal = 1.0
     ekf_linearization: Literal["secant", "jacobian"] = "jacobian"
     design_lambda: NonNegReal | None = None
-    sample_rate_hz: PosReal = 20000.0
+    sample_rate_hz: PosReal = 10000.0
     actuators: tuple[str, ...] | None = None
     re_scale: PosReal = 1.0
 

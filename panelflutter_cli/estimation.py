@@ -34,7 +34,7 @@ from scipy.linalg import expm
 from .rom import ModalModel
 from .statespace import StateSpace
 
-DEFAULT_SAMPLE_RATE_HZ = 20_000.0
+DEFAULT_SAMPLE_RATE_HZ = 10_000.0
 LINEARIZATIONS = {"secant": 0, "jacobian": 1}
 
 
