@@ -15,7 +15,7 @@ import numpy as np
 
 from .artifacts import read_h5_verified, write_h5_atomic
 from .cache import artifact_key, artifact_path
-from .closedloop import lambda_max as _bisect, simulate as _simulate
+from .closedloop import simulate as _simulate
 from .config import section_digest
 from .errors import NumericalError
 from .flutter import flutter_boundary
@@ -110,46 +110,81 @@ def run_simulation(model, case, lam=None, progress=None, ol: OpenLoopLCO | None 
         raise NumericalError(f"stage simulate ({ctl} design at lambda={lam:.2f}): {exc}") from exc
 
 
-def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None) -> dict:
-    """Expanding search then bisection for lambda_max of the case's controller (see module protocol)."""
+def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, cache_dir=None) -> dict:
+    """Expanding search then bisection for lambda_max of the case's controller (see module protocol).
+
+    Starts at 1.1 lambda_cr (or ``simulation.search_lambda``), multiplies lambda by 1.3 until the
+    LCO is not suppressed, then bisects to ``simulation.search_tol``. Every evaluated lambda is
+    stored as its own artifact in ``cache_dir`` (kind ``lambda_max_point``), so an interrupted search
+    resumes from its finished points. The bracket ends are checked: suppressed at the low end, not at
+    the high end (``monotone_ok``); a lambda whose open-loop response decays (no LCO) counts as
+    suppressed and says so in its status.
+    """
     yaw, ca = case.aero.yaw_deg, case.aero.ca
     ol = ol or OpenLoopLCO(model, yaw, ca, progress=progress)
     fl = flutter_boundary(model, yaw, ca)
     kw = sim_kwargs(model, case)
     sim = case.simulation
     ctl = case.control.controller
+    history = []
 
-    def ok(lam):
+    def evaluate(lam) -> dict:
         try:
+            x0 = ol(lam)
+            if ol.amplitude(lam) == 0.0:
+                return dict(lam=lam, suppressed=True, wmax_before=0.0, wmax_after=0.0, peak_voltage=0.0,
+                            status="no open-loop LCO (decayed)")
             r = _simulate(model, lam, yaw, ca, controller=ctl, duration=sim.duration, control_on=sim.control_on,
-                          x0=ol(lam), **kw)
+                          x0=x0, **kw)
         except NumericalError as exc:
-            if progress:
-                progress(f"lambda={lam:.1f}: design failed ({exc})")
-            return False
-        if progress:
-            progress(f"lambda={lam:.1f}: {'suppressed' if r.suppressed else 'NOT suppressed'} "
-                     f"(W/h {r.wmax_before:.3f} -> {r.wmax_after:.2e}, peak {r.peak_voltage:.0f} V)")
-        return bool(r.suppressed)
+            return dict(lam=lam, suppressed=False, wmax_before=float("nan"), wmax_after=float("nan"),
+                        peak_voltage=0.0, status=f"design failed: {exc}")
+        return dict(lam=lam, suppressed=bool(r.suppressed), wmax_before=float(r.wmax_before),
+                    wmax_after=float(r.wmax_after), peak_voltage=float(r.peak_voltage), status=r.status)
 
+    def ok(lam) -> bool:
+        lam = float(lam)
+        key = sim_key(case, {"lambda_max_point": lam})
+        path = cached_path(cache_dir, False, "lambda_max_point", key) if cache_dir is not None else None
+        h = load_summary(path, key, "lambda_max_point") if path is not None else None
+        if h is None:
+            h = evaluate(lam)
+            if path is not None:
+                write_h5_atomic(path, {"lam": np.array([lam])}, {"summary": json.dumps(h, default=float)},
+                                key=key, kind="lambda_max_point")
+        history.append(h)
+        if progress:
+            verdict = "suppressed" if h["suppressed"] else "NOT suppressed"
+            progress(f"lambda={lam:.1f}: {verdict} ({h['status']}; W/h {h['wmax_before']:.3f} -> "
+                     f"{h['wmax_after']:.2e}, peak {h['peak_voltage']:.0f} V)")
+        return bool(h["suppressed"])
+
+    base = {"lambda_cr": fl.lambda_cr, "protocol": protocol_text(case)}
     if sim.search_lambda is not None:
         lo, hi = map(float, sim.search_lambda)
+        ok_lo, ok_hi = ok(lo), ok(hi)
+        if not ok_lo or ok_hi:
+            msg = (f"monotonicity violated at the bracket: suppressed({lo:g}) = {ok_lo}, "
+                   f"suppressed({hi:g}) = {ok_hi}")
+            return dict(base, lambda_max=hi if ok_hi else float("nan"), bracket=[lo, hi], monotone_ok=False,
+                        history=history, message=msg)
     else:
         lo = 1.1 * fl.lambda_cr
         if not ok(lo):
-            return {"lambda_max": float(fl.lambda_cr), "lambda_cr": fl.lambda_cr, "bracket": [fl.lambda_cr, lo],
-                    "monotone_ok": True, "history": [], "message": "not suppressed at 1.1 lambda_cr",
-                    "protocol": protocol_text(case)}
+            return dict(base, lambda_max=float(fl.lambda_cr), bracket=[fl.lambda_cr, lo], monotone_ok=True,
+                        history=history, message="not suppressed at 1.1 lambda_cr")
         hi = lo * 1.3
         while ok(hi):
             lo, hi = hi, hi * 1.3
             if hi > 2e4:
                 raise NumericalError("stage lambda_max: suppressed up to lambda = 2e4; no upper bracket")
-    res = _bisect(model, yaw, ca, lo, hi, controller=ctl, control_on=sim.control_on, duration=sim.duration,
-                  lam_tol=sim.search_tol, max_iter=30, x0_provider=ol, **kw)
-    return {"lambda_max": res.lambda_max, "lambda_cr": fl.lambda_cr, "bracket": list(res.bracket),
-            "monotone_ok": res.monotone_ok, "history": res.history, "message": res.message,
-            "protocol": protocol_text(case)}
+    steps = 0
+    while hi - lo > sim.search_tol and steps < 40:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+        steps += 1
+    return dict(base, lambda_max=lo, bracket=[lo, hi], monotone_ok=True, history=history,
+                message=f"expanding search + bisection: {steps} steps, bracket width {hi - lo:.4g}")
 
 
 def sim_key(case, extra: dict | None = None) -> str:

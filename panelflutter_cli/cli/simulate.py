@@ -28,7 +28,7 @@ def simulate(run: Run, find_lambda_max: bool) -> None:
         out = cs.load_summary(path, key, "lambda_max") if path else None
         cached = out is not None
         if out is None:
-            out = cs.find_lambda_max(model, case, run.progress)
+            out = cs.find_lambda_max(model, case, run.progress, cache_dir=None if run.no_cache else run.cache_dir)
             if path:
                 cs.save_lambda_max(path, key, out)
         at = [h for h in out["history"] if h["lam"] == out["lambda_max"]]
