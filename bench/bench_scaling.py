@@ -6,7 +6,6 @@ its peak resident memory (``getrusage(RUSAGE_CHILDREN)``). Run: ``python bench/b
 from __future__ import annotations
 
 import json
-import resource
 import subprocess
 import sys
 import time
@@ -17,16 +16,21 @@ from common import CONFIGS, ROOT
 FLUTTER = str(Path(sys.executable).with_name("flutter"))
 
 
+#: runs one command and prints its own children's peak RSS (a fresh parent per measurement)
+_PEAK = ("import resource, subprocess, sys; p = subprocess.run(sys.argv[1:], capture_output=True, text=True); "
+         "sys.stderr.write(p.stderr); print(p.returncode, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+
+
 def run(args) -> tuple[float, float]:
-    """Wall time [s] and peak RSS [MB] of one ``flutter`` invocation in a child process."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    """Wall time [s] and peak RSS [MB] of one ``flutter`` invocation in a fresh child process."""
     t0 = time.perf_counter()
-    p = subprocess.run([FLUTTER, *args, "--no-cache", "--json"], capture_output=True, text=True, cwd=ROOT)
+    p = subprocess.run([sys.executable, "-c", _PEAK, FLUTTER, *args, "--no-cache", "--json"],
+                       capture_output=True, text=True, cwd=ROOT)
     wall = time.perf_counter() - t0
-    if p.returncode != 0:
-        raise RuntimeError(f"{args}: exit {p.returncode}: {p.stderr[-400:]}")
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return wall, max(peak, before) / 1024.0
+    code, peak_kb = (int(x) for x in p.stdout.split()[-2:])
+    if code != 0:
+        raise RuntimeError(f"{args}: exit {code}: {p.stderr[-400:]}")
+    return wall, peak_kb / 1024.0
 
 
 def main(quick: bool = False) -> list[dict]:

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
+from threadpoolctl import threadpool_limits
 
 from .estimation import (DEFAULT_SAMPLE_RATE_HZ, LINEARIZATIONS, build_plant, discretize_filter,
                          ekf_predict, ekf_update, ekf_update_info, rk4_steps)
@@ -372,10 +373,12 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
     info = ss.C.shape[0] > N  # many sensors: information-form EKF update
     CtRi = c(np.linalg.solve(Rd, ss.C).T)
     CtRiC = c(0.5 * (CtRi @ ss.C + (CtRi @ ss.C).T))
-    Tq, Tu, Te, Tw, peak, nsat, st, kend, xend, _ = _run(
-        c(xs0), np.zeros(N), P0, ns, dt, nsub, pl.as_tuple(), ctrl, c(design.K), float(v_max),
-        k_on, c(ss.C), c(design.Qe * dt), c(Rd), LINEARIZATIONS[linearization],
-        c(F), c(Gu), c(Gy), c(model.w_modes / h), int(record_every), 100.0 * h, info, CtRi, CtRiC)
+    # the loop's small (2n x 2n) products lose to BLAS threading overhead: one BLAS thread here
+    with threadpool_limits(limits=1, user_api="blas"):
+        Tq, Tu, Te, Tw, peak, nsat, st, kend, xend, _ = _run(
+            c(xs0), np.zeros(N), P0, ns, dt, nsub, pl.as_tuple(), ctrl, c(design.K), float(v_max),
+            k_on, c(ss.C), c(design.Qe * dt), c(Rd), LINEARIZATIONS[linearization],
+            c(F), c(Gu), c(Gy), c(model.w_modes / h), int(record_every), 100.0 * h, info, CtRi, CtRiC)
     nr = (kend + record_every - 1) // record_every
     t = np.arange(nr) * record_every * dt
     Tq, Tu, Te, Tw = Tq[:nr], Tu[:nr], Te[:nr], Tw[:nr]
