@@ -35,7 +35,7 @@ sensors:                # paper: displacement sensors at (3a/4, b/2), (3a/4, 3b/
     - [0.28575, 0.22875]
     - [0.1905, 0.22875]
 simulation:
-  duration: 0.3
+  duration: 1.0         # s, horizon after the converged LCO
   control_on: 0.02
   wmax_tol: 1.0e-3
 placement:

@@ -31,6 +31,6 @@ control:
   ekf_linearization: secant   # the paper's A + Delta A_q(x_hat)
 sensors: {kind: charge}     # self-sensing: both patches sense and actuate
 simulation:
-  duration: 0.3         # s, horizon after the converged LCO
+  duration: 1.0         # s, horizon after the converged LCO (0.3 s cuts slow but real decays short)
   control_on: 0.02      # s
   wmax_tol: 1.0e-3      # suppressed when W_max/h < 1e-3 over the last 10 % of the horizon

@@ -3,7 +3,7 @@
 The ratio divides by lambda_cr of the same panel *without* piezoelectric layers (aluminium,
 0.05 in, same mesh and modes) at yaw 0, as the paper does (its lambda_cr = 512).
 Configurations come from :func:`panelflutter_cli.placement.optimal_configurations`; every patch
-of a configuration acts and senses (self-sensing). Full run: 10x10 mesh, 16 modes, horizon 0.3 s,
+of a configuration acts and senses (self-sensing). Full run: 10x10 mesh, 16 modes, horizon 1.0 s,
 bisection to ``simulation.search_tol`` = 50; quick run: 6x6 mesh, 4 modes, yaws 0 and 45.
 """
 from __future__ import annotations
@@ -29,7 +29,7 @@ def overrides(quick: bool) -> list[str]:
     if quick:
         return ov + common.mesh_overrides(True) + ["modes.count=4", "modes.mn_max=[2, 2]", "placement.n_elements=4",
                                                    "simulation.duration=0.2", "simulation.search_tol=100"]
-    return ov + ["simulation.duration=0.3", "simulation.search_tol=50"]
+    return ov + ["simulation.duration=1.0", "simulation.search_tol=50"]
 
 
 def main(quick: bool = False, jobs: int = 2) -> dict:

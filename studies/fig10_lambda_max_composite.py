@@ -3,7 +3,7 @@
 Actuator configurations from :func:`panelflutter_cli.placement.optimal_configurations` of
 ``composite_rect_piezo.yaml``; sensors at (3a/4, b/2), (3a/4, 3b/4), (a/2, 3b/4) (the case's).
 ``lambda_cr_open`` is the flutter boundary of ``composite_rect.yaml`` (no piezo) on the same mesh
-and modes. Full run: 10x10 mesh, 16 modes, horizon 0.3 s, ``search_tol`` 50; quick: 6x6, 4 modes, 2 yaws.
+and modes. Full run: 10x10 mesh, 16 modes, horizon 1.0 s, ``search_tol`` 50; quick: 6x6, 4 modes, 2 yaws.
 """
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ def overrides(quick: bool) -> list[str]:
     if quick:
         return ov + common.mesh_overrides(True) + ["modes.count=4", "placement.n_elements=4",
                                                    "simulation.duration=0.2", "simulation.search_tol=100"]
-    return ov + ["mesh.nx=10", "mesh.ny=10", "simulation.duration=0.3", "simulation.search_tol=50"]
+    return ov + ["mesh.nx=10", "mesh.ny=10", "simulation.duration=1.0", "simulation.search_tol=50"]
 
 
 def main(quick: bool = False, jobs: int = 2) -> dict:
