@@ -116,8 +116,9 @@ def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, c
     Starts at 1.1 lambda_cr (or ``simulation.search_lambda``), multiplies lambda by 1.3 until the
     LCO is not suppressed, then bisects to ``simulation.search_tol``. Every evaluated lambda is
     stored as its own artifact in ``cache_dir`` (kind ``lambda_max_point``), so an interrupted search
-    resumes from its finished points. The bracket ends are checked: suppressed at the low end, not at
-    the high end (``monotone_ok``); a lambda whose open-loop response decays (no LCO) counts as
+    resumes from its finished points. The bracket ends are checked (suppressed at the low end, not at
+    the high end) and two probes at 1.15 and 1.3 times the first failure must fail too, else
+    ``monotone_ok`` is False and the message names the lambdas suppressed again; a lambda whose open-loop response decays (no LCO) counts as
     suppressed and says so in its status.
     """
     yaw, ca = case.aero.yaw_deg, case.aero.ca
@@ -183,8 +184,13 @@ def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, c
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if ok(mid) else (lo, mid)
         steps += 1
-    return dict(base, lambda_max=lo, bracket=[lo, hi], monotone_ok=True, history=history,
-                message=f"expanding search + bisection: {steps} steps, bracket width {hi - lo:.4g}")
+    msg = f"expanding search + bisection: {steps} steps, bracket width {hi - lo:.4g}"
+    # the bisection assumes suppression is monotone in lambda: probe above the bracket
+    again = [lam for lam in (1.15 * hi, 1.3 * hi) if ok(lam)]
+    if again:
+        msg += (f"; NOT monotone: suppressed again at lambda = {', '.join(f'{x:.1f}' for x in again)} "
+                f"above the first failure at {hi:.1f}")
+    return dict(base, lambda_max=lo, bracket=[lo, hi], monotone_ok=not again, history=history, message=msg)
 
 
 def sim_key(case, extra: dict | None = None) -> str:
