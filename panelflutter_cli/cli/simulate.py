@@ -61,7 +61,8 @@ def simulate(run: Run, find_lambda_max: bool) -> None:
         summ = {"controller": ctl, "lambda": case.aero.lam, "suppressed": bool(res.suppressed),
                 "wmax_over_h_before": res.wmax_before, "wmax_over_h_after": res.wmax_after,
                 "peak_voltage": res.peak_voltage, "saturated_fraction": res.saturated_fraction,
-                "protocol": cs.protocol_text(case)}
+                "protocol": dict(cs.protocol_text(case), **{k: res.protocol.get(k) for k in
+                                 ("lqr_residual", "kalman_residual", "Q_kind", "rk4_substeps", "re_mode")})}
         if path:
             cs.save_simulation(path, key, res, summ)
     payload = dict(summ, artifact=None if path is None else str(path), cached=cached,
@@ -71,5 +72,7 @@ def simulate(run: Run, find_lambda_max: bool) -> None:
     lines = [f"controller   {ctl}", f"lambda       {case.aero.lam:g}  (yaw {case.aero.yaw_deg:g} deg)",
              f"W/h before   {summ['wmax_over_h_before']:.4f}", f"W/h after    {summ['wmax_over_h_after']:.3e}",
              f"suppressed   {summ['suppressed']}", f"peak voltage {summ['peak_voltage']:.1f} V",
+             f"Riccati      relative residual LQR {summ['protocol'].get('lqr_residual') or 0:.1e}, "
+             f"Kalman {summ['protocol'].get('kalman_residual') or 0:.1e}",
              f"artifact     {payload['artifact']} ({'cache hit' if cached else 'computed'}, {payload['wall_s']:.2f} s)"]
     run.emit(payload, "\n".join(lines))
