@@ -54,7 +54,11 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
            "lambda_cr_piezo": res.lambda_cr.tolist(), "ratio": ratio,
            "lambda_max": {k: v.tolist() for k, v in res.lambda_max.items()},
            "configurations": {k: v["patches"] for k, v in confs.items()}, "sweep_artifact": str(res.artifact),
+           "not_monotone": [{k: pt.get(k) for k in ("yaw_deg", "configuration", "lambda_max", "message")}
+                            for pt in res.points if pt.get("kind") == "lmax" and not pt.get("monotone_ok", True)],
            "quick": quick, "summary": summary}
+    summary.append(("lambda_max points suppressed again above the first failure",
+                    len(out["not_monotone"]), None))
     common.save_json(NAME + ("_quick" if quick else ""), out)
     return out
 
