@@ -286,7 +286,7 @@ class Lco(_Model):
     lam: Annotated[tuple[NonNegReal, ...], Field(min_length=1)] | None = Field(None, alias="lambda")
     amplitudes: Annotated[tuple[PosReal, ...], Field(min_length=1)] | None = None
     t_end: PosReal = 2.0
-    rtol: PosReal = 1e-8
+    rtol: PosReal = 1e-4
     harmonics: Annotated[int, Field(ge=1, le=9)] = 3
 
     @property
@@ -340,7 +340,7 @@ class Simulation(_Model):
 class Placement(_Model):
     """Actuator/sensor placement study."""
 
-    yaw_deg: tuple[Real, ...] = (0.0,)
+    yaw_deg: Annotated[tuple[Real, ...], Field(min_length=1)] = (0.0,)
     lam: PosReal = Field(800.0, alias="lambda")
     n_elements: Annotated[Int, Field(ge=1)] = 12
     re_mode: Literal["diag", "reg", "full"] = "diag"
@@ -350,7 +350,7 @@ class Placement(_Model):
 class Sweep(_Model):
     """Yaw-angle sweep and its parallel backend."""
 
-    yaw_deg: tuple[Real, ...] = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0)
+    yaw_deg: Annotated[tuple[Real, ...], Field(min_length=1)] = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0)
     backend: Literal["loky", "dask"] = "loky"
     scheduler: str | None = None
     configurations: dict[str, tuple[PatchSpec, ...]] | None = None

@@ -73,7 +73,7 @@ def run_lco(model, case, progress=None) -> dict:
                 lams = np.array([p.lam for p in _freq(model, case, None)[0] if p.converged], float)
         rows = []
         for k, L in enumerate(lams):
-            r = lco_time(model, float(L), yaw, ca, t_max=case.lco.t_end, tol=1e-4)
+            r = lco_time(model, float(L), yaw, ca, t_max=case.lco.t_end, tol=case.lco.rtol)
             if r.status in ("diverged", "not_converged"):
                 raise NumericalError(f"stage lco (time) at lambda={L:.2f}: {r.message}")
             rows.append(r)

@@ -280,6 +280,11 @@ def place_yaw(model, case, yaw_deg: float) -> YawPlacement:
 
 def place(model, case, yaws=None) -> list[YawPlacement]:
     """:func:`place_yaw` at each yaw (default ``case.placement.yaw_deg``)."""
+    n_cells = case.mesh.nx * case.mesh.ny
+    if not 1 <= case.placement.n_elements <= n_cells:
+        from .errors import CaseError
+        raise CaseError(f"placement.n_elements: {case.placement.n_elements} exceeds the {n_cells} cells of the mesh; "
+                        f"allowed 1..{n_cells}")
     check_re(model, case.placement.re_mode)
     yaws = case.placement.yaw_deg if yaws is None else yaws
     return [place_yaw(model, case, float(y)) for y in yaws]

@@ -210,3 +210,10 @@ def test_messages_carry_yaml_lines_except_for_overridden_keys(write_case):
     assert "panel.layers.0.thickness: Input should be greater than 0 (got 0) [line 6]" in msg
     assert "panel.layers.1.colour: unknown key; allowed: angle_deg, material, thickness, voltage_sign [line 9]" in msg
     assert "mesh.nx: Input should be greater than or equal to 2 (got 1)\n" in msg + "\n"  # from --set: no line
+
+
+@pytest.mark.parametrize("override, key", [("sweep.yaw_deg=[]", "sweep.yaw_deg"),
+                                           ("placement.yaw_deg=[]", "placement.yaw_deg")])
+def test_cross_section_and_empty_lists(override, key):
+    with pytest.raises(CaseError, match=key.replace(".", r"\.")):
+        load_case(CONFIGS / "isotropic_square_piezo.yaml", [override])

@@ -56,6 +56,19 @@ def test_find_lambda_max_json(tmp_path):
     out = json.loads(r.stdout.strip().splitlines()[-1])
     assert {"artifact", "controller", "lambda", "suppressed", "wmax_over_h_before", "wmax_over_h_after",
             "peak_voltage", "wall_s", "lambda_max", "lambda_cr", "bracket", "monotone_ok", "protocol"} <= set(out)
-    assert out["bracket"][0] <= out["lambda_max"] <= out["bracket"][1] or not out["monotone_ok"]
+    assert not out["monotone_ok"] or out["bracket"][0] <= out["lambda_max"] <= out["bracket"][1]
     if out["monotone_ok"]:   # the row of the table at lambda_max is a suppressed run
         assert out["lambda"] == out["lambda_max"] and out["suppressed"] is True
+
+
+def test_json_is_strict_without_nan(tmp_path):
+    """LQR has no Kalman filter: its residual is NaN internally and must print as null."""
+    r = run(["--json", "--set", "control.controller=lqr"], tmp_path)
+    assert r.exit_code == 0, r.output
+    line = r.stdout.strip().splitlines()[-1]
+
+    def refuse(c):
+        raise ValueError(f"non-JSON constant {c}")
+
+    out = json.loads(line, parse_constant=refuse)
+    assert out["protocol"]["kalman_residual"] is None

@@ -4,6 +4,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import math
 import logging
 import sys
 import traceback
@@ -43,13 +44,26 @@ class Run:
     def emit(self, payload: dict, text: str) -> None:
         """Print ``payload`` as JSON on stdout with ``--json``, else ``text`` on stdout."""
         if self.json:
-            click.echo(json.dumps(payload, default=_jsonable))
+            click.echo(json.dumps(_finite(payload), default=_jsonable, allow_nan=False))
         else:
             click.echo(text)
 
     def progress(self, message: str) -> None:
         """One plain progress line on stderr."""
         click.echo(message, err=True)
+
+
+def _finite(obj):
+    """Replace NaN and infinities by None (JSON has no such numbers), recursively."""
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    if hasattr(obj, "tolist") and not isinstance(obj, (str, bytes)):
+        return _finite(obj.tolist())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
 
 
 def _jsonable(obj):
