@@ -116,7 +116,9 @@ def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, c
     Starts at 1.1 lambda_cr (or ``simulation.search_lambda``), multiplies lambda by 1.3 until the
     LCO is not suppressed, then bisects to ``simulation.search_tol``. Every evaluated lambda is
     stored as its own artifact in ``cache_dir`` (kind ``lambda_max_point``), so an interrupted search
-    resumes from its finished points. The bracket ends are checked (suppressed at the low end, not at
+    resumes from its finished points. ``lambda_max`` is the conservative first failure;
+    ``lambda_suppressed_max`` the largest evaluated lambda that was suppressed (the two differ when
+    suppression is not monotone). The bracket ends are checked (suppressed at the low end, not at
     the high end) and two probes at 1.15 and 1.3 times the first failure must fail too, else
     ``monotone_ok`` is False and the message names the lambdas suppressed again; a lambda whose open-loop response decays (no LCO) counts as
     suppressed and says so in its status.
@@ -160,7 +162,7 @@ def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, c
                      f"{h['wmax_after']:.2e}, peak {h['peak_voltage']:.0f} V)")
         return bool(h["suppressed"])
 
-    base = {"lambda_cr": fl.lambda_cr, "protocol": protocol_text(case)}
+    base = {"lambda_cr": fl.lambda_cr, "protocol": protocol_text(case), "lambda_suppressed_max": float("nan")}
     if sim.search_lambda is not None:
         lo, hi = map(float, sim.search_lambda)
         ok_lo, ok_hi = ok(lo), ok(hi)
@@ -190,7 +192,8 @@ def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, c
     if again:
         msg += (f"; NOT monotone: suppressed again at lambda = {', '.join(f'{x:.1f}' for x in again)} "
                 f"above the first failure at {hi:.1f}")
-    return dict(base, lambda_max=lo, bracket=[lo, hi], monotone_ok=not again, history=history, message=msg)
+    return dict(base, lambda_max=lo, bracket=[lo, hi], monotone_ok=not again, history=history, message=msg,
+                lambda_suppressed_max=max(h["lam"] for h in history if h["suppressed"]))
 
 
 def sim_key(case, extra: dict | None = None) -> str:

@@ -199,7 +199,8 @@ def _compute_lmax(model, case_pt: Case) -> tuple[dict, dict]:
     hist = out.pop("history")
     ds = {"lam": np.array([h["lam"] for h in hist], float),
           "suppressed": np.array([bool(h["suppressed"]) for h in hist], bool)}
-    summ = {k: out[k] for k in ("lambda_max", "lambda_cr", "bracket", "monotone_ok", "message", "protocol")}
+    summ = {k: out.get(k) for k in ("lambda_max", "lambda_cr", "bracket", "monotone_ok", "message", "protocol",
+                                     "lambda_suppressed_max")}
     summ["n_simulations"] = len(hist)
     return summ, ds
 

@@ -54,11 +54,19 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
            "lambda_cr_piezo": res.lambda_cr.tolist(), "ratio": ratio,
            "lambda_max": {k: v.tolist() for k, v in res.lambda_max.items()},
            "configurations": {k: v["patches"] for k, v in confs.items()}, "sweep_artifact": str(res.artifact),
-           "not_monotone": [{k: pt.get(k) for k in ("yaw_deg", "configuration", "lambda_max", "message")}
+           "not_monotone": [{k: pt.get(k) for k in ("yaw_deg", "configuration", "lambda_max",
+                                                    "lambda_suppressed_max", "message")}
                             for pt in res.points if pt.get("kind") == "lmax" and not pt.get("monotone_ok", True)],
            "quick": quick, "summary": summary}
     summary.append(("lambda_max points suppressed again above the first failure",
                     len(out["not_monotone"]), None))
+    hi = {c: [float("nan")] * len(yaws) for c in res.lambda_max}
+    for pt in res.points:
+        if pt.get("kind") == "lmax" and pt.get("lambda_suppressed_max") is not None:
+            hi[pt["configuration"]][yaws.index(pt["yaw_deg"])] = pt["lambda_suppressed_max"] / lcr_plain
+    out["ratio_highest_suppressed"] = hi
+    summary.append(("grouped min over yaw of the highest suppressed lambda / lambda_cr",
+                    float(np.nanmin(hi["grouped"])) if "grouped" in hi else None, PAPER["grouped_min"]))
     common.save_json(NAME + ("_quick" if quick else ""), out)
     return out
 

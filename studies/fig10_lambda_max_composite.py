@@ -49,7 +49,8 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     out = {"yaw_deg": yaws, "lambda_max": lmax, "lambda_cr_open": lcr_open,
            "lambda_cr_piezo": res.lambda_cr.tolist(),
            "configurations": {k: v["patches"] for k, v in confs.items()}, "sweep_artifact": str(res.artifact),
-           "not_monotone": [{k: pt.get(k) for k in ("yaw_deg", "configuration", "lambda_max", "message")}
+           "not_monotone": [{k: pt.get(k) for k in ("yaw_deg", "configuration", "lambda_max",
+                                                    "lambda_suppressed_max", "message")}
                             for pt in res.points if pt.get("kind") == "lmax" and not pt.get("monotone_ok", True)],
            "quick": quick, "summary": summary}
     summary.append(("lambda_max points suppressed again above the first failure",

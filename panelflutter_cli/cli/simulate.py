@@ -37,7 +37,8 @@ def simulate(run: Run, find_lambda_max: bool) -> None:
                    "lambda": out["lambda_max"], "suppressed": bool(at.get("suppressed", False)),
                    "wmax_over_h_before": at.get("wmax_before"), "wmax_over_h_after": at.get("wmax_after"),
                    "peak_voltage": at.get("peak_voltage"),
-                   "lambda_max": out["lambda_max"], "lambda_cr": out["lambda_cr"], "bracket": out["bracket"],
+                   "lambda_max": out["lambda_max"], "lambda_suppressed_max": out.get("lambda_suppressed_max"),
+                   "lambda_cr": out["lambda_cr"], "bracket": out["bracket"],
                    "monotone_ok": out["monotone_ok"], "message": out["message"], "protocol": out["protocol"],
                    "wall_s": time.perf_counter() - t0}
         lines = [f"controller {ctl}, yaw {case.aero.yaw_deg:g} deg",
@@ -45,7 +46,9 @@ def simulate(run: Run, find_lambda_max: bool) -> None:
         for h in out["history"]:
             lines.append(f"{h['lam']:10.1f} {str(bool(h['suppressed'])):>11} {h['wmax_before']:11.4f} "
                          f"{h['wmax_after']:10.2e} {h['peak_voltage']:8.1f}")
-        lines += [f"lambda_cr  = {out['lambda_cr']:.1f}", f"lambda_max = {out['lambda_max']:.1f}  bracket {out['bracket']}"
+        lines += [f"lambda_cr  = {out['lambda_cr']:.1f}",
+                  f"highest suppressed lambda evaluated = {out.get('lambda_suppressed_max', float('nan')):.1f}",
+                  f"lambda_max = {out['lambda_max']:.1f}  bracket {out['bracket']}"
                   f"  ({out['message']})", f"protocol: {out['protocol']}"]
         run.emit(payload, "\n".join(lines))
         return
