@@ -1,7 +1,8 @@
 """Fig. 3: modal convergence, lambda at W_max/h = 1 against the number of modes (yaw 0 and 45 deg).
 
-SS isotropic square, 12x12 mesh, c_a = 0.01; mode sets (1,1)..(m,m) for m = 2..6 at both yaw
-angles plus the six x-modes (1,1)..(6,1) at yaw 0. Harmonic balance with the case's harmonics.
+SS isotropic square, 12x12 mesh, c_a = 0.01; two families of mode sets at both yaw angles: the
+square sets (1,1)..(m,m) for m = 2..6 and the lowest N modes (N = 6, 9, 16, 25, 36; a degenerate
+(m,n)/(n,m) pair may be split at the cut), plus the six x-modes (1,1)..(6,1) at yaw 0. Harmonic balance with the case's harmonics.
 Where the branch ends before W_max/h = 1 (``converged`` False) ``lambda_at_1`` is nan and
 ``wmax_reached`` is the largest amplitude of the converged part of the branch.
 """
@@ -29,10 +30,13 @@ def mode_sets(quick: bool):
     return square, xonly
 
 
-def lambda_at(name: str, mn_max, yaw: float, overrides, harmonics=None) -> dict:
-    """lambda_cr and lambda at W_max/h = TARGET for one mode set."""
-    ov = overrides + [f"modes.mn_max=[{mn_max[0]},{mn_max[1]}]", f"modes.count={mn_max[0] * mn_max[1]}",
-                      f"aero.yaw_deg={yaw}"]
+def lambda_at(name: str, mn_max, yaw: float, overrides, harmonics=None, count=None) -> dict:
+    """lambda_cr and lambda at W_max/h = TARGET for one mode set (``mn_max``, or the lowest ``count``)."""
+    if count is not None:
+        ov = overrides + ["modes.mn_max=null", f"modes.count={count}", f"aero.yaw_deg={yaw}"]
+    else:
+        ov = overrides + [f"modes.mn_max=[{mn_max[0]},{mn_max[1]}]", f"modes.count={mn_max[0] * mn_max[1]}",
+                          f"aero.yaw_deg={yaw}"]
     c = common.case(name, ov)
     model = common.model_of(c)
     H = c.lco.harmonics if harmonics is None else harmonics
@@ -55,6 +59,10 @@ def main(quick: bool = False) -> dict:
     for yaw in (0, 45):
         rows = [lambda_at("isotropic_square", s, yaw, mesh) for s in square]
         res[f"yaw_{yaw}"] = {k: [r[k] for r in rows] for k in rows[0]}
+    counts = [4, 9] if quick else [6, 9, 16, 25, 36]
+    for yaw in (0, 45):
+        rows = [lambda_at("isotropic_square", None, yaw, mesh, count=n) for n in counts]
+        res[f"yaw_{yaw}_lowest"] = {k: [r[k] for r in rows] for k in rows[0]}
     xs = [lambda_at("isotropic_square", s, 0, mesh) for s in xonly]
     res["yaw_0_xmodes"] = {k: [r[k] for r in xs] for k in xs[0]}
     summary = []
@@ -70,6 +78,14 @@ def main(quick: bool = False) -> dict:
         if 25 in n and 36 in n:
             d["rel_change_25_to_36"] = abs(lam[n.index(36)] - lam[n.index(25)]) / lam[n.index(25)]
             summary.append((f"yaw {yaw}: rel. change 25 -> 36 modes", d["rel_change_25_to_36"], None))
+        d = res[f"yaw_{yaw}_lowest"]
+        n, lam = d["n_modes"], d["lambda_at_1"]
+        for i in range(len(n)):
+            summary.append((f"yaw {yaw}: lambda(W/h=1), lowest {n[i]} modes", lam[i], None))
+        if 16 in n and 25 in n:
+            rel = abs(lam[n.index(25)] - lam[n.index(16)]) / lam[n.index(16)]
+            d["rel_change_16_to_25"] = rel
+            summary.append((f"yaw {yaw}: rel. change lowest 16 -> 25 modes", rel, 0.01))
     x = res["yaw_0_xmodes"]
     summary.append((f"yaw 0: lambda(W/h=1), {x['n_modes'][0]} x-modes", x["lambda_at_1"][0], None))
     res["summary"] = summary
@@ -85,6 +101,8 @@ def plot(res: dict) -> None:
     for ax, yaw in zip(axes, (0, 45)):
         d = res[f"yaw_{yaw}"]
         ax.plot(d["n_modes"], d["lambda_at_1"], "o-", label="(1,1)..(m,m)")
+        lo = res[f"yaw_{yaw}_lowest"]
+        ax.plot(lo["n_modes"], lo["lambda_at_1"], "^--", label="lowest N modes")
         if yaw == 0:
             x = res["yaw_0_xmodes"]
             ax.plot(x["n_modes"], x["lambda_at_1"], "s", label=f"{x['n_modes'][0]} x-modes")
