@@ -18,11 +18,12 @@ aero:
   ca: 0.01              # paper
 damping: {modal_zeta: 0.01}   # paper: 1 % modal damping for all modes
 piezo:
-  # Two self-sensing patches of 12 cells (2 x 6) laid out from paper Fig. 6a (yaw 0):
+  # Two self-sensing patches of 12 cells (2 x 6): the yaw-0 optimum of `flutter place
+  # configs/isotropic_square_piezo.yaml` (NFCG rectangle i 1-2, j 2-7; NKFEG i 8-9, j 2-7), as paper Fig. 6a:
   # LE = leading edge (optimal actuator), TE = trailing edge (optimal sensor).
   # Cells are numbered i + nx*j, i along x from the leading edge.
   patches:
-    - {name: LE, cells: [20, 21, 30, 31, 40, 41, 50, 51, 60, 61, 70, 71]}
+    - {name: LE, cells: [21, 22, 31, 32, 41, 42, 51, 52, 61, 62, 71, 72]}
     - {name: TE, cells: [28, 29, 38, 39, 48, 49, 58, 59, 68, 69, 78, 79]}
   v_max: 152.0          # V, paper (E_max 600 kV/m x 0.254 mm = 152.4 V)
 control:
