@@ -51,6 +51,17 @@ def lambda_at(name: str, mn_max, yaw: float, overrides, harmonics=None, count=No
             "converged": good, "harmonics": H, "wall_s": time.perf_counter() - t0}
 
 
+def _convergence_rows(summary: list, d: dict, where: str, family: str, paper_tol) -> None:
+    """Summary rows of one mode family: lambda(W/h=1) per set and the relative changes 16->25, 25->36."""
+    n, lam = d["n_modes"], d["lambda_at_1"]
+    for i in range(len(n)):
+        summary.append((f"{where}: lambda(W/h=1), {family}{n[i]} modes", lam[i], None))
+    for a, b, tol in ((16, 25, paper_tol), (25, 36, None)):
+        if a in n and b in n:
+            d[f"rel_change_{a}_to_{b}"] = rel = abs(lam[n.index(b)] - lam[n.index(a)]) / lam[n.index(a)]
+            summary.append((f"{where}: rel. change {family}{a} -> {b} modes", rel, tol))
+
+
 def main(quick: bool = False) -> dict:
     """Compute the convergence table; writes ``studies/out/fig03_modal_convergence.json``."""
     square, xonly = mode_sets(quick)
@@ -67,25 +78,8 @@ def main(quick: bool = False) -> dict:
     res["yaw_0_xmodes"] = {k: [r[k] for r in xs] for k in xs[0]}
     summary = []
     for yaw in (0, 45):
-        d = res[f"yaw_{yaw}"]
-        n, lam = d["n_modes"], d["lambda_at_1"]
-        for i in range(len(n)):
-            summary.append((f"yaw {yaw}: lambda(W/h=1), {n[i]} modes", lam[i], None))
-        if 16 in n and 25 in n:
-            rel = abs(lam[n.index(25)] - lam[n.index(16)]) / lam[n.index(16)]
-            d["rel_change_16_to_25"] = rel
-            summary.append((f"yaw {yaw}: rel. change 16 -> 25 modes", rel, None))
-        if 25 in n and 36 in n:
-            d["rel_change_25_to_36"] = abs(lam[n.index(36)] - lam[n.index(25)]) / lam[n.index(25)]
-            summary.append((f"yaw {yaw}: rel. change 25 -> 36 modes", d["rel_change_25_to_36"], None))
-        d = res[f"yaw_{yaw}_lowest"]
-        n, lam = d["n_modes"], d["lambda_at_1"]
-        for i in range(len(n)):
-            summary.append((f"yaw {yaw}: lambda(W/h=1), lowest {n[i]} modes", lam[i], None))
-        if 16 in n and 25 in n:
-            rel = abs(lam[n.index(25)] - lam[n.index(16)]) / lam[n.index(16)]
-            d["rel_change_16_to_25"] = rel
-            summary.append((f"yaw {yaw}: rel. change lowest 16 -> 25 modes", rel, 0.01))
+        _convergence_rows(summary, res[f"yaw_{yaw}"], f"yaw {yaw}", "", None)
+        _convergence_rows(summary, res[f"yaw_{yaw}_lowest"], f"yaw {yaw}", "lowest ", 0.01)
     x = res["yaw_0_xmodes"]
     summary.append((f"yaw 0: lambda(W/h=1), {x['n_modes'][0]} x-modes", x["lambda_at_1"][0], None))
     res["summary"] = summary
