@@ -116,7 +116,8 @@ def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, c
     Starts at 1.1 lambda_cr (or ``simulation.search_lambda``), multiplies lambda by 1.3 until the
     LCO is not suppressed, then bisects to ``simulation.search_tol``. Every evaluated lambda is
     stored as its own artifact in ``cache_dir`` (kind ``lambda_max_point``), so an interrupted search
-    resumes from its finished points. ``lambda_max`` is the conservative first failure;
+    resumes from its finished points. ``lambda_max`` is the lower end of the first failing bracket
+    (failure windows narrower than the x1.3 search grid can be missed);
     ``lambda_suppressed_max`` the largest evaluated lambda that was suppressed (the two differ when
     suppression is not monotone). The bracket ends are checked (suppressed at the low end, not at
     the high end) and two probes at 1.15 and 1.3 times the first failure must fail too, else
