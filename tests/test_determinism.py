@@ -18,16 +18,9 @@ import yaml
 
 from panelflutter_cli.artifacts import load_meta, write_h5_atomic
 
-TINY = {
-    "panel": {"a": 0.305, "b": 0.305, "boundary": "simply-supported",
-              "layers": [{"material": "pzt5a", "thickness": 2.54e-4}, {"material": "aluminum", "thickness": 1.27e-3},
-                         {"material": "pzt5a", "thickness": 2.54e-4}]},
-    "mesh": {"nx": 4, "ny": 4}, "modes": {"count": 3, "mn_max": [3, 1]},
-    "aero": {"yaw_deg": 0.0, "lambda": 500.0, "ca": 0.01}, "damping": {"modal_zeta": 0.01},
-    "piezo": {"patches": [{"name": "le", "cells": [0, 4, 8, 12]}, {"name": "te", "cells": [3, 7, 11, 15]}]},
-    "lco": {"method": "both", "amplitudes": [0.2, 0.4], "t_end": 2.0},
-    "control": {"controller": "lqr", "r": 1.0}, "simulation": {"duration": 0.05, "control_on": 0.01},
-}
+from conftest import TINY_CASE  # noqa: E402
+
+TINY = dict(TINY_CASE, lco={"method": "both", "amplitudes": [0.2, 0.4], "t_end": 2.0})
 FLUTTER = str(Path(sys.executable).with_name("flutter"))
 
 

@@ -19,16 +19,9 @@ from panelflutter_cli import config
 from panelflutter_cli.cli.main import cli
 from panelflutter_cli.errors import CaseError, NumericalError
 
-TINY = {
-    "panel": {"a": 0.305, "b": 0.305, "boundary": "simply-supported",
-              "layers": [{"material": "pzt5a", "thickness": 2.54e-4}, {"material": "aluminum", "thickness": 1.27e-3},
-                         {"material": "pzt5a", "thickness": 2.54e-4}]},
-    "mesh": {"nx": 4, "ny": 4}, "modes": {"count": 3, "mn_max": [3, 1]},
-    "aero": {"yaw_deg": 0.0, "lambda": 500.0, "ca": 0.01}, "damping": {"modal_zeta": 0.01},
-    "piezo": {"patches": [{"name": "le", "cells": [0, 4, 8, 12]}, {"name": "te", "cells": [3, 7, 11, 15]}]},
-    "lco": {"method": "lum-ntf", "amplitudes": [0.2, 0.4]},
-    "control": {"controller": "lqr", "r": 1.0}, "simulation": {"duration": 0.05, "control_on": 0.01},
-}
+from conftest import TINY_CASE  # noqa: E402
+
+TINY = TINY_CASE
 COMMANDS = sorted(cli.commands)
 
 
