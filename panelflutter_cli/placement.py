@@ -11,6 +11,21 @@ Conventions
   feedback weigh alike in the norms).
 * ``NFCG_i = ||row i of K_s||_2`` [V s/m], ``NKFEG_i = ||column i of K_e,s||_2`` [m/(s C)].
 
+Ties (:data:`TIE_RTOL`). On a mirror-symmetric panel (the isotropic square at yaw 0 and 90 deg
+about its centre line, at 45 deg about its diagonal) mirror-image cells and rectangles have equal
+scores in exact arithmetic, but computed scores differ by round-off, so a plain argmax picks one or
+the other depending on the machine. Scores that agree within ``TIE_RTOL`` relative are therefore
+ties, broken by a fixed rule:
+
+* cells (:func:`best_cells`): repeatedly, among the remaining cells whose value lies within
+  ``TIE_RTOL * max|values|`` of the largest remaining value, the **lowest cell index** is taken;
+* rectangles (:func:`best_rectangle`): among all rectangles whose summed value lies within
+  ``TIE_RTOL * |best|`` of the best sum, the **lowest corner** is taken: lowest ``j0``, then lowest
+  ``i0``, then the narrowest (lowest ``w``).
+
+:func:`group` works on the chosen rectangles (sets of integer cells) and compares ratios of cell
+counts with ``cover``; it has no scores and no ties of its own, so equal rectangles give equal groups.
+
 Grouping over a yaw range (:func:`group`), deterministic:
 
 1. The yaws are visited range ends first, then by repeated bisection of the range
@@ -39,6 +54,22 @@ from .lqr import measurement_noise
 #: Largest accepted condition number of R_e before the Kalman design is refused.
 RE_COND_MAX = 1e12
 
+#: Relative tolerance below which two scores of one map are a tie (cells: relative to the map's
+#: largest value; rectangles: relative to the best rectangle sum). Chosen from a measurement on the
+#: paper cases (isotropic square and composite rectangle, 10 x 10 and the 6 x 6 quick mesh, yaw
+#: 0..90 deg): under modal matrices perturbed by 1e-13 relative and 1 or 2 BLAS threads, scores move
+#: by at most 1.1e-11 and mirror-image cells differ by at most 1.1e-12, while the smallest gap
+#: between two genuinely different scores (any two cells or rectangles of one map) is 1.9e-7. The
+#: tolerance sits ~90x above the former and ~190x below the latter.
+TIE_RTOL = 1e-9
+
+
+def _check_rtol(rtol: float) -> float:
+    rtol = float(rtol)
+    if not 0.0 <= rtol < 1.0:
+        raise ValueError(f"`rtol` must lie in [0, 1), got {rtol}.")
+    return rtol
+
 
 @dataclass(frozen=True)
 class YawPlacement:
@@ -50,9 +81,11 @@ class YawPlacement:
     nfcg, nkfeg : ndarray, shape (n_patch,)
         Actuator / sensor gain norms (scaled design coordinates, see module docstring).
     actuator_cells, sensor_cells : tuple of int
-        The ``n`` best cells by NFCG / NKFEG, best first.
+        The ``n`` best cells by NFCG / NKFEG, best first (ties within :data:`TIE_RTOL`: lowest
+        cell index first).
     actuator_rect, sensor_rect : tuple of int
-        Best rectangle of ``n`` cells by NFCG / NKFEG, sorted.
+        Best rectangle of ``n`` cells by NFCG / NKFEG, sorted (ties within :data:`TIE_RTOL`:
+        lowest corner ``(j0, i0)``, then lowest width).
     lqr_residual, kalman_residual : float
     """
 
@@ -125,13 +158,45 @@ def gain_norms(model, lam: float, yaw_deg: float, ca: float, r: float = 1.0,
     return np.linalg.norm(d.K, axis=1), np.linalg.norm(d.Ke, axis=0)
 
 
-def best_cells(values, n: int) -> tuple[int, ...]:
-    """Indices of the ``n`` largest values, largest first (ties: lower index first)."""
+def _finite_map(values, size=None) -> np.ndarray:
     v = np.asarray(values, float).ravel()
+    if size is not None and v.size != size:
+        raise ValueError(f"`values` must have {size} entries (nx * ny), got {v.size}.")
+    if not np.all(np.isfinite(v)):
+        raise ValueError("`values` must be finite.")
+    return v
+
+
+def best_cells(values, n: int, rtol: float = TIE_RTOL) -> tuple[int, ...]:
+    """Indices of the ``n`` largest values, largest first; ties go to the lowest index.
+
+    Parameters
+    ----------
+    values : array_like, shape (n_cells,)
+        Cell map (cell ``i + nx j``).
+    n : int
+        Number of cells, ``1 <= n <= n_cells``.
+    rtol : float
+        Tie tolerance relative to ``max|values|`` (default :data:`TIE_RTOL`).
+
+    Returns
+    -------
+    tuple of int
+        At each step, among the remaining cells within ``rtol * max|values|`` of the largest
+        remaining value, the lowest index (module docstring).
+    """
+    v = _finite_map(values)
     if not 1 <= n <= v.size:
         raise ValueError(f"`n` must lie in [1, {v.size}], got {n}.")
-    order = np.lexsort((np.arange(v.size), -v))
-    return tuple(int(c) for c in order[:n])
+    tol = _check_rtol(rtol) * float(np.abs(v).max())
+    left = np.ones(v.size, bool)
+    out = []
+    for _ in range(n):
+        top = v[left].max()
+        c = int(np.flatnonzero(left & (v >= top - tol))[0])
+        out.append(c)
+        left[c] = False
+    return tuple(out)
 
 
 def rectangles(nx: int, ny: int, n: int) -> list[tuple[int, int]]:
@@ -144,11 +209,8 @@ def rect_cells(i0: int, j0: int, w: int, h: int, nx: int) -> tuple[int, ...]:
     return tuple(sorted(i + nx * j for j in range(j0, j0 + h) for i in range(i0, i0 + w)))
 
 
-def best_rectangle(values, nx: int, ny: int, n: int) -> tuple[int, ...]:
-    """Rectangle of ``n`` cells maximising the summed value.
-
-    Every factorisation ``w x h = n`` that fits the ``nx x ny`` mesh and every position is tried
-    (summed-area table); ties go to the first in the order (w ascending, j0, i0).
+def rectangle_sums(values, nx: int, ny: int, n: int) -> list[tuple[int, int, np.ndarray]]:
+    """Summed value of every rectangle of ``n`` cells, per shape.
 
     Parameters
     ----------
@@ -158,22 +220,64 @@ def best_rectangle(values, nx: int, ny: int, n: int) -> tuple[int, ...]:
 
     Returns
     -------
+    list of (w, h, sums)
+        For each shape of :func:`rectangles`, ``sums[j0, i0]`` (shape ``(ny - h + 1, nx - w + 1)``)
+        is the sum over the rectangle with lower corner ``(i0, j0)``, summed window by window (no
+        summed-area table, whose differences would carry round-off of the whole map's sum).
+    """
+    v = _finite_map(values, nx * ny).reshape(ny, nx)
+    win = np.lib.stride_tricks.sliding_window_view
+    return [(w, h, win(v, (h, w)).sum(axis=(-2, -1))) for w, h in rectangles(nx, ny, n)]
+
+
+def best_rectangle_candidates(values, nx: int, ny: int, n: int,
+                              rtol: float = TIE_RTOL) -> list[tuple[int, int, int, int]]:
+    """Rectangles of ``n`` cells whose sum ties with the best one, in the tie-break order.
+
+    Parameters
+    ----------
+    values : array_like, shape (nx * ny,)
+        Map, cell ``i + nx j``.
+    nx, ny, n : int
+    rtol : float
+        Tie tolerance relative to the best sum (default :data:`TIE_RTOL`).
+
+    Returns
+    -------
+    list of (i0, j0, w, h)
+        Every rectangle whose sum lies within ``rtol * |best|`` of the best sum, sorted by
+        ``(j0, i0, w)``; the first is :func:`best_rectangle`.
+    """
+    sums = rectangle_sums(values, nx, ny, n)
+    if not sums:
+        raise ValueError(f"no rectangle of {n} cells fits a {nx} x {ny} mesh.")
+    best = max(float(t.max()) for _, _, t in sums)
+    tol = _check_rtol(rtol) * abs(best)
+    cands = [(int(i0), int(j0), w, h) for w, h, t in sums for j0, i0 in np.argwhere(t >= best - tol)]
+    return sorted(cands, key=lambda r: (r[1], r[0], r[2]))
+
+
+def best_rectangle(values, nx: int, ny: int, n: int, rtol: float = TIE_RTOL) -> tuple[int, ...]:
+    """Rectangle of ``n`` cells maximising the summed value; ties go to the lowest corner.
+
+    Every factorisation ``w x h = n`` that fits the ``nx x ny`` mesh and every position is tried.
+    Sums within ``rtol * |best|`` of the best are ties, resolved by lowest ``j0``, then lowest
+    ``i0``, then lowest ``w`` (:func:`best_rectangle_candidates`, module docstring).
+
+    Parameters
+    ----------
+    values : array_like, shape (nx * ny,)
+        Map, cell ``i + nx j``.
+    nx, ny, n : int
+    rtol : float
+        Tie tolerance relative to the best sum (default :data:`TIE_RTOL`).
+
+    Returns
+    -------
     tuple of int
         Sorted cells of the rectangle.
     """
-    v = np.asarray(values, float).reshape(ny, nx)
-    shapes = rectangles(nx, ny, n)
-    if not shapes:
-        raise ValueError(f"no rectangle of {n} cells fits a {nx} x {ny} mesh.")
-    S = np.zeros((ny + 1, nx + 1))
-    S[1:, 1:] = v.cumsum(0).cumsum(1)
-    best, arg = -np.inf, None
-    for w, h in shapes:
-        tot = S[h:, w:] - S[:-h, w:] - S[h:, :-w] + S[:-h, :-w]  # (ny-h+1, nx-w+1)
-        j0, i0 = np.unravel_index(int(np.argmax(tot)), tot.shape)
-        if tot[j0, i0] > best:
-            best, arg = tot[j0, i0], (int(i0), int(j0), w, h)
-    return rect_cells(*arg, nx)
+    return rect_cells(*best_rectangle_candidates(values, nx, ny, n, rtol)[0], nx)
 
 
 def visit_order(yaws) -> list[float]:

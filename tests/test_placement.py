@@ -1,8 +1,10 @@
 """Placement by NFCG / NKFEG: maps on a coarse square panel, rectangles, grouping, fragments, CLI."""
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
+import math
 
 import numpy as np
 import pytest
@@ -75,6 +77,42 @@ def test_square_panel_map_at_theta_is_transpose_at_90_minus_theta(quick_model, t
         assert np.abs(a[0] - c).max() > 0.3 * a[0].max()
 
 
+def _perturbed(model, rel, seed):
+    """Modal matrices times (1 + rel u), u uniform in [-1, 1] (symmetric for M, K, Cs, G)."""
+    rng = np.random.default_rng(seed)
+    upd = {}
+    for k in ("M", "K", "Cs", "G", "Ax", "Ay", "Bv", "Cq"):
+        X = np.asarray(getattr(model, k), float)
+        u = rng.uniform(-1.0, 1.0, X.shape)
+        if k in ("M", "K", "Cs", "G"):
+            u = 0.5 * (u + u.T)
+        upd[k] = X * (1.0 + rel * u)
+    return dataclasses.replace(model, **upd)
+
+
+def test_isotropic_yaw0_placement_unchanged_by_round_off(quick_model, quick_case):
+    """Yaw 0 on the square: the best actuator rectangles are a mirror pair (j0 and ny - h - j0);
+    the rule takes the lower one, on the model and on models perturbed by 1e-13 relative or run
+    with 1 / 2 BLAS threads (what another machine changes)."""
+    from threadpoolctl import threadpool_limits
+
+    ref = pl.place(quick_model, quick_case, [0.0])[0]
+    cands = pl.best_rectangle_candidates(ref.nfcg, NX, NX, 6)
+    (i0, j0, w, h), (i1, j1, w1, h1) = cands
+    assert (i1, w1, h1) == (i0, w, h) and j1 == NX - h - j0 > j0  # an exact mirror tie, lower one first
+    assert ref.actuator_rect == pl.rect_cells(i0, j0, w, h, NX)
+    runs = [pl.place(_perturbed(quick_model, 1e-13, s), quick_case, [0.0])[0] for s in range(1, 5)]
+    for r in runs:  # the perturbation moves the maps, by far less than the tie tolerance (measured 1.1e-11)
+        for m, m0 in ((r.nfcg, ref.nfcg), (r.nkfeg, ref.nkfeg)):
+            assert 0.0 < np.abs(m - m0).max() <= 0.1 * pl.TIE_RTOL * m0.max()
+    for t in (1, 2):
+        with threadpool_limits(limits=t, user_api="blas"):
+            runs.append(pl.place(quick_model, quick_case, [0.0])[0])
+    for r in runs:
+        assert (r.actuator_rect, r.sensor_rect) == (ref.actuator_rect, ref.sensor_rect)
+        assert (r.actuator_cells, r.sensor_cells) == (ref.actuator_cells, ref.sensor_cells)
+
+
 def test_singular_re_is_a_clear_case_error(quick_model):
     with pytest.raises(CaseError, match=r"placement.re_mode='full'.*singular.*'diag'"):
         pl.gain_norms(quick_model, LAM, 0.0, CA, re_mode="full")
@@ -84,22 +122,86 @@ def test_singular_re_is_a_clear_case_error(quick_model):
 def test_best_cells_order_and_ties():
     v = np.array([1.0, 5.0, 3.0, 5.0, 0.0])
     assert pl.best_cells(v, 3) == (1, 3, 2)
+    # a 1e-12 excess is a tie (lowest index first), a 1e-6 one is a genuine difference
+    assert pl.best_cells(v * [1, 1, 1, 1 + 1e-12, 1], 3) == (1, 3, 2)
+    assert pl.best_cells(v * [1, 1, 1, 1 + 1e-6, 1], 3) == (3, 1, 2)
     with pytest.raises(ValueError, match="`n`"):
         pl.best_cells(v, 6)
+    with pytest.raises(ValueError, match="finite"):
+        pl.best_cells([1.0, np.nan], 1)
 
 
-def _brute_rectangle(v, nx, ny, n):
-    best, arg = -np.inf, None
+# ------------------------------------------------------------------------------ ties (round-off)
+# TIE_RTOL = 1e-9 sits between the measured round-off spread of the maps (<= 1.1e-11 of the map
+# maximum under 1e-13 model perturbations and 1/2 BLAS threads) and the smallest genuine gap
+# between scores on the paper cases (1.9e-7); see the placement module.
+_G = np.array([0.1, 0.7, 1.0, 1.0, 0.7, 0.1])  # symmetric about the centre line
+_F = np.array([1.0, 0.9, 0.3, 0.2, 0.1, 0.05])  # leading edge first
+
+
+def _mirror_map(kind):
+    """6 x 6 map (cell i + 6 j) with exact mirror ties between its best rectangles.
+
+    ``"j"``: symmetric about y = b/2 (square at yaw 0), best 2x3 at j 1-3 and its mirror j 2-4;
+    ``"i"``: symmetric about x = a/2 (yaw 90), best 3x2 at i 1-3 and i 2-4;
+    ``"diag"``: symmetric about x = y (yaw 45), best 2x3 and its transpose 3x2 at corner (0, 0).
+    Returns the map, the rectangle the rule must pick and the tied mirror image (as cells).
+    """
+    if kind == "j":
+        V = np.outer(_G, _F)  # V[j, i]
+        return V.ravel(), pl.rect_cells(0, 1, 2, 3, 6), pl.rect_cells(0, 2, 2, 3, 6)
+    if kind == "i":
+        V = np.outer(_F, _G)
+        return V.ravel(), pl.rect_cells(1, 0, 3, 2, 6), pl.rect_cells(2, 0, 3, 2, 6)
+    V = np.outer(_F, _F)
+    return V.ravel(), pl.rect_cells(0, 0, 2, 3, 6), pl.rect_cells(0, 0, 3, 2, 6)
+
+
+@pytest.mark.parametrize("kind", ["j", "i", "diag"])
+def test_best_rectangle_mirror_ties_go_to_lowest_corner(kind):
+    v, want, mirror = _mirror_map(kind)
+    assert v[list(want)].sum() == pytest.approx(v[list(mirror)].sum(), rel=1e-15)
+    cands = pl.best_rectangle_candidates(v, 6, 6, 6)
+    assert len(cands) == 2 and pl.rect_cells(*cands[0], 6) == want and pl.rect_cells(*cands[1], 6) == mirror
+    assert pl.best_rectangle(v, 6, 6, 6) == want
+    # ties perturbed at 1e-12: random, and adversarial (the mirror image raised)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        assert pl.best_rectangle(v * (1 + 1e-12 * rng.uniform(-1, 1, v.size)), 6, 6, 6) == want
+    up = v.copy()
+    up[list(set(mirror) - set(want))] *= 1 + 1e-12
+    assert v[list(mirror)].sum() < up[list(mirror)].sum()
+    assert pl.best_rectangle(up, 6, 6, 6) == want
+    # a plain argmax (no tolerance) follows the round-off; a genuine 1e-6 excess wins over the rule
+    assert pl.best_rectangle(up, 6, 6, 6, rtol=0.0) == mirror
+    up[list(set(mirror) - set(want))] *= 1 + 1e-6
+    assert pl.best_rectangle(up, 6, 6, 6) == mirror
+
+
+@pytest.mark.parametrize("kind", ["j", "i", "diag"])
+def test_best_cells_mirror_ties_perturbed(kind):
+    v, _, _ = _mirror_map(kind)
+    ref = pl.best_cells(v, 12)
+    # each tied group is taken lowest index first
+    for a, b in zip(ref, ref[1:]):
+        assert v[a] > v[b] * (1 + 1e-9) or (v[a] == pytest.approx(v[b], rel=1e-12) and a < b)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        assert pl.best_cells(v * (1 + 1e-12 * rng.uniform(-1, 1, v.size)), 12) == ref
+
+
+def _brute_rectangle(v, nx, ny, n, rtol=pl.TIE_RTOL):
+    """Every rectangle summed cell by cell; best sum, ties within rtol by lowest (j0, i0, w)."""
+    found = []
     for w in range(1, n + 1):
         if n % w or w > nx or n // w > ny:
             continue
         h = n // w
         for j0, i0 in itertools.product(range(ny - h + 1), range(nx - w + 1)):
             cells = pl.rect_cells(i0, j0, w, h, nx)
-            s = v[list(cells)].sum()
-            if s > best:
-                best, arg = s, cells
-    return arg
+            found.append((math.fsum(v[list(cells)]), (j0, i0, w), cells))
+    best = max(f[0] for f in found)
+    return min((f for f in found if f[0] >= best - rtol * abs(best)), key=lambda f: f[1])[2]
 
 
 def test_best_rectangle_finds_planted_rectangle():
@@ -121,6 +223,9 @@ def test_best_rectangle_equals_brute_force(seed):
     nx, ny, n = 7, 5, 6
     v = np.random.default_rng(seed).uniform(0.0, 1.0, nx * ny)
     assert pl.best_rectangle(v, nx, ny, n) == _brute_rectangle(v, nx, ny, n)
+    # quantised values: many exact ties between rectangles, resolved by the rule
+    q = np.round(4 * v) / 4
+    assert pl.best_rectangle(q, nx, ny, n) == _brute_rectangle(q, nx, ny, n)
 
 
 def test_best_rectangle_rejects_unfittable_size():
