@@ -5,6 +5,11 @@ c_a = 0.01, zeta = 0.01, r = 1) at ``placement.lambda`` = 800 for yaw 0, 15, ...
 12 best cells and the best 12-cell rectangle per yaw, and the grouped configuration over
 0..90 deg (:func:`panelflutter_cli.placement.group`). Quick mode: 6x6 mesh, 9 modes, 6 cells,
 yaw 0/45/90.
+
+On the square, mirror-image rectangles tie at yaw 0, 45 and 90 deg (equal sums in exact
+arithmetic); scores within ``placement.TIE_RTOL`` are ties and the lowest corner (j0, i0) is
+taken, so the rectangles are the same on every machine. The tied rectangles of each yaw are
+listed (``actuator_rect_tied``, ``sensor_rect_tied``, chosen one first) and counted in the summary.
 """
 from __future__ import annotations
 
@@ -39,12 +44,18 @@ def compute(case_name: str, quick: bool) -> dict:
     t0 = time.perf_counter()
     res = pl.place(model, c, yaws)
     confs = pl.configurations(res, pl.is_self_sensing(c), c.placement.group_cover)
+    nx, ny, n = c.mesh.nx, c.mesh.ny, c.placement.n_elements
+
+    def tied(values):
+        return [span(pl.rect_cells(*r, nx), nx) for r in pl.best_rectangle_candidates(values, nx, ny, n)]
     return {"quick": quick, "case": case_name, "nx": c.mesh.nx, "ny": c.mesh.ny, "a": c.panel.a, "b": c.panel.b,
             "lambda": c.placement.lam, "n_elements": c.placement.n_elements, "yaw_deg": yaws,
             "coordinates": "NFCG/NKFEG in the omega-scaled design coordinates; cell c = i + nx j",
             "nfcg": [r.nfcg for r in res], "nkfeg": [r.nkfeg for r in res],
             "actuator_cells": [list(r.actuator_cells) for r in res], "sensor_cells": [list(r.sensor_cells) for r in res],
             "actuator_rect": [list(r.actuator_rect) for r in res], "sensor_rect": [list(r.sensor_rect) for r in res],
+            "tie_rtol": pl.TIE_RTOL, "actuator_rect_tied": [tied(r.nfcg) for r in res],
+            "sensor_rect_tied": [tied(r.nkfeg) for r in res],
             "residuals": [[r.lqr_residual, r.kalman_residual] for r in res],
             "configurations": confs, "grouped": confs["grouped"], "wall_s": time.perf_counter() - t0}
 
@@ -67,6 +78,10 @@ def main(quick: bool = False) -> dict:
                         "LE" if yaw in (0.0, 90.0) else None))
         summary.append((f"yaw {yaw:g}: sensor rectangle (NKFEG)", span(res["sensor_rect"][k], nx),
                         "TE" if yaw in (0.0, 90.0) else None))
+        summary.append((f"yaw {yaw:g}: actuator rectangles tied for best", len(res["actuator_rect_tied"][k]),
+                        None))
+        summary.append((f"yaw {yaw:g}: sensor rectangles tied for best", len(res["sensor_rect_tied"][k]),
+                        None))
         summary.append((f"yaw {yaw:g}: best NFCG cells upstream (fraction)",
                         leading_fraction(res["actuator_cells"][k], nx, ny, yaw), 1.0))
         summary.append((f"yaw {yaw:g}: best NKFEG cells downstream (fraction)",

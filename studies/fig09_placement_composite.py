@@ -3,7 +3,9 @@
 Case ``composite_rect_piezo`` (0.381 x 0.305 m, PZT5A replacing the outer 0-deg plies, 10x10
 mesh, one patch per cell, 16 lowest modes, c_a = 0.01, zeta = 0.01) at lambda = 800 (paper)
 for yaw 0..90 deg; displacement sensors, so only actuator rectangles are grouped (paper
-Fig. 9f: two actuators). Quick mode: 6x6 mesh, 9 modes, 6 cells, yaw 0/45/90.
+Fig. 9f: two actuators). Quick mode: 6x6 mesh, 9 modes, 6 cells, yaw 0/45/90. The laminate's
+D16/D26 terms break the mirror symmetry, so no two rectangles tie (within
+``placement.TIE_RTOL``); the summary counts the rectangles tied for best (1: a unique optimum).
 """
 from __future__ import annotations
 
@@ -21,12 +23,13 @@ def main(quick: bool = False) -> dict:
     """Compute Fig. 9; writes ``studies/out/fig09_placement_composite.json``."""
     res = compute("composite_rect_piezo", quick)
     nx, ny = res["nx"], res["ny"]
-    for k in ("nkfeg", "sensor_cells", "sensor_rect"):
+    for k in ("nkfeg", "sensor_cells", "sensor_rect", "sensor_rect_tied"):
         res.pop(k)
     summary = []
     for k, yaw in enumerate(res["yaw_deg"]):
         summary.append((f"yaw {yaw:g}: actuator rectangle (NFCG)", span(res["actuator_rect"][k], nx),
                         "LE" if yaw in (0.0, 90.0) else None))
+        summary.append((f"yaw {yaw:g}: actuator rectangles tied for best", len(res["actuator_rect_tied"][k]), None))
         summary.append((f"yaw {yaw:g}: best NFCG cells upstream (fraction)",
                         leading_fraction(res["actuator_cells"][k], nx, ny, yaw), 1.0))
     g = res["grouped"]
