@@ -5,6 +5,9 @@ import dataclasses
 import hashlib
 import json
 import math
+import os
+import re
+import stat
 from pathlib import Path
 from typing import Annotated, Any, Literal, Sequence, Union, get_args, get_origin
 
@@ -51,6 +54,34 @@ Real = Annotated[float, BeforeValidator(_to_float), Field(allow_inf_nan=False)]
 PosReal = Annotated[Real, Field(gt=0)]
 NonNegReal = Annotated[Real, Field(ge=0)]
 Int = Annotated[int, BeforeValidator(_to_int)]
+
+
+def _normalise_yaw(v: float) -> float:
+    """Yaw angle in degrees, normalised to [0, 360) (-30 is read as 330)."""
+    return float(v % 360.0) + 0.0
+
+
+#: Flow yaw angle [deg]: finite, within one turn either way, normalised to [0, 360).
+YawDeg = Annotated[Real, Field(ge=-360.0, le=360.0), AfterValidator(_normalise_yaw)]
+
+#: Case and patch names: they become parts of file names, so no path separators, no leading dot.
+NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$"
+
+
+def _check_name(v: str) -> str:
+    if not re.fullmatch(NAME_PATTERN, v):
+        raise ValueError("allowed: 1-100 characters of letters, digits, '.', '_', '-', starting with a "
+                         "letter or digit (names become parts of output file names)")
+    return v
+
+
+Name = Annotated[str, AfterValidator(_check_name)]
+
+
+def safe_name(text: str) -> str:
+    """``text`` made a valid :data:`Name` (the default case name comes from the file name)."""
+    out = re.sub(r"[^A-Za-z0-9._-]", "_", text).lstrip("._-")[:100]
+    return out or "case"
 
 
 class _Model(BaseModel):
@@ -220,7 +251,7 @@ class Modes(_Model):
 class Aero(_Model):
     """First-order piston theory parameters."""
 
-    yaw_deg: Real = 0.0
+    yaw_deg: YawDeg = 0.0
     lam: NonNegReal = Field(0.0, alias="lambda")
     ca: NonNegReal = 0.01
 
@@ -248,7 +279,7 @@ def _cells_in_mesh(v: tuple[int, ...], info: ValidationInfo) -> tuple[int, ...]:
 class PatchSpec(_Model):
     """A piezoelectric patch: a named group of mesh cells driven by one voltage."""
 
-    name: Annotated[str, Field(min_length=1)]
+    name: Name
     cells: Annotated[tuple[Annotated[Int, Field(ge=0)], ...], Field(min_length=1)]
 
     _check_cells = field_validator("cells")(_cells_in_mesh)
@@ -340,7 +371,7 @@ class Simulation(_Model):
 class Placement(_Model):
     """Actuator/sensor placement study."""
 
-    yaw_deg: Annotated[tuple[Real, ...], Field(min_length=1)] = (0.0,)
+    yaw_deg: Annotated[tuple[YawDeg, ...], Field(min_length=1)] = (0.0,)
     lam: PosReal = Field(800.0, alias="lambda")
     n_elements: Annotated[Int, Field(ge=1)] = 12
     re_mode: Literal["diag", "reg", "full"] = "diag"
@@ -350,7 +381,7 @@ class Placement(_Model):
 class Sweep(_Model):
     """Yaw-angle sweep and its parallel backend."""
 
-    yaw_deg: Annotated[tuple[Real, ...], Field(min_length=1)] = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0)
+    yaw_deg: Annotated[tuple[YawDeg, ...], Field(min_length=1)] = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0)
     backend: Literal["loky", "dask"] = "loky"
     scheduler: str | None = None
     configurations: dict[str, tuple[PatchSpec, ...]] | None = None
@@ -394,7 +425,7 @@ class Patch:
 class Case(_Model):
     """A validated, immutable case (every section of the case file; SI units)."""
 
-    name: str
+    name: Name
     materials: dict[str, MaterialSpec]
     panel: Panel
     mesh: Mesh = Mesh()
@@ -587,13 +618,40 @@ def parse_yaml(text: str, source: str):
             loader.dispose()
 
 
+def _read_capped(path: Path) -> bytes:
+    """Bytes of a regular file, at most ``MAX_CASE_BYTES``; never blocks, never trusts ``stat``.
+
+    FIFOs, devices and sockets are refused (opened non-blocking, so a FIFO without a writer
+    cannot hang the read); the size limit is enforced on the bytes read, so a file that grows
+    or lies about its size cannot exhaust memory.
+    """
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise IsADirectoryError(21, "Is a directory")
+        if not stat.S_ISREG(mode):
+            raise CaseError(f"{path}: not a regular file (a pipe, device or socket); "
+                            f"give a YAML case file")
+        chunks, total = [], 0
+        while True:
+            chunk = os.read(fd, min(1 << 16, MAX_CASE_BYTES + 1 - total))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+            if total > MAX_CASE_BYTES:
+                raise CaseError(f"{path}: case file too large (more than {MAX_CASE_BYTES} bytes; "
+                                f"limit {MAX_CASE_BYTES})")
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
+
+
 def _read_yaml(path: Path) -> tuple[dict, dict[tuple, int]]:
     """Data and line map of a case file (size-capped, decoded as UTF-8)."""
     try:
-        size = path.stat().st_size
-        if size > MAX_CASE_BYTES:
-            raise CaseError(f"{path}: case file too large ({size} bytes; limit {MAX_CASE_BYTES})")
-        raw = path.read_bytes()
+        raw = _read_capped(path)
     except FileNotFoundError:
         raise CaseError(f"{path}: case file not found") from None
     except IsADirectoryError:
@@ -710,7 +768,7 @@ def load_case(path: str | Path, overrides: Sequence[str] = ()) -> Case:
     overridden = [tuple(o.partition("=")[0].strip().split(".")) for o in overrides]
     lines = {k: v for k, v in line_map.items()
              if not any(_str_path(k)[: len(o)] == o or o[: len(k)] == _str_path(k) for o in overridden)}
-    return validate_case(data, source=str(path), default_name=path.stem, lines=lines)
+    return validate_case(data, source=str(path), default_name=safe_name(path.stem), lines=lines)
 
 
 def _str_path(path: tuple) -> tuple:

@@ -79,6 +79,22 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     click.echo(f"warning: {message}", err=True)
 
 
+def interrupted(exc: BaseException) -> bool:
+    """True when ``exc`` was caused by an interrupt.
+
+    A KeyboardInterrupt raised while numba-compiled code runs surfaces as a ``SystemError``
+    ("returned a result with an exception set") whose cause or context is the interrupt; a
+    parallel backend may wrap it likewise. Follows ``__cause__`` and ``__context__``.
+    """
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def handle_errors(func: Callable) -> Callable:
     """Map errors to exit codes without a traceback: FlutterError to its code, Ctrl-C to 130.
 
@@ -92,8 +108,8 @@ def handle_errors(func: Callable) -> Callable:
         ctx = click.get_current_context()
         json_out = ctx.params.get("json_out")
 
-        def fail(message: str, code: int) -> None:
-            click.echo(f"error: {message}", err=True)
+        def fail(message: str, code: int, prefix: str = "error: ") -> None:
+            click.echo(f"{prefix}{message}", err=True)
             if json_out:
                 click.echo(json.dumps({"error": message, "exit_code": code}))
             ctx.exit(code)
@@ -108,11 +124,12 @@ def handle_errors(func: Callable) -> Callable:
             except FlutterError as exc:
                 fail(str(exc), exc.exit_code)
             except KeyboardInterrupt:
-                click.echo("interrupted", err=True)
-                ctx.exit(EXIT_INTERRUPTED)
+                fail("interrupted", EXIT_INTERRUPTED, prefix="")
             except (click.exceptions.Exit, click.ClickException, click.Abort):
                 raise
             except Exception as exc:  # noqa: BLE001 - last resort: never a traceback
+                if interrupted(exc):  # Ctrl-C / SIGTERM surfacing through compiled code or a worker
+                    fail("interrupted", EXIT_INTERRUPTED, prefix="")
                 verbose = ctx.find_root().params.get("verbose") or 0
                 if verbose >= 2 or logging.getLogger().isEnabledFor(logging.DEBUG):
                     click.echo(traceback.format_exc(), err=True)
@@ -120,6 +137,13 @@ def handle_errors(func: Callable) -> Callable:
                      f"(a bug; rerun with -vv for the traceback)", EXIT_NUMERICAL)
 
     return wrapper
+
+
+def nonempty_path(ctx: click.Context, param: click.Parameter, value):
+    """Click callback: refuse an empty or blank path (``''`` would silently mean the working directory)."""
+    if value is not None and not str(value).strip():
+        raise click.BadParameter("empty path; give a directory name", ctx=ctx, param=param)
+    return None if value is None else Path(value)
 
 
 def case_options(func: Callable) -> Callable:
@@ -130,7 +154,7 @@ def case_options(func: Callable) -> Callable:
                   help="Override a case value, e.g. --set mesh.nx=8 (value parsed as YAML; repeatable).")
     @click.option("--json", "json_out", is_flag=True,
                   help="Print one JSON object on stdout; progress and logs go to stderr.")
-    @click.option("--cache-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+    @click.option("--cache-dir", type=click.Path(file_okay=False), default=None, callback=nonempty_path,
                   help="Artifact cache directory [default: $FLUTTER_CACHE_DIR or ./.flutter-cache].")
     @click.option("--no-cache", is_flag=True, help="Neither read nor write cached artifacts.")
     @functools.wraps(func)

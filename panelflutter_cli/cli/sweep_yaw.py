@@ -1,6 +1,9 @@
 """``flutter sweep-yaw CASE``: lambda_cr, LCO curve and lambda_max per configuration over sweep.yaw_deg."""
 from __future__ import annotations
 
+import os
+import re
+
 import click
 
 from panelflutter_cli.cli.main import cli
@@ -17,6 +20,25 @@ def table(res) -> str:
     return "\n".join(rows)
 
 
+#: ``tcp://host:port`` (or tls, ws, wss, ucx) or ``host:port``: what dask.distributed.Client accepts.
+_ADDRESS = re.compile(r"^((tcp|tls|ws|wss|ucx)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+)(:[0-9]{1,5})?$")
+
+
+def check_scheduler_address(address: str | None) -> None:
+    """Refuse a malformed Dask scheduler address (exit 2) before any work starts."""
+    if address is None or not _ADDRESS.match(address.strip()):
+        raise click.BadParameter(f"{address!r} is not a scheduler address; expected tcp://HOST:PORT",
+                                 param_hint="--scheduler / sweep.scheduler")
+
+
+def available_cpus() -> int:
+    """CPUs this process may run on (the affinity mask where the platform has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
 @cli.command("sweep-yaw")
 @click.option("--jobs", type=click.IntRange(min=1), default=2, show_default=True,
               help="Worker processes of the loky backend.")
@@ -24,16 +46,26 @@ def table(res) -> str:
               help="joblib backend [default: sweep.backend].")
 @click.option("--scheduler", metavar="ADDRESS", default=None,
               help="Dask scheduler address, e.g. tcp://10.0.0.5:8786 [default: sweep.scheduler].")
+@click.option("--force-jobs", is_flag=True,
+              help="Start --jobs workers even beyond the CPU count and the number of sweep points.")
 @click.option("--no-progress", is_flag=True, help="No progress bar (the per-point log lines stay).")
 @case_options
-def sweep_yaw(run: Run, jobs: int, backend: str | None, scheduler: str | None, no_progress: bool) -> None:
+def sweep_yaw(run: Run, jobs: int, backend: str | None, scheduler: str | None, force_jobs: bool,
+              no_progress: bool) -> None:
     """Yaw sweep (keys sweep.*, plus those of lco, control, simulation); resumable, cached per point."""
-    from panelflutter_cli.sweep import run_sweep
+    from panelflutter_cli.sweep import plan, run_sweep
 
     backend = backend or run.case.sweep.backend
     if backend == "dask" and not (scheduler or run.case.sweep.scheduler):
         raise click.BadParameter("--backend dask needs --scheduler ADDRESS (or sweep.scheduler in the case)",
                                  param_hint="--scheduler")
+    if backend == "dask":
+        check_scheduler_address(scheduler or run.case.sweep.scheduler)
+    if not force_jobs:
+        cap = min(len(plan(run.case)), available_cpus())
+        if jobs > cap:
+            run.progress(f"sweep: --jobs {jobs} capped at {cap} (sweep points and CPUs; --force-jobs to override)")
+            jobs = cap
     res = run_sweep(run.case, run.cache_dir, run.no_cache, jobs=jobs, backend=backend, scheduler=scheduler,
                     progress=run.progress, bar=not no_progress)
     state = "read from the cache" if res.cached else f"{res.n_computed} of {len(res.points)} points computed"

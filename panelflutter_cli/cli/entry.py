@@ -1,0 +1,65 @@
+"""Console entry point of ``flutter``: exit codes and the ``--json`` error object for every way out.
+
+Kept free of heavy imports so that an interrupt during start-up (importing numpy, numba, the
+subcommands) is reported like any other interrupt: one line, exit 130, never a traceback.
+SIGTERM is treated as an interrupt. Click's usage errors exit 2 and, with ``--json``, print
+``{"error", "exit_code"}`` on stdout like every other error.
+"""
+from __future__ import annotations
+
+import json
+import signal
+import sys
+
+EXIT_INTERRUPTED = 130
+
+
+def _terminate(signum, frame):  # SIGTERM: unwind like Ctrl-C (finally blocks run, temp files go)
+    raise KeyboardInterrupt
+
+
+def _json_error(message: str, code: int) -> None:
+    sys.stdout.write(json.dumps({"error": message, "exit_code": code}) + "\n")
+    sys.stdout.flush()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``flutter`` command line; returns (and with ``sys.exit``, exits with) its status."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    json_out = "--json" in argv
+    try:
+        signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:  # not the main thread (embedded use): keep the default
+        pass
+    try:
+        import click
+
+        from panelflutter_cli.cli.main import cli
+
+        try:
+            rv = cli.main(args=argv, prog_name="flutter", standalone_mode=False)
+        except click.exceptions.Abort:
+            raise KeyboardInterrupt from None
+        except click.ClickException as exc:
+            exc.show()
+            if json_out:
+                _json_error(exc.format_message(), exc.exit_code)
+            return exc.exit_code
+        return rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
+    except KeyboardInterrupt:
+        try:
+            sys.stderr.write("interrupted\n")
+            if json_out:
+                _json_error("interrupted", EXIT_INTERRUPTED)
+        except (OSError, ValueError):  # closed pipe: the exit status still says it
+            pass
+        return EXIT_INTERRUPTED
+
+
+def run() -> None:
+    """``sys.exit(main())``: the console-script target."""
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    run()
