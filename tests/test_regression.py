@@ -1,9 +1,13 @@
 """CI regression: the quick run of every paper study reproduces its stored headline numbers.
 
-Records live in ``tests/regression/<study>.json`` (``make regression-update`` rewrites them and
-prints the differences). A change beyond a record's ``rel_tol`` fails here with the list of
-quantities that moved.
+Records live in ``tests/regression/<study>.json`` (``make regression-update`` rewrites their values
+and prints the differences). Each quantity has its own tolerance, derived from the spread measured
+under the perturbations of ``tests/regression/perturb.py`` (``python -m tests.regression.portable
+--measure``); a quantity that moves beyond it fails here with the list of quantities that moved.
 """
+import math
+from pathlib import Path
+
 import pytest
 
 from tests.regression import regress
@@ -15,13 +19,38 @@ CASES = [n for n in regress.STUDIES if regress.record_path(n).exists()]
 def test_study_matches_record(name):
     rec = regress.load(name)
     got = regress.compute(name)
-    diff = regress.differences(rec["values"], got, rec["rel_tol"])
+    diff = regress.differences(rec, got)
     assert not diff, f"{name} moved:\n" + "\n".join(diff)
 
 
+@pytest.mark.parametrize("name", CASES)
+def test_tolerances_follow_from_the_measured_spread(name):
+    """Every measured tolerance is max(10 x spread, floor of its quantity); no info rows recorded."""
+    rec = regress.load(name)
+    assert not [q for q in rec["values"] if q.startswith(regress.INFO_PREFIX)]
+    for q, tol in rec.get("tolerances", {}).items():
+        assert q in rec["spread"], f"{name}: tolerance of {q!r} without a measured spread"
+        want = regress.derive_tolerance(q, rec["values"][q], rec["spread"][q])
+        assert math.isclose(tol, want, rel_tol=1e-12), f"{name}: {q!r} tolerance {tol} != {want}"
+        assert tol < 0.01 or regress.kind(rec["values"][q]) != "number", \
+            f"{name}: {q!r} tolerance {tol} > 1 %: a quantity that round-off moves that much is not a record"
+    if rec.get("tolerances"):
+        assert rec.get("versions", {}).get("numpy"), f"{name}: measured record without package versions"
+
+
+def test_deviation_rules():
+    """Numbers relative, exact kinds exactly, brackets by overlap."""
+    assert regress.deviation(100.0, 100.1) == pytest.approx(1e-3)
+    assert regress.deviation("i 0-1", "i 0-1") == 0.0 and math.isinf(regress.deviation("i 0-1", "i 1-2"))
+    assert regress.deviation(3, 3) == 0.0 and math.isinf(regress.deviation(3, 4))
+    assert regress.deviation(None, None) == 0.0 and math.isinf(regress.deviation(None, 1.0))
+    assert regress.deviation([600.0, 610.0], [605.0, 620.0]) == 0.0
+    assert regress.deviation([600.0, 610.0], [611.0, 620.0]) == pytest.approx(1.0 / 605.0)
+    assert regress.compute.__doc__ and "(info) " in regress.compute.__doc__
+
+
 def test_every_study_has_a_record():
-    from pathlib import Path
-    studies = {p.stem for p in (Path(regress.ROOT) / "studies").glob("*.py")} - {"common", "run_all", "__init__"}
+    studies = {p.stem for p in (Path(regress.ROOT) / "studies").glob("*.py")} - {"common", "run_all", "__init__", "readme_tables"}
     assert studies <= set(regress.STUDIES), f"studies without a regression entry: {studies - set(regress.STUDIES)}"
     missing = [n for n in regress.STUDIES if not regress.record_path(n).exists()]
     assert not missing, f"no record for {missing}: run `make regression-update`"

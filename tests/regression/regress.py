@@ -1,10 +1,28 @@
-"""Regression records of the paper studies: each study's quick run, its headline numbers, a tolerance.
+"""Regression records of the paper studies: each study's quick run, its headline numbers, per-quantity tolerances.
 
-``python -m tests.regression.regress update`` recomputes every record and prints what changed;
-``tests/test_regression.py`` recomputes and compares. A record is ``tests/regression/<study>.json``::
+``python -m tests.regression.regress update [STUDY ...]`` recomputes the values of the records and
+prints what changed; ``tests/test_regression.py`` recomputes and compares;
+``python -m tests.regression.portable --measure`` recomputes every study under the perturbations of
+:mod:`tests.regression.perturb` and writes the measured spread and the tolerances derived from it.
+A record is ``tests/regression/<study>.json``::
 
-    {"study": "fig01_lco_validation", "quick": true, "rel_tol": 1e-4,
-     "values": {"<quantity>": <number | string | null>, ...}}
+    {"study": "fig03_modal_convergence", "quick": true,
+     "values":     {"<quantity>": <number | string | [lo, hi] | null>, ...},
+     "tolerances": {"<quantity>": <relative tolerance>, ...},
+     "spread":     {"<quantity>": <max relative deviation measured under the perturbations>, ...},
+     "floors":     {"<quantity>": "<the numerical floor and why>", ...},
+     "versions":   {"numpy": "2.4.6", ...}}
+
+Comparison rules (:func:`deviation`): numbers by relative deviation ``|got - rec| / |rec|``;
+integers, booleans, strings and null exactly; ``[lo, hi]`` pairs (brackets) by overlap (the
+deviation is the gap between the two intervals over the record's midpoint, 0 when they overlap).
+Summary rows whose quantity starts with ``"(info) "`` are informational: never recorded or compared.
+
+Tolerance of a quantity (:func:`derive_tolerance`): ``max(10 x spread, floor)``, where ``floor``
+comes from :data:`FLOORS`, the first rule whose pattern matches the quantity name: the accuracy
+to which the computation that produces it is defined (a bisection's bracket, a Newton or
+time-domain convergence tolerance), so that a spread of exactly 0 on this machine still leaves the
+round-off that another machine's last bisection step or Newton iterate may legitimately differ by.
 """
 from __future__ import annotations
 
@@ -12,40 +30,138 @@ import importlib
 import json
 import math
 import os
+import re
 import sys
 import tempfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
-#: studies with a regression record and their relative tolerance
-STUDIES = {
-    "table2_bimorph": 1e-6,
-    "fig01_lco_validation": 1e-4,
-    "fig03_modal_convergence": 1e-4,
-    "fig04_yaw_lco": 1e-4,
-    "fig05_flutter_shapes": 1e-4,
-    "fig06_placement_isotropic": 1e-4,
-    "fig09_placement_composite": 1e-4,
-    "fig07_lqg_vs_ekf": 1e-3,
-    "lambda_max_isotropic": 1e-3,
-    "fig08_lambda_max_isotropic": 1e-3,
-    "fig10_lambda_max_composite": 1e-3,
-}
+#: studies with a regression record, in order of cost (cheap first)
+STUDIES = (
+    "table2_bimorph",
+    "fig05_flutter_shapes",
+    "fig04_yaw_lco",
+    "fig03_modal_convergence",
+    "fig06_placement_isotropic",
+    "fig09_placement_composite",
+    "fig01_lco_validation",
+    "fig07_lqg_vs_ekf",
+    "fig10_lambda_max_composite",
+    "fig08_lambda_max_isotropic",
+    "lambda_max_isotropic",
+)
+#: tolerance of a quantity that has no measured tolerance yet (older records carry ``rel_tol``)
+DEFAULT_REL_TOL = 1e-4
+INFO_PREFIX = "(info) "
+SPREAD_FACTOR = 10.0
+
+#: (quantity regex, relative floor, reason); first match wins, the last rule matches everything.
+FLOORS = [
+    (r"lambda_max|highest suppressed", 1e-3,
+     "closed-loop lambda_max search: bisection on a suppressed/not-suppressed outcome, "
+     "bracket width simulation.search_tol (>= 1e-3 relative in the quick cases)"),
+    (r"lambda_cr", 2e-7,
+     "flutter_boundary bisection, rtol 1e-7: two runs each return the upper end of a bracket "
+     "of relative width 1e-7 around the root"),
+    (r"W_time|W_max/h|peak \|V\||converged to W/h", 1e-3,
+     "time-domain LCO amplitude, converged to lco tol 1e-4 relative per cycle; a ratio of two "
+     "such amplitudes or a difference quotient inherits ~10x"),
+    (r"lambda ?\(W/h=1\)|lambda at W/h=1", 1e-8,
+     "harmonic-balance Newton, residual tol 1e-10, then linear interpolation between HB points"),
+    (r"", 1e-9,
+     "direct linear algebra (solve, eigh, projection) on the quick meshes: round-off eps ~1e-16 "
+     "times condition numbers up to ~1e7"),
+]
+
+
+def floor_of(quantity: str) -> tuple[float, str]:
+    """Relative floor of ``quantity`` and its reason (first matching :data:`FLOORS` rule)."""
+    for pattern, floor, reason in FLOORS:
+        if re.search(pattern, quantity):
+            return floor, reason
+    raise AssertionError("the last FLOORS rule matches everything")
+
+
+def derive_tolerance(quantity: str, value, spread: float) -> float | None:
+    """``max(SPREAD_FACTOR x spread, floor)`` for numbers; 0 (exact) for exact kinds; None if not comparable."""
+    if kind(value) in ("exact", "null"):
+        return 0.0
+    floor, _ = floor_of(quantity)
+    return max(SPREAD_FACTOR * spread, floor)
+
+
+def package_versions() -> dict:
+    """Versions of Python and the numerical packages (``panelflutter_cli.versions`` when it exists)."""
+    try:
+        from panelflutter_cli.versions import package_versions as pv
+        return dict(pv())
+    except ImportError:
+        import platform
+        from importlib import metadata
+        out = {"python": platform.python_version()}
+        for dist in ("numpy", "scipy", "numba", "control", "h5py", "threadpoolctl", "panelflutter-cli"):
+            try:
+                out[dist] = metadata.version(dist)
+            except metadata.PackageNotFoundError:
+                pass
+        return out
 
 
 def _plain(v):
+    """JSON value of a summary entry: floats (NaN -> None), ints, strings, [lo, hi] brackets."""
+    if hasattr(v, "item") and not hasattr(v, "__len__"):
+        return _plain(v.item())
     if isinstance(v, float) and math.isnan(v):
         return None
-    if hasattr(v, "item"):
-        return _plain(v.item())
-    if isinstance(v, (list, tuple)):
+    if isinstance(v, (list, tuple)) or hasattr(v, "tolist"):
+        v = list(v.tolist() if hasattr(v, "tolist") else v)
+        if len(v) == 2 and all(isinstance(_plain(x), (int, float)) and not isinstance(x, bool) for x in v):
+            return [float(_plain(x)) for x in v]
         return json.dumps(v, default=str)
     return v
 
 
+def kind(v) -> str:
+    """'number', 'bracket', 'exact' (int, bool, str) or 'null'."""
+    if v is None:
+        return "null"
+    if isinstance(v, bool) or isinstance(v, (int, str)):
+        return "exact"
+    if isinstance(v, float):
+        return "number"
+    if isinstance(v, list) and len(v) == 2:
+        return "bracket"
+    return "exact"
+
+
+def deviation(rec, got) -> float:
+    """Relative deviation of ``got`` from the record value ``rec`` (0 = equal, inf = different kind)."""
+    kr, kg = kind(rec), kind(got)
+    if kr != kg:
+        # an int record compared with a float computation (e.g. 0 vs 0.0) is still a number
+        if {kr, kg} == {"exact", "number"} and not isinstance(rec, (bool, str)) and not isinstance(got, (bool, str)):
+            kr = kg = "number"
+        else:
+            return math.inf
+    if kr == "null":
+        return 0.0
+    if kr == "exact":
+        return 0.0 if rec == got else math.inf
+    if kr == "number":
+        if rec == got:
+            return 0.0
+        if not (math.isfinite(rec) and math.isfinite(got)):
+            return math.inf
+        return abs(got - rec) / max(abs(rec), 1e-300)
+    lo, hi = sorted(rec)
+    glo, ghi = sorted(got)
+    gap = max(glo - hi, lo - ghi, 0.0)
+    return gap / max(abs(0.5 * (lo + hi)), 1e-300)
+
+
 def compute(name: str) -> dict:
-    """Quick run of one study in a private cache and output folder; {quantity: ours}."""
+    """Quick run of one study in a private cache and output folder; {quantity: value}, "(info) " rows left out."""
     sys.path.insert(0, str(ROOT))
     with tempfile.TemporaryDirectory() as tmp:
         old = os.environ.get("FLUTTER_CACHE_DIR")
@@ -60,7 +176,7 @@ def compute(name: str) -> dict:
                 os.environ.pop("FLUTTER_CACHE_DIR", None)
             else:
                 os.environ["FLUTTER_CACHE_DIR"] = old
-    return {str(q): _plain(ours) for q, ours, _paper in res["summary"]}
+    return {str(q): _plain(ours) for q, ours, _paper in res["summary"] if not str(q).startswith(INFO_PREFIX)}
 
 
 def record_path(name: str) -> Path:
@@ -71,33 +187,68 @@ def load(name: str) -> dict:
     return json.loads(record_path(name).read_text())
 
 
-def differences(expected: dict, got: dict, rel_tol: float) -> list[str]:
-    """Human-readable list of quantities that differ beyond the tolerance (or appear/disappear)."""
-    out = []
+def tolerance(rec: dict, quantity: str) -> float:
+    """Tolerance of ``quantity`` in record ``rec``: its measured one, else the record's old ``rel_tol``."""
+    tols = rec.get("tolerances", {})
+    if quantity in tols and tols[quantity] is not None:
+        return float(tols[quantity])
+    value = rec.get("values", {}).get(quantity)
+    if kind(value) in ("exact", "null"):
+        return 0.0
+    return float(rec.get("rel_tol", DEFAULT_REL_TOL))
+
+
+def compare(rec: dict, got: dict) -> list[dict]:
+    """One row per quantity: ``quantity, record, got, deviation, tolerance, ok`` (missing/new quantities fail)."""
+    rows = []
+    expected = rec["values"]
     for q in sorted(set(expected) | set(got)):
         if q not in got or q not in expected:
-            out.append(f"{q}: {'missing now' if q not in got else 'new'} ({expected.get(q)!r} -> {got.get(q)!r})")
+            rows.append({"quantity": q, "record": expected.get(q), "got": got.get(q), "deviation": math.inf,
+                         "tolerance": 0.0, "ok": False, "note": "missing now" if q not in got else "new"})
             continue
-        e, g = expected[q], got[q]
-        if isinstance(e, (int, float)) and isinstance(g, (int, float)) and not isinstance(e, bool):
-            if not math.isclose(e, g, rel_tol=rel_tol, abs_tol=1e-12):
-                out.append(f"{q}: {e!r} -> {g!r} (rel {abs(g - e) / max(abs(e), 1e-300):.2e} > {rel_tol:g})")
-        elif e != g:
-            out.append(f"{q}: {e!r} -> {g!r}")
+        d, t = deviation(expected[q], got[q]), tolerance(rec, q)
+        rows.append({"quantity": q, "record": expected[q], "got": got[q], "deviation": d, "tolerance": t,
+                     "ok": d <= t, "note": ""})
+    return rows
+
+
+def differences(rec: dict, got: dict) -> list[str]:
+    """Human-readable list of the quantities that moved beyond their tolerance (or appear/disappear)."""
+    out = []
+    for r in compare(rec, got):
+        if r["ok"]:
+            continue
+        if r["note"]:
+            out.append(f"{r['quantity']}: {r['note']} ({r['record']!r} -> {r['got']!r})")
+        elif math.isinf(r["deviation"]):
+            out.append(f"{r['quantity']}: {r['record']!r} -> {r['got']!r}")
+        else:
+            out.append(f"{r['quantity']}: {r['record']!r} -> {r['got']!r} "
+                       f"(rel {r['deviation']:.2e} > {r['tolerance']:.2g})")
     return out
 
 
+def write(name: str, rec: dict) -> None:
+    """Write a record (keys sorted, one level of indentation)."""
+    rec = dict(rec, study=name, quick=True)
+    record_path(name).write_text(json.dumps(rec, indent=1, sort_keys=True) + "\n")
+
+
 def update(names=None) -> int:
-    """Recompute and rewrite the records; print the differences to the old ones."""
+    """Recompute the values of the records (tolerances and spread kept for unchanged quantities); print changes."""
     for name in names or STUDIES:
         if not (ROOT / "studies" / f"{name}.py").exists():
             print(f"{name}: no such study, skipped")
             continue
         got = compute(name)
-        old = load(name)["values"] if record_path(name).exists() else {}
-        diff = differences(old, got, STUDIES[name])
-        rec = {"study": name, "quick": True, "rel_tol": STUDIES[name], "values": got}
-        record_path(name).write_text(json.dumps(rec, indent=1, sort_keys=True) + "\n")
+        old = load(name) if record_path(name).exists() else {"values": {}}
+        diff = differences(old, got)
+        rec = dict(old, values=got, versions=package_versions())
+        for key in ("tolerances", "spread", "floors"):
+            if key in rec:
+                rec[key] = {q: v for q, v in rec[key].items() if q in got}
+        write(name, rec)
         print(f"{name}: {'unchanged' if not diff else f'{len(diff)} change(s)'}")
         for d in diff:
             print(f"    {d}")
