@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help install test test-all reproduce bench clean regression-update
+.PHONY: help install test test-all test-portable reproduce bench clean regression-update
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
@@ -24,6 +24,9 @@ test: install  ## fast test suite (not slow)
 
 test-all: install  ## every test, slow ones included
 	$(VENV)/bin/pytest -q
+
+test-portable: install  ## every quick study under every round-off perturbation (BLAS threads, 1e-13 noise, renumbered DOF) vs its record
+	$(PY) -m tests.regression.portable
 
 reproduce: install  ## recompute the paper's figures (studies/run_all.py)
 	@if [ -f studies/run_all.py ]; then $(PY) studies/run_all.py; \
