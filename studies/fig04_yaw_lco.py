@@ -138,8 +138,10 @@ def plot(res: dict) -> None:
                     label=f"yaw {y}: H={cv['harmonics']}")
             ax.plot(np.r_[cv["lambda_cr"], cv["lambda_h1"]], np.r_[0, a], "--", color=col, lw=0.8)
             ax.plot(cv["time_lambda"], cv["time_wmax"], "o", mfc="none", color=col)
+        ax.plot([], [], "k--", lw=0.8, label="H=1 (LUM/NTF)")
+        ax.plot([], [], "ko", mfc="none", label="time integration")
         ax.set(xlabel=r"$\lambda$", ylabel=r"$W_{max}/h$",
-               title=f"{key[0]}) {res[key]['case']} ({res[key]['n_modes']} modes); -- H=1, o time")
+               title=f"{key[0]}) {res[key]['case']} ({res[key]['n_modes']} modes)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     common.save_png(fig, NAME)

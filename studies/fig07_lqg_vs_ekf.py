@@ -62,10 +62,22 @@ def _paper(lam, ctl):
 
 
 def plot(res):
+    import textwrap
+
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(3, len(LAMBDAS), figsize=(11, 8), sharex="col")
     for j, lam in enumerate(LAMBDAS):
+        failed = [c for c in CONTROLLERS if "t" not in res["runs"][f"{c}@{lam:g}"]]
+        if failed:   # no time history to draw: the reason goes into the panels
+            msg = "\n".join(f"{c}: {res['runs'][f'{c}@{lam:g}']['status']}" for c in failed)
+            note = "\n".join(textwrap.wrap(res["runs"][f"{failed[0]}@{lam:g}"].get("message", ""), 70)[:4])
+            for i in range(3):
+                ax[i, j].text(0.5, 0.5 if len(failed) == len(CONTROLLERS) else 0.1,
+                              msg + (f"\n({note})" if note and i == 0 else ""),
+                              transform=ax[i, j].transAxes, ha="center", va="center", fontsize=7)
+                if len(failed) == len(CONTROLLERS):
+                    ax[i, j].set(xticks=[], yticks=[])
         for ctl, col in zip(CONTROLLERS, ("C0", "C3")):
             r = res["runs"][f"{ctl}@{lam:g}"]
             if "t" not in r:

@@ -75,8 +75,11 @@ def plot(out: dict) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5, 3.6))
-    for k, mk in (("opt0", "o-"), ("opt45", "s-"), ("grouped", "^-")):
-        ax.plot(out["yaw_deg"], out["ratio"][k], mk, label=k)
+    for k, mk, ms in (("opt0", "o-", 9), ("opt45", "s-", 7), ("grouped", "^-", 5)):   # hollow: coincident points stay visible
+        line, = ax.plot(out["yaw_deg"], out["ratio"][k], mk, ms=ms, mfc="none", label=k)
+        hi = np.asarray(out.get("ratio_highest_suppressed", {}).get(k, []), dtype=float)
+        if hi.size and np.any(np.isfinite(hi) & ~np.isclose(hi, out["ratio"][k])):
+            ax.plot(out["yaw_deg"], hi, "x", color=line.get_color(), label=f"{k}: highest suppressed")
     ax.set_xlabel("flow yaw angle [deg]")
     ax.set_ylabel(r"$\lambda_{max}/\lambda_{cr}$")
     ax.set_title(f"LQR/EKF, isotropic square ($\\lambda_{{cr}}$ = {out['lambda_cr']:.0f})")

@@ -63,8 +63,8 @@ def plot(out: dict) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5, 3.6))
-    for k, mk in (("opt0", "o-"), ("opt45", "s-"), ("grouped", "^-")):
-        ax.plot(out["yaw_deg"], out["lambda_max"][k], mk, label=k)
+    for k, mk, ms in (("opt0", "o-", 9), ("opt45", "s-", 7), ("grouped", "^-", 5)):   # hollow: coincident points stay visible
+        ax.plot(out["yaw_deg"], out["lambda_max"][k], mk, ms=ms, mfc="none", label=k)
     ax.plot(out["yaw_deg"], out["lambda_cr_open"], "k--", label="open loop, no piezo")
     ax.set_xlabel("flow yaw angle [deg]")
     ax.set_ylabel(r"$\lambda_{max}$")
