@@ -70,4 +70,4 @@ def test_harness_fails_when_a_quantity_moves(monkeypatch):
     beyond = dict(within, blas1=dict(rec["values"], **{q: rec["values"][q] * (1 + 2 * tol)}))
     assert portable.check("table2_bimorph", within)[0]
     ok, lines = portable.check("table2_bimorph", beyond)
-    assert not ok and any("FAIL (blas1)" in l for l in lines)
+    assert not ok and any("FAIL (blas1)" in l for l in lines), lines

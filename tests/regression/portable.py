@@ -75,7 +75,7 @@ def check(name: str, results: dict[str, dict], measure: bool = False) -> tuple[b
         s = sp[q]
         value = rec["values"].get(q)
         if s.get("new"):
-            lines.append(f"{name:<28} {q:<58} {'-':>14} {'new':>9} {'-':>8} FAIL (not in the record)")
+            lines.append(f"{name:<28} {q:<58} {'-':>14} {'new':>9} {s['worst']:>7} {'-':>8} FAIL (not in the record)")
             ok_all = False
             continue
         note, unstable = "", False
@@ -93,8 +93,9 @@ def check(name: str, results: dict[str, dict], measure: bool = False) -> tuple[b
         tol = regress.tolerance(dict(rec, tolerances=tols), q)
         ok = s["spread"] <= tol and not unstable
         ok_all &= ok
-        lines.append(f"{name:<28} {q:<58} {_fmt(value):>14} {s['spread']:9.2e} {tol:8.1e} "
-                     f"{'OK' if ok else 'FAIL'}{'' if ok else ' (' + s['worst'] + ')'}{note}")
+        worst = s["worst"] if s["spread"] > 0 else "-"
+        lines.append(f"{name:<28} {q:<58} {_fmt(value):>14} {s['spread']:9.2e} {worst:>7} {tol:8.1e} "
+                     f"{'OK' if ok else 'FAIL (' + s['worst'] + ')'}{note}")
     if measure:
         rec = regress.load(name)      # re-read: the values may have been updated meanwhile by others
         keep = set(rec["values"])
@@ -122,7 +123,7 @@ def main(argv=None) -> int:
         ap.error(f"unknown studies {unknown}; allowed: {', '.join(regress.STUDIES)}")
     if args.measure and args.perturb:
         ap.error("--measure needs every perturbation")
-    print(f"{'study':<28} {'quantity':<58} {'record':>14} {'max dev':>9} {'tol':>8}")
+    print(f"{'study':<28} {'quantity':<58} {'record':>14} {'max dev':>9} {'by':>7} {'tol':>8}")
     ok_all = True
     for name in names:
         t0 = time.perf_counter()
