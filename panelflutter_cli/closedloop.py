@@ -88,7 +88,7 @@ def design_gains(model: ModalModel, lam: float, yaw_deg: float, ca: float, actua
     if noise_frame not in ("scaled", "physical"):
         raise ValueError("`noise_frame` must be 'scaled' or 'physical'.")
     if with_lqr:
-        K, _, res_k = lqr(ss.A, ss.B, ss.Q, r)
+        K, _, res_k = lqr(ss.A, ss.B, ss.Q, r, mode_labels=model.mn)
     else:
         K, res_k = np.zeros((ss.B.shape[1], N)), float("nan")
     if noise_frame == "scaled":
@@ -99,7 +99,7 @@ def design_gains(model: ModalModel, lam: float, yaw_deg: float, ca: float, actua
         raise ValueError("`re_scale` must be positive.")
     Re = Re * re_scale
     if with_kalman:
-        Ke, _, res_e = kalman(ss.A, ss.C, Qe, Re)
+        Ke, _, res_e = kalman(ss.A, ss.C, Qe, Re, mode_labels=model.mn)
     else:
         Ke, res_e = np.zeros((N, ss.C.shape[0])), float("nan")
     return ControllerDesign(ss=ss, K=K, Ke=Ke, Qe=Qe, Re=Re, lqr_residual=res_k,
