@@ -310,13 +310,21 @@ class Piezo(_Model):
     v_max: PosReal | None = None
 
 
+#: Longest simulated time [s] of any time integration (lco.t_end, simulation.duration): at the
+#: measured 0.4 s of wall time per simulated second (16 modes, LQR/EKF at 10 kHz) about a minute.
+MAX_DURATION_S = 100.0
+#: Most controller samples of one closed-loop run (simulation.duration x control.sample_rate_hz):
+#: the stored time histories then stay below about 1 GB.
+MAX_CONTROL_SAMPLES = 2_000_000
+
+
 class Lco(_Model):
     """Limit-cycle analysis settings."""
 
     method: Literal["lum-ntf", "time", "both"] = "lum-ntf"
     lam: Annotated[tuple[NonNegReal, ...], Field(min_length=1)] | None = Field(None, alias="lambda")
     amplitudes: Annotated[tuple[PosReal, ...], Field(min_length=1)] | None = None
-    t_end: PosReal = 2.0
+    t_end: Annotated[PosReal, Field(le=MAX_DURATION_S)] = 2.0
     rtol: PosReal = 1e-4
     harmonics: Annotated[int, Field(ge=1, le=9)] = 3
 
@@ -361,7 +369,7 @@ class Sensors(_Model):
 class Simulation(_Model):
     """Closed-loop time simulation."""
 
-    duration: PosReal = 0.5
+    duration: Annotated[PosReal, Field(le=MAX_DURATION_S)] = 0.5
     control_on: NonNegReal = 0.25
     wmax_tol: PosReal = 1e-3
     search_lambda: tuple[PosReal, PosReal] | None = None
@@ -837,6 +845,10 @@ def _cross_checks(case: Case) -> list[str]:
     sl = case.simulation.search_lambda
     if sl is not None and not sl[0] < sl[1]:
         out.append(f"simulation.search_lambda: need [low, high] with low < high, got {list(sl)}")
+    samples = case.simulation.duration * case.control.sample_rate_hz
+    if samples > MAX_CONTROL_SAMPLES:
+        out.append(f"simulation.duration x control.sample_rate_hz = {samples:.3g} controller samples; allowed: "
+                   f"at most {MAX_CONTROL_SAMPLES:.0e} (shorten the duration or lower the rate)")
     if not case.simulation.control_on < case.simulation.duration:
         out.append(f"simulation.control_on: must be < simulation.duration = {case.simulation.duration}")
     return out

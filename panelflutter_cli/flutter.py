@@ -24,6 +24,8 @@ class FlutterResult:
         Their (m, n) labels.
     eigvec : ndarray, shape (n,)
         Complex modal flutter shape (displacement part), normalised to max |.| = 1.
+    note : str
+        Empty when a boundary was found; else why ``lambda_cr`` is inf (the range scanned).
     """
 
     lambda_cr: float
@@ -31,6 +33,12 @@ class FlutterResult:
     modes: tuple
     mn: tuple
     eigvec: np.ndarray
+    note: str = ""
+
+    @property
+    def found(self) -> bool:
+        """True when the scanned range contains the flutter boundary."""
+        return bool(np.isfinite(self.lambda_cr))
 
 
 def state_matrix(model: ModalModel, lam: float, yaw_deg: float, ca: float) -> np.ndarray:
@@ -74,7 +82,9 @@ def flutter_boundary(model: ModalModel, yaw_deg: float, ca: float, lam_max: floa
             lo = lam
             lam += lam_step
         if hi is None:
-            return FlutterResult(np.inf, np.nan, (), (), np.zeros(model.n, complex))
+            return FlutterResult(np.inf, np.nan, (), (), np.zeros(model.n, complex),
+                                 f"no flutter boundary for lambda <= {lam_max:g} (every eigenvalue of the "
+                                 f"damped linear system stable there)")
         while hi - lo > rtol * hi:
             mid = 0.5 * (lo + hi)
             lo, hi = (lo, mid) if unstable(mid) else (mid, hi)

@@ -19,6 +19,7 @@ import scipy.linalg as sla
 
 from .flutter import flutter_boundary
 from .rom import ModalModel
+from .validity import amplitude_limit
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,10 @@ class LCOPoint:
         Final relative residual of the harmonic-balance equations.
     iterations : int
     converged : bool
+    note : str
+        Why a point is missing (``converged=False``): ``"branch ended"`` (the continuation could
+        not go on, e.g. at an internal resonance) or ``"beyond the von Karman range"`` (the branch
+        reached :func:`panelflutter_cli.validity.amplitude_limit` first); empty otherwise.
     """
 
     lam: float
@@ -51,6 +56,7 @@ class LCOPoint:
     residual: float
     iterations: int
     converged: bool
+    note: str = ""
 
 
 @dataclass(frozen=True)
@@ -231,6 +237,9 @@ class _Branch:
 
     def __init__(self, hb: _HB, start: float):
         self.hb = hb
+        m = hb.model
+        #: W_max/h at which continuation stops (beyond the von Karman range; keeps it bounded)
+        self.amp_limit = amplitude_limit(m.h, m.a, m.b)
         Xc, w, lam, self.p, self.flutter = _initial(hb, start)
         Xc, w, lam, err, it, ok = _newton(hb, Xc, w, lam, start, "amplitude", self.p)
         if not _valid(hb, Xc, lam, ok):
@@ -238,11 +247,16 @@ class _Branch:
         self.pts = [(start, Xc, w, lam, err, it)]
         self.step = self.MAX_STEP
         self.failed = None             # (amplitude, residual) where the branch could not be continued
+        self.beyond_limit = False      # True when it stopped at amp_limit
 
     def advance(self, a_target: float) -> bool:
         """Continue the branch up to amplitude ``a_target``; False if it cannot be reached."""
         while self.failed is None and self.pts[-1][0] < a_target - 1e-12:
-            a_new = min(a_target, self.pts[-1][0] + self.step)
+            if self.pts[-1][0] >= self.amp_limit - 1e-12:
+                self.failed = (self.pts[-1][0], float("nan"))
+                self.beyond_limit = True
+                break
+            a_new = min(a_target, self.pts[-1][0] + self.step, self.amp_limit)
             Xg, wg, lg = _predict(self.hb, self.pts[-1], self.pts[-2] if len(self.pts) > 1 else None, a_new)
             Xn, wn, ln, err, it, ok = _newton(self.hb, Xg, wg, lg, a_new, "amplitude", self.p, maxit=self.MAXIT)
             if _valid(self.hb, Xn, ln, ok):
@@ -259,10 +273,11 @@ class _Branch:
         return _point(self.hb, Xc, w, lam, err, it, True)
 
 
-def _failed_point(hb: _HB, lam: float, amp: float, err: float) -> LCOPoint:
+def _failed_point(hb: _HB, lam: float, amp: float, err: float, br: "_Branch | None" = None) -> LCOPoint:
     n = hb.model.n
+    note = "beyond the von Karman range" if br is not None and br.beyond_limit else "branch ended"
     return LCOPoint(float(lam), float(amp), float("nan"), np.full(n, np.nan + 0j),
-                    np.full((2 * hb.H + 1, n), np.nan), float(err), 0, False)
+                    np.full((2 * hb.H + 1, n), np.nan), float(err), 0, False, note)
 
 
 def lco_curve(model: ModalModel, yaw_deg: float, ca: float, amplitudes, harmonics: int = 1,
@@ -291,7 +306,7 @@ def lco_curve(model: ModalModel, yaw_deg: float, ca: float, amplitudes, harmonic
         if br.advance(A):
             out.append(br.point())
         else:
-            out.append(_failed_point(hb, float("nan"), A, br.failed[1]))
+            out.append(_failed_point(hb, float("nan"), A, br.failed[1], br))
         if progress:
             progress(k + 1, len(targets), out[-1])
     return out, br.flutter
@@ -337,7 +352,7 @@ def lco_at_lambdas(model: ModalModel, yaw_deg: float, ca: float, lambdas, harmon
             while br.failed is None and br.pts[-1][3] < L:
                 br.advance(br.pts[-1][0] + br.step)
             if br.pts[-1][3] < L:
-                out[k] = _failed_point(hb, L, float("nan"), br.failed[1] if br.failed else np.nan)
+                out[k] = _failed_point(hb, L, float("nan"), br.failed[1] if br.failed else np.nan, br)
             else:
                 # bracket [j-1, j] with lambda_{j-1} < L <= lambda_j; interpolate the guess
                 lam_pts = np.array([p[3] for p in br.pts])

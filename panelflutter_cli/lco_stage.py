@@ -9,11 +9,12 @@ import numpy as np
 from .artifacts import read_h5_verified, write_h5_atomic
 from .cache import artifact_key, artifact_path
 from .config import section_digest
-from .errors import NumericalError
+from .errors import CaseError, NumericalError
 from .flutter import flutter_boundary
 from .lco_freq import lco_at_lambdas, lco_curve
 from .lco_time import lco_time
 from .pipeline import modal_key
+from .validity import SLOPE_LIMIT, amplitude_limit, valid_amplitude
 
 KIND = "lco"
 
@@ -23,9 +24,21 @@ def lco_key(case) -> str:
     return artifact_key(KIND, {"modal": modal_key(case), "sections": section_digest(case, ["aero", "lco"])})
 
 
+def _check_amplitudes(model, case) -> None:
+    """Refuse ``lco.amplitudes`` beyond the von Karman range (:mod:`panelflutter_cli.validity`)."""
+    amps = case.lco.amplitudes or ()
+    limit = amplitude_limit(model.h, model.a, model.b)
+    bad = [a for a in amps if a > limit]
+    if bad:
+        raise CaseError(f"lco.amplitudes: {bad} beyond the range of the von Karman plate model for this "
+                        f"panel; allowed: W_max/h <= {limit:.3g} (slope pi W/min(a, b) <= {SLOPE_LIMIT} rad; "
+                        f"results beyond W_max/h = {valid_amplitude(model.h, model.a, model.b):.3g} are flagged)")
+
+
 def _freq(model, case, progress):
     lc = case.lco
     yaw, ca = case.aero.yaw_deg, case.aero.ca
+    _check_amplitudes(model, case)
     cb = (lambda k, n, p: progress(f"lum-ntf {k}/{n}: lambda={p.lam:.1f} W/h={p.wmax_over_h:.3f}")) if progress else None
     if lc.lam is not None:
         pts, fl = lco_at_lambdas(model, yaw, ca, lc.lam, lc.harmonics, cb)
@@ -35,10 +48,15 @@ def _freq(model, case, progress):
     if len(bad) == len(pts):
         raise NumericalError(f"stage lco (lum-ntf): harmonic balance did not converge at any point "
                              f"(first residual {bad[0].residual:.2e})")
-    if bad and progress:
-        progress(f"warning: the harmonic-balance branch could not be continued to {len(bad)} of {len(pts)} points "
-                 f"(last residual {bad[0].residual:.2e}; an internal resonance of the LCO with a higher mode "
+    ended = [p for p in bad if p.note != "beyond the von Karman range"]
+    if ended and progress:
+        progress(f"warning: the harmonic-balance branch could not be continued to {len(ended)} of {len(pts)} points "
+                 f"(last residual {ended[0].residual:.2e}; an internal resonance of the LCO with a higher mode "
                  f"ends the branch): those points are NaN and flagged converged=false")
+    if len(ended) < len(bad) and progress:
+        progress(f"warning: {len(bad) - len(ended)} of {len(pts)} requested lambdas lie beyond the LCO branch up to "
+                 f"W_max/h = {amplitude_limit(model.h, model.a, model.b):.3g} (the von Karman range of this "
+                 f"panel): NaN, flagged converged=false")
     return pts, fl
 
 
@@ -55,7 +73,10 @@ def run_lco(model, case, progress=None) -> dict:
     method = case.lco.method
     fl = flutter_boundary(model, yaw, ca)
     out = {"lambda_cr": fl.lambda_cr, "flutter_frequency_hz": fl.frequency_hz,
-           "flutter_modes": [list(x) for x in fl.mn], "method": method}
+           "flutter_modes": [list(x) for x in fl.mn], "method": method,
+           "valid_wmax_over_h": valid_amplitude(model.h, model.a, model.b)}
+    if not np.isfinite(fl.lambda_cr):
+        out["lambda_cr_note"] = fl.note
     lams = None
     if method in ("lum-ntf", "both"):
         pts, _ = _freq(model, case, progress)
@@ -104,7 +125,8 @@ def save_lco(path: Path, key: str, res: dict, meta: dict) -> None:
             ds[f"{p}_record_offsets"] = np.concatenate([[0], np.cumsum(lens)])
             ds[f"{p}_record_t"] = np.concatenate(r["peak_t"]) if lens.sum() else np.zeros(0)
             ds[f"{p}_record_wmax_over_h"] = np.concatenate(r["peak_amp"]) if lens.sum() else np.zeros(0)
-    summary = {k: res[k] for k in ("lambda_cr", "flutter_frequency_hz", "flutter_modes", "method")}
+    summary = {k: res[k] for k in ("lambda_cr", "flutter_frequency_hz", "flutter_modes", "method",
+                                   "valid_wmax_over_h", "lambda_cr_note") if k in res}
     if "time" in res:
         summary["time_status"] = res["time"]["status"]
     write_h5_atomic(path, ds, {"summary": json.dumps(summary), "meta": json.dumps(meta, default=str)},

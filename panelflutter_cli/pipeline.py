@@ -7,11 +7,15 @@ import time
 from pathlib import Path
 
 from panelflutter_cli.artifacts import load_modal, save_modal
+from panelflutter_cli.budget import check_build_budget
 from panelflutter_cli.cache import artifact_key, artifact_path
 from panelflutter_cli.config import Case, case_to_dict, section_digest
 from panelflutter_cli.rom import ModalModel
 
 log = logging.getLogger(__name__)
+
+#: Builds estimated above this many bytes (about a 30 x 30 mesh) announce themselves on stderr.
+LOUD_BUILD_BYTES = 0.3e9
 
 #: Case sections the modal model depends on (aero and the analyses do not change it).
 MODAL_SECTIONS = ("panel", "materials", "mesh", "modes", "damping", "piezo")
@@ -55,6 +59,10 @@ def load_or_build_modal(case: Case, cache_dir: Path | None, no_cache: bool = Fal
         if model is not None:
             log.info("modal model read from %s", path)
             return model, path, True
+    need = check_build_budget(case.mesh.nx, case.mesh.ny, case.modes.count)
+    if need > LOUD_BUILD_BYTES:
+        log.warning("building the modal model of a %d x %d mesh (about %.1f GB, this can take minutes)",
+                    case.mesh.nx, case.mesh.ny, need / 1e9)
     t0 = time.perf_counter()
     model, info = build_modal(case)
     wall = time.perf_counter() - t0
