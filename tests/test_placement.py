@@ -5,6 +5,7 @@ import dataclasses
 import itertools
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -330,3 +331,14 @@ def test_cli_place_without_patches_exits_2(tmp_path):
                                    "--out-dir", str(tmp_path)])
     assert res.exit_code == 2
     assert "piezo.patches: all-cells" in res.output
+
+
+def test_cli_place_help_states_the_tie_rule():
+    from panelflutter_cli.cli.main import cli
+
+    res = CliRunner().invoke(cli, ["place", "--help"])
+    assert res.exit_code == 0
+    text = " ".join(res.output.split())
+    stated = re.search(r"Scores within (\S+) relative \(placement.TIE_RTOL\)", text)
+    assert stated and float(stated.group(1)) == pl.TIE_RTOL
+    assert "lowest cell index" in text and "lowest corner (j0, then i0, then narrowest)" in text

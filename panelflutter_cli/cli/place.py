@@ -107,7 +107,12 @@ def _fragment_file(case, out, path: Path) -> None:
               show_default=True, help="Directory of the heat-map PNGs and the case fragment.")
 @case_options
 def place(run: Run, out_dir: Path) -> None:
-    """NFCG/NKFEG placement (keys placement.yaw_deg, placement.lambda, placement.n_elements, placement.re_mode)."""
+    """NFCG/NKFEG placement (keys placement.yaw_deg, placement.lambda, placement.n_elements, placement.re_mode).
+
+    Scores within 1e-9 relative (placement.TIE_RTOL) are ties: mirror-image cells go lowest cell
+    index first, mirror-image rectangles to the lowest corner (j0, then i0, then narrowest), so the
+    rectangles and the grouped configuration are the same on every machine.
+    """
     from panelflutter_cli import control_stage as cs
     from panelflutter_cli.pipeline import load_or_build_modal
     from panelflutter_cli.placement import placement_case
