@@ -22,9 +22,12 @@ Each one changes the floating-point path of the computation and none changes its
     row becomes node ``nx - i``), cells likewise, the two triangles of a cell swapped. Same
     geometry, same physics, sums in the mirrored order.
 
-The modal model built under ``permute`` / ``mirror`` is returned with its per-node arrays
-(``nodes``, ``w_modes``) back in the canonical node order ``i + (nx + 1) j``, which the downstream
-stages rely on (``control_stage.displacement_matrix`` reshapes ``w_modes`` on that grid).
+:class:`PanelMesh` documents the node numbering ``i + (nx + 1) j``, and some consumers rely on it
+(``PanelMesh.edge_nodes``, the sine projections of ``fe.modes`` that label the modes,
+``control_stage.displacement_matrix``): a renumbered mesh finds its edges from its nodes' grid
+indices, the grid readers of :data:`GRID_READERS` get the field in grid order, and the modal model
+is returned with its per-node arrays (``nodes``, ``w_modes``) back in grid order. Assembly,
+condensation, the eigensolver and every projection still run in the renumbered order.
 
 ``python -m tests.regression.perturb`` prints, for one small modal model, how far each
 perturbation moves the modal matrices (the floating-point path changed) and the frequencies
@@ -212,6 +215,12 @@ def _canonical_index(nodes: np.ndarray, a: float, b: float, nx: int, ny: int) ->
     return i + (nx + 1) * j
 
 
+#: functions of ``panelflutter_cli.fe.modes`` that reshape a nodal field (n_nodes, k) onto the node
+#: grid ``i + (nx + 1) j`` documented by :class:`PanelMesh`; under a renumbered mesh they are given
+#: the field in that order (the renumbering perturbs the FE path, not this documented contract)
+GRID_READERS = ("_signed_projections",)
+
+
 @contextlib.contextmanager
 def renumbered(numbering: Callable, seed: int = SEED) -> Iterator[None]:
     """Every mesh from ``rect_mesh`` renumbered by ``numbering(mesh, rng)``; modal models back in canonical node order."""
@@ -237,9 +246,26 @@ def renumbered(numbering: Callable, seed: int = SEED) -> Iterator[None]:
             return dataclasses.replace(model, **new), info
         return build_from_parts
 
-    # not in fe.mesh itself: artifacts.modal_triangles regenerates the canonical mesh from it
-    with _replaced("panelflutter_cli.fe.mesh", "rect_mesh", wrap_mesh, home=False), \
-            _replaced("panelflutter_cli.modal_build", "build_from_parts", wrap_build):
+    def wrap_grid(orig):
+        # functions that read nodal fields on the documented node grid i + (nx + 1) j get that view
+        def on_grid(mesh, W, *args, **kwargs):
+            canonical = getattr(mesh, "canonical", None)
+            if canonical is not None:
+                Wg = np.empty_like(W)
+                Wg[canonical] = W
+                W = Wg
+            return orig(mesh, W, *args, **kwargs)
+        return on_grid
+
+    import panelflutter_cli.fe.modes as fmodes
+
+    with contextlib.ExitStack() as stack:
+        # not in fe.mesh itself: artifacts.modal_triangles regenerates the canonical mesh from it
+        stack.enter_context(_replaced("panelflutter_cli.fe.mesh", "rect_mesh", wrap_mesh, home=False))
+        stack.enter_context(_replaced("panelflutter_cli.modal_build", "build_from_parts", wrap_build))
+        for name in GRID_READERS:
+            if hasattr(fmodes, name):
+                stack.enter_context(_replaced("panelflutter_cli.fe.modes", name, wrap_grid))
         yield
 
 
