@@ -27,7 +27,7 @@ import time
 from tests.regression import perturb, regress
 
 #: the cheap subset run by ``make test`` (tests/test_portable.py)
-QUICK_STUDIES = ("table2_bimorph", "fig05_flutter_shapes", "fig04_yaw_lco")
+QUICK_STUDIES = ("table2_bimorph", "fig05_flutter_shapes", "fig06_placement_isotropic")
 #: a relative move this large under round-off means the quantity hinges on round-off
 UNSTABLE = 1e-2
 
@@ -89,7 +89,7 @@ def check(name: str, results: dict[str, dict], measure: bool = False) -> tuple[b
                 finite = s["spread"] if math.isfinite(s["spread"]) else 0.0
                 spreads[q] = finite
                 tols[q] = regress.derive_tolerance(q, value, finite)
-                floors[q] = "exact" if tols[q] == 0.0 else "{:.0e}: {}".format(*regress.floor_of(q))
+                floors[q] = "exact" if tols[q] == 0.0 else regress.floor_of(q)[1]
         tol = regress.tolerance(dict(rec, tolerances=tols), q)
         ok = s["spread"] <= tol and not unstable
         ok_all &= ok
@@ -127,7 +127,12 @@ def main(argv=None) -> int:
     ok_all = True
     for name in names:
         t0 = time.perf_counter()
-        ok, lines = check(name, runs(name, args.perturb), measure=args.measure)
+        try:
+            results = runs(name, args.perturb)
+        except Exception as exc:          # a study that cannot run is a failure of its record, not of the harness
+            ok, lines = False, [f"{name:<28} FAIL: the study raised {type(exc).__name__}: {exc}"]
+        else:
+            ok, lines = check(name, results, measure=args.measure)
         ok_all &= ok
         print("\n".join(lines))
         print(f"{name}: {'OK' if ok else 'FAIL'} ({time.perf_counter() - t0:.1f} s, "

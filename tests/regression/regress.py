@@ -10,7 +10,7 @@ A record is ``tests/regression/<study>.json``::
      "values":     {"<quantity>": <number | string | [lo, hi] | null>, ...},
      "tolerances": {"<quantity>": <relative tolerance>, ...},
      "spread":     {"<quantity>": <max relative deviation measured under the perturbations>, ...},
-     "floors":     {"<quantity>": "<the numerical floor and why>", ...},
+     "floors":     {"<quantity>": "<name of the FLOORS rule>" | "exact", ...},
      "versions":   {"numpy": "2.4.6", ...}}
 
 Comparison rules (:func:`deviation`): numbers by relative deviation ``|got - rec| / |rec|``;
@@ -56,30 +56,32 @@ DEFAULT_REL_TOL = 1e-4
 INFO_PREFIX = "(info) "
 SPREAD_FACTOR = 10.0
 
-#: (quantity regex, relative floor, reason); first match wins, the last rule matches everything.
+#: (name, quantity regex, relative floor, reason); first match wins, the last rule matches everything.
+#: A record's ``floors`` field names the rule of each quantity ("exact" for exact comparisons).
 FLOORS = [
-    (r"lambda_max|highest suppressed", 1e-3,
-     "closed-loop lambda_max search: bisection on a suppressed/not-suppressed outcome, "
-     "bracket width simulation.search_tol (>= 1e-3 relative in the quick cases)"),
-    (r"lambda_cr", 2e-7,
+    ("lambda_max-search", r"lambda_max|highest suppressed", 1e-3,
+     "closed-loop lambda_max search, bisection on suppressed / not suppressed to simulation.search_tol: "
+     "1e-3 covers the probes' own round-off; a probe whose outcome flips moves a scalar by a whole "
+     "bracket, so such records hold the bracket [lo, hi] (compared by overlap)"),
+    ("flutter-bisection", r"lambda_cr", 2e-7,
      "flutter_boundary bisection, rtol 1e-7: two runs each return the upper end of a bracket "
      "of relative width 1e-7 around the root"),
-    (r"W_time|W_max/h|peak \|V\||converged to W/h", 1e-3,
+    ("time-domain-lco", r"W_time|W_max/h|peak \|V\||converged to W/h", 1e-3,
      "time-domain LCO amplitude, converged to lco tol 1e-4 relative per cycle; a ratio of two "
      "such amplitudes or a difference quotient inherits ~10x"),
-    (r"lambda ?\(W/h=1\)|lambda at W/h=1", 1e-8,
+    ("harmonic-balance", r"lambda ?\(W/h=1\)|lambda at W/h=1", 1e-8,
      "harmonic-balance Newton, residual tol 1e-10, then linear interpolation between HB points"),
-    (r"", 1e-9,
+    ("linear-algebra", r"", 1e-9,
      "direct linear algebra (solve, eigh, projection) on the quick meshes: round-off eps ~1e-16 "
      "times condition numbers up to ~1e7"),
 ]
 
 
-def floor_of(quantity: str) -> tuple[float, str]:
-    """Relative floor of ``quantity`` and its reason (first matching :data:`FLOORS` rule)."""
-    for pattern, floor, reason in FLOORS:
+def floor_of(quantity: str) -> tuple[float, str, str]:
+    """Relative floor of ``quantity``, the rule's name and its reason (first matching :data:`FLOORS` rule)."""
+    for name, pattern, floor, reason in FLOORS:
         if re.search(pattern, quantity):
-            return floor, reason
+            return floor, name, reason
     raise AssertionError("the last FLOORS rule matches everything")
 
 
@@ -87,7 +89,7 @@ def derive_tolerance(quantity: str, value, spread: float) -> float | None:
     """``max(SPREAD_FACTOR x spread, floor)`` for numbers; 0 (exact) for exact kinds; None if not comparable."""
     if kind(value) in ("exact", "null"):
         return 0.0
-    floor, _ = floor_of(quantity)
+    floor = floor_of(quantity)[0]
     return max(SPREAD_FACTOR * spread, floor)
 
 
@@ -245,9 +247,11 @@ def update(names=None) -> int:
         old = load(name) if record_path(name).exists() else {"values": {}}
         diff = differences(old, got)
         rec = dict(old, values=got, versions=package_versions())
+        # a tolerance measured for another kind of value (e.g. null, now a number) is void
+        same = {q for q in got if q in old["values"] and kind(old["values"][q]) == kind(got[q])}
         for key in ("tolerances", "spread", "floors"):
             if key in rec:
-                rec[key] = {q: v for q, v in rec[key].items() if q in got}
+                rec[key] = {q: v for q, v in rec[key].items() if q in same}
         write(name, rec)
         print(f"{name}: {'unchanged' if not diff else f'{len(diff)} change(s)'}")
         for d in diff:
