@@ -150,6 +150,11 @@ class SimResult:
     wall_s : float
     protocol : dict
         Sample rate, substeps, switch-on time, horizon, criterion, design residuals.
+    decay_rate : float
+        Fitted exponential decay rate of W_max/h [1/s] over the second half of the controlled
+        horizon (see :func:`decay_rate`); positive when the response decays, nan if diverged.
+        Unlike peaks of the saturated transient it is set by the slowest closed-loop mode once
+        the response is small, so it is a smooth function of the model for suppressed runs.
     """
 
     t: np.ndarray
@@ -168,6 +173,7 @@ class SimResult:
     saturated_fraction: float
     wall_s: float
     protocol: dict = field(default_factory=dict)
+    decay_rate: float = float("nan")
 
 
 @njit(cache=True)
@@ -267,6 +273,31 @@ def _run(x, xh, P, ns, dt, nsub, pl, ctrl, K, vmax, k_on, C, Qd, Rd, mode, F, Gu
             status = 1
             break
     return Tq, Tu, Te, Tw, peak, nsat, status, k + 1, x, xh
+
+
+def decay_rate(t: np.ndarray, wmax_h: np.ndarray, t_from: float) -> float:
+    """Exponential decay rate of W_max/h [1/s]: minus the least-squares slope of ``ln(W_max/h)``
+    against t over the records with ``t >= t_from`` (and W_max/h > 0).
+
+    Parameters
+    ----------
+    t : ndarray, shape (nr,)
+        Record times [s].
+    wmax_h : ndarray, shape (nr,)
+        W_max/h per record window.
+    t_from : float
+        Start of the fit window [s].
+
+    Returns
+    -------
+    float
+        Positive for a decaying response; nan with fewer than 3 usable records.
+    """
+    sel = (np.asarray(t) >= t_from) & (np.asarray(wmax_h) > 0) & np.isfinite(wmax_h)
+    if sel.sum() < 3:
+        return float("nan")
+    slope = np.polyfit(np.asarray(t)[sel], np.log(np.asarray(wmax_h)[sel]), 1)[0]
+    return float(-slope)
 
 
 def substeps(A: np.ndarray, dt: float, max_omega_dt: float = 0.5) -> int:
@@ -399,6 +430,7 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
                     design_lam=float(ss.lam), sample_rate_hz=float(sample_rate_hz), rk4_substeps=nsub,
                     control_on_s=float(control_on), duration_s=float(duration), v_max=float(v_max),
                     criterion=f"W_max/h over last 10% of horizon < {wmax_tol:g}",
+                    decay_rate_window="second half of [control_on, duration], LSQ fit of ln(W_max/h)",
                     wmax_before_window_s=period, r=float(r), linearization=linearization,
                     noise_frame=noise_frame, re_mode=re_mode, re_scale=float(re_scale), Q_kind=ss.Q_kind,
                     lqr_residual=design.lqr_residual, kalman_residual=design.kalman_residual)
@@ -407,7 +439,8 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
         t_stop=t_stop, x_stop=plant_ss.from_scaled(xend), suppressed=bool(st == 0 and wmax_after < wmax_tol),
         wmax_before=wmax_before, wmax_after=wmax_after, peak_voltage=float(peak),
         saturated_fraction=float(nsat / n_ctrl) if n_ctrl else 0.0,
-        wall_s=time.perf_counter() - wall0, protocol=protocol)
+        wall_s=time.perf_counter() - wall0, protocol=protocol,
+        decay_rate=(decay_rate(t, Tw, control_on + 0.5 * (duration - control_on)) if st == 0 else float("nan")))
 
 
 @dataclass(frozen=True)

@@ -9,9 +9,12 @@ W_max/h over the last 10 % of ``simulation.duration`` is below ``simulation.wmax
 from __future__ import annotations
 
 import json
+from contextlib import contextmanager
 from functools import lru_cache
 
 import numpy as np
+import scipy.linalg  # noqa: F401  (loads scipy's own BLAS before stage_blas limits it)
+from threadpoolctl import threadpool_limits
 
 from .artifacts import read_h5_verified, write_h5_atomic
 from .cache import artifact_key, artifact_path
@@ -23,6 +26,20 @@ from .lco_time import lco_time
 from .pipeline import modal_key
 
 CONTROL_SECTIONS = ["aero", "control", "sensors", "simulation", "piezo"]
+#: BLAS threads of every stage computation that feeds a result (main process and workers alike).
+#: OpenBLAS results change in the last bits with the thread count, and joblib's loky workers run with
+#: cpu_count // n_jobs threads; the closed-loop transients amplify such differences (measured with
+#: ``configs/sweep_isotropic.yaml``, opt0 at yaw 45: the W_max/h histories at lambda 1880 differ by
+#: O(1) between 1 and 2 threads), so every stage runs with this fixed count.
+STAGE_BLAS_THREADS = 1
+
+
+@contextmanager
+def stage_blas():
+    """Run the enclosed computation with :data:`STAGE_BLAS_THREADS` BLAS threads in every loaded
+    BLAS library (numpy's and scipy's; numba's LAPACK calls go through scipy's)."""
+    with threadpool_limits(limits=STAGE_BLAS_THREADS, user_api="blas"):
+        yield
 
 
 def displacement_matrix(model, points) -> np.ndarray:
@@ -100,14 +117,15 @@ def run_simulation(model, case, lam=None, progress=None, ol: OpenLoopLCO | None 
     lam = case.aero.lam if lam is None else lam
     yaw, ca = case.aero.yaw_deg, case.aero.ca
     ol = ol or OpenLoopLCO(model, yaw, ca, progress=progress)
-    x0 = ol(lam)
     ctl = case.control.controller
-    try:
-        return _simulate(model, lam, yaw, ca, controller=ctl, duration=case.simulation.duration,
-                         control_on=case.simulation.control_on if ctl != "none" else case.simulation.duration,
-                         x0=x0, **sim_kwargs(model, case))
-    except NumericalError as exc:
-        raise NumericalError(f"stage simulate ({ctl} design at lambda={lam:.2f}): {exc}") from exc
+    with stage_blas():
+        x0 = ol(lam)
+        try:
+            return _simulate(model, lam, yaw, ca, controller=ctl, duration=case.simulation.duration,
+                             control_on=case.simulation.control_on if ctl != "none" else case.simulation.duration,
+                             x0=x0, **sim_kwargs(model, case))
+        except NumericalError as exc:
+            raise NumericalError(f"stage simulate ({ctl} design at lambda={lam:.2f}): {exc}") from exc
 
 
 def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, cache_dir=None) -> dict:
@@ -123,7 +141,28 @@ def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, c
     the high end) and two probes at 1.15 and 1.3 times the first failure must fail too, else
     ``monotone_ok`` is False and the message names the lambdas suppressed again; a lambda whose open-loop response decays (no LCO) counts as
     suppressed and says so in its status.
+
+    Well-posedness: near lambda_max the saturated closed-loop transient is chaotic, so the verdict at a
+    lambda inside the final bisection bracket can flip with round-off (another machine, another BLAS
+    thread count), and the bisection endpoints move by up to the search grid step. The result therefore
+    also carries ``grid_bracket`` = [last suppressed, first failing] lambda of the expanding x1.3 grid
+    (1.1 lambda_cr x 1.3^k, or ``simulation.search_lambda``): its ends are fixed numbers and only the
+    verdicts at them, made with W_max/h far from ``wmax_tol`` except by chance, can change. Records
+    compare ``grid_bracket``; ``bracket`` / ``lambda_max`` are the bisection's, to ``search_tol``.
+    The whole search runs with :data:`STAGE_BLAS_THREADS` BLAS threads.
+
+    Returns
+    -------
+    dict
+        ``lambda_max``, ``bracket`` (bisection, [suppressed, not suppressed]), ``grid_bracket``,
+        ``lambda_cr``, ``monotone_ok``, ``message``, ``history`` (every evaluation), ``protocol``,
+        ``lambda_suppressed_max``.
     """
+    with stage_blas():
+        return _find_lambda_max(model, case, progress, ol, cache_dir)
+
+
+def _find_lambda_max(model, case, progress, ol, cache_dir) -> dict:
     yaw, ca = case.aero.yaw_deg, case.aero.ca
     ol = ol or OpenLoopLCO(model, yaw, ca, progress=progress)
     fl = flutter_boundary(model, yaw, ca)
@@ -170,18 +209,20 @@ def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, c
         if not ok_lo or ok_hi:
             msg = (f"monotonicity violated at the bracket: suppressed({lo:g}) = {ok_lo}, "
                    f"suppressed({hi:g}) = {ok_hi}")
-            return dict(base, lambda_max=hi if ok_hi else float("nan"), bracket=[lo, hi], monotone_ok=False,
-                        history=history, message=msg)
+            return dict(base, lambda_max=hi if ok_hi else float("nan"), bracket=[lo, hi], grid_bracket=[lo, hi],
+                        monotone_ok=False, history=history, message=msg)
     else:
         lo = 1.1 * fl.lambda_cr
         if not ok(lo):
-            return dict(base, lambda_max=float(fl.lambda_cr), bracket=[fl.lambda_cr, lo], monotone_ok=True,
+            return dict(base, lambda_max=float(fl.lambda_cr), bracket=[fl.lambda_cr, lo],
+                        grid_bracket=[float(fl.lambda_cr), lo], monotone_ok=True,
                         history=history, message="not suppressed at 1.1 lambda_cr")
         hi = lo * 1.3
         while ok(hi):
             lo, hi = hi, hi * 1.3
             if hi > 2e4:
                 raise NumericalError("stage lambda_max: suppressed up to lambda = 2e4; no upper bracket")
+    grid = [float(lo), float(hi)]
     steps = 0
     while hi - lo > sim.search_tol and steps < 40:
         mid = 0.5 * (lo + hi)
@@ -193,7 +234,8 @@ def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, c
     if again:
         msg += (f"; NOT monotone: suppressed again at lambda = {', '.join(f'{x:.1f}' for x in again)} "
                 f"above the first failure at {hi:.1f}")
-    return dict(base, lambda_max=lo, bracket=[lo, hi], monotone_ok=not again, history=history, message=msg,
+    return dict(base, lambda_max=lo, bracket=[lo, hi], grid_bracket=grid, monotone_ok=not again, history=history,
+                message=msg,
                 lambda_suppressed_max=max(h["lam"] for h in history if h["suppressed"]))
 
 

@@ -6,7 +6,10 @@ harmonic-balance LCO curve of the case as given) and one ``lmax`` task per (yaw,
 Each task writes its own artifact (kind ``sweep_point``, key = the point's case sections + code
 fingerprint), so an interrupted sweep resumes from its finished points; the ``sweep`` artifact
 collects them. Tasks run on joblib (loky processes, or Dask through ``parallel_config``); results
-are sorted by task, so they do not depend on the number of workers.
+are sorted by task, and every task (and the modal models built before the workers start) runs with
+:data:`panelflutter_cli.control_stage.STAGE_BLAS_THREADS` BLAS threads, in this process and in the
+workers alike (loky workers otherwise get cpu_count // n_jobs threads and the closed-loop transients
+amplify the last-bit differences), so the numbers do not depend on the number of workers.
 """
 from __future__ import annotations
 
@@ -194,22 +197,31 @@ def _compute_lmax(model, case_pt: Case) -> tuple[dict, dict]:
     try:
         out = find_lambda_max(model, case_pt)
     except NumericalError as exc:
-        out = {"lambda_max": float("nan"), "lambda_cr": float("nan"), "bracket": [], "monotone_ok": False,
+        out = {"lambda_max": float("nan"), "lambda_cr": float("nan"), "bracket": [], "grid_bracket": [],
+               "monotone_ok": False,
                "history": [], "message": f"failed: {exc}", "protocol": {}}
     hist = out.pop("history")
     ds = {"lam": np.array([h["lam"] for h in hist], float),
-          "suppressed": np.array([bool(h["suppressed"]) for h in hist], bool)}
-    summ = {k: out.get(k) for k in ("lambda_max", "lambda_cr", "bracket", "monotone_ok", "message", "protocol",
-                                     "lambda_suppressed_max")}
+          "suppressed": np.array([bool(h["suppressed"]) for h in hist], bool),
+          "wmax_after": np.array([h["wmax_after"] for h in hist], float)}
+    summ = {k: out.get(k) for k in ("lambda_max", "lambda_cr", "bracket", "grid_bracket", "monotone_ok", "message",
+                                     "protocol", "lambda_suppressed_max")}
     summ["n_simulations"] = len(hist)
     return summ, ds
 
 
 def compute_point(task: Task, cache_dir: str | None) -> tuple[dict, dict]:
-    """Compute one task (no point cache): ``(summary, datasets)``. Tests replace this to count calls."""
+    """Compute one task (no point cache): ``(summary, datasets)``. Tests replace this to count calls.
+
+    Runs with the fixed stage BLAS thread count (:func:`panelflutter_cli.control_stage.stage_blas`),
+    whether in this process (``jobs=1``) or in a worker.
+    """
+    from .control_stage import stage_blas
+
     case_pt = validate_case(task.case, source=f"sweep task {task.index}")
-    model, _, _ = load_or_build_modal(case_pt, None if cache_dir is None else Path(cache_dir))
-    return (_compute_base if task.kind == "base" else _compute_lmax)(model, case_pt)
+    with stage_blas():
+        model, _, _ = load_or_build_modal(case_pt, None if cache_dir is None else Path(cache_dir))
+        return (_compute_base if task.kind == "base" else _compute_lmax)(model, case_pt)
 
 
 def _point_path(cache_dir, task: Task) -> Path | None:
@@ -347,19 +359,23 @@ def run_sweep(case: Case, cache_dir=None, no_cache: bool = False, jobs: int = 2,
 
 
 def _prepare(todo: list[Task], cdir, parallel: bool) -> None:
-    """Build each needed modal model once (cached) and warm numba before workers start."""
+    """Build each needed modal model once (cached, with the stage BLAS thread count, as a worker
+    would) and warm numba before workers start."""
+    from .control_stage import stage_blas
+
     if cdir is None:
         return
     seen = set()
-    for t in todo:
-        cp = validate_case(t.case)
-        mk = modal_key(cp)
-        if mk not in seen:
-            seen.add(mk)
-            load_or_build_modal(cp, cdir)
-    lmax = [t for t in todo if t.kind == "lmax"]
-    if parallel:
-        warm_numba(validate_case((lmax or todo)[0].case), cdir)
+    with stage_blas():
+        for t in todo:
+            cp = validate_case(t.case)
+            mk = modal_key(cp)
+            if mk not in seen:
+                seen.add(mk)
+                load_or_build_modal(cp, cdir)
+        lmax = [t for t in todo if t.kind == "lmax"]
+        if parallel:
+            warm_numba(validate_case((lmax or todo)[0].case), cdir)
 
 
 def _collect(todo, results, cdir, jobs, backend, scheduler, say, bar) -> None:

@@ -42,15 +42,21 @@ def main(quick: bool = False) -> dict:
                 summary.append((f"{key}: suppressed", "design failed", _paper(lam, ctl)))
                 continue
             runs[key] = {"status": r.status, "suppressed": r.suppressed, "wmax_before": r.wmax_before,
-                         "wmax_after": r.wmax_after, "peak_voltage": r.peak_voltage,
+                         "wmax_after": r.wmax_after, "peak_voltage": r.peak_voltage, "decay_rate": r.decay_rate,
                          "saturated_fraction": r.saturated_fraction, "t": r.t, "wmax_h": r.wmax_h,
                          "voltages": r.voltages, "est_error": r.est_error,
                          "q_dominant": r.q[:, np.argsort(-np.abs(r.q).max(axis=0))[:3]] / model.h,
                          "protocol": r.protocol}
+            # compared: the verdict, the open-loop LCO amplitude and (suppressed runs only) the decay rate
+            # of the small-amplitude tail; the saturated transient in between is chaotic (measured: peak
+            # |V| 44 -> 105 V and W/h after 0.58 -> 0.70 on another machine), so its peaks are "(info) "
+            # rows that the regression record does not compare
             summary += [(f"{key}: suppressed", r.suppressed, _paper(lam, ctl)),
                         (f"{key}: W_max/h before", r.wmax_before, None),
-                        (f"{key}: W_max/h after", r.wmax_after, None),
-                        (f"{key}: peak |V|", r.peak_voltage, 152.0)]
+                        (f"{key}: W_max/h decay rate [1/s] (suppressed runs)",
+                         r.decay_rate if r.suppressed else None, None),
+                        (f"(info) {key}: W_max/h after", r.wmax_after, None),
+                        (f"(info) {key}: peak |V|", r.peak_voltage, 152.0)]
     out = {"quick": quick, "patches": list(model.patch_names), "runs": runs, "summary": summary}
     out["files"] = {"json": str(common.save_json(NAME, out))}
     return out

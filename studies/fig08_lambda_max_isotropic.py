@@ -5,6 +5,9 @@ The ratio divides by lambda_cr of the same panel *without* piezoelectric layers 
 Configurations come from :func:`panelflutter_cli.placement.optimal_configurations`; every patch
 of a configuration acts and senses (self-sensing). Full run: 10x10 mesh, 16 modes, horizon 1.0 s,
 bisection to ``simulation.search_tol`` = 50; quick run: 6x6 mesh, 4 modes, yaws 0 and 45.
+The summary (and the regression record) gives lambda_max/lambda_cr as its bracket on the x1.3 search
+grid; the bisection value inside it is informational (it moves with round-off). The figure draws the
+bisection values with the grid brackets as bars.
 """
 from __future__ import annotations
 
@@ -43,31 +46,57 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
         "panel.layers=[{material: aluminum, thickness: 1.27e-3}]", "piezo.patches=none", "control.controller=none"])
     lcr_plain = float(flutter_boundary(common.model_of(plain), 0.0, plain.aero.ca).lambda_cr)
     ratio = {k: (v / lcr_plain).tolist() for k, v in res.lambda_max.items()}
+    grid = grid_brackets(res, yaws)
+    gratio = {k: (np.asarray(v) / lcr_plain).tolist() for k, v in grid.items()}
+    tol = base.simulation.search_tol
+    # compared: lambda_max/lambda_cr as its bracket on the fixed x1.3 search grid (its ends are fixed
+    # numbers; only a verdict at one of them can change). The bisection endpoint inside it depends on
+    # round-off (chaotic saturated transients near the boundary), so it is an "(info) " row.
     summary = [("lambda_cr without piezo layers (yaw 0)", lcr_plain, PAPER["lambda_cr_plain"]),
                ("lambda_cr with piezo layers (yaw 0)", float(res.lambda_cr[0]), 449.0)]
     for conf in ("opt0", "opt45"):
         for yaw, paper in PAPER[conf].items():
             if yaw in yaws:
-                summary.append((f"{conf} lambda_max/lambda_cr at {yaw:g} deg", ratio[conf][yaws.index(yaw)], paper))
-    summary.append(("grouped min lambda_max/lambda_cr", float(np.min(ratio["grouped"])), PAPER["grouped_min"]))
+                k = yaws.index(yaw)
+                summary += [(f"{conf} lambda_max/lambda_cr at {yaw:g} deg: grid bracket lo", gratio[conf][k][0], paper),
+                            (f"{conf} lambda_max/lambda_cr at {yaw:g} deg: grid bracket hi", gratio[conf][k][1], None),
+                            (f"(info) {conf} lambda_max/lambda_cr at {yaw:g} deg, bisection to {tol:g}",
+                             ratio[conf][k], paper)]
+    g = np.asarray(gratio["grouped"])
+    summary += [("grouped min lambda_max/lambda_cr: grid bracket lo", float(g[:, 0].min()), PAPER["grouped_min"]),
+                ("grouped min lambda_max/lambda_cr: grid bracket hi", float(g[:, 1].min()), None),
+                (f"(info) grouped min lambda_max/lambda_cr, bisection to {tol:g}", float(np.min(ratio["grouped"])),
+                 PAPER["grouped_min"])]
     out = {"yaw_deg": yaws, "lambda_cr": lcr_plain, "lambda_cr_note": "panel without piezo layers, yaw 0",
            "lambda_cr_piezo": res.lambda_cr.tolist(), "ratio": ratio,
            "lambda_max": {k: v.tolist() for k, v in res.lambda_max.items()},
+           "lambda_max_grid_bracket": grid, "ratio_grid_bracket": gratio,
            "configurations": {k: v["patches"] for k, v in confs.items()}, "sweep_artifact": str(res.artifact),
            "not_monotone": [{k: pt.get(k) for k in ("yaw_deg", "configuration", "lambda_max",
                                                     "lambda_suppressed_max", "message")}
                             for pt in res.points if pt.get("kind") == "lmax" and not pt.get("monotone_ok", True)],
            "quick": quick, "summary": summary}
-    summary.append(("lambda_max points suppressed again above the first failure",
+    summary.append(("(info) lambda_max points suppressed again above the first failure",
                     len(out["not_monotone"]), None))
     hi = {c: [float("nan")] * len(yaws) for c in res.lambda_max}
     for pt in res.points:
         if pt.get("kind") == "lmax" and pt.get("lambda_suppressed_max") is not None:
             hi[pt["configuration"]][yaws.index(pt["yaw_deg"])] = pt["lambda_suppressed_max"] / lcr_plain
     out["ratio_highest_suppressed"] = hi
-    summary.append(("grouped min over yaw of the highest suppressed lambda / lambda_cr",
+    summary.append(("(info) grouped min over yaw of the highest suppressed lambda / lambda_cr",
                     float(np.nanmin(hi["grouped"])) if "grouped" in hi else None, PAPER["grouped_min"]))
     common.save_json(NAME + ("_quick" if quick else ""), out)
+    return out
+
+
+def grid_brackets(res, yaws) -> dict:
+    """Per configuration, per yaw: ``[last suppressed, first failing]`` lambda of the x1.3 search grid
+    (``grid_bracket`` of :func:`panelflutter_cli.control_stage.find_lambda_max`; [nan, nan] if the
+    point failed)."""
+    out = {c: [[float("nan")] * 2 for _ in yaws] for c in res.lambda_max}
+    for pt in res.points:
+        if pt.get("kind") == "lmax" and pt.get("grid_bracket"):
+            out[pt["configuration"]][yaws.index(pt["yaw_deg"])] = [float(x) for x in pt["grid_bracket"]]
     return out
 
 
@@ -77,6 +106,8 @@ def plot(out: dict) -> None:
     fig, ax = plt.subplots(figsize=(5, 3.6))
     for k, mk, ms in (("opt0", "o-", 9), ("opt45", "s-", 7), ("grouped", "^-", 5)):   # hollow: coincident points stay visible
         line, = ax.plot(out["yaw_deg"], out["ratio"][k], mk, ms=ms, mfc="none", label=k)
+        gb = np.asarray(out["ratio_grid_bracket"][k], float)   # x1.3 search-grid bracket
+        ax.vlines(out["yaw_deg"], gb[:, 0], gb[:, 1], color=line.get_color(), lw=3, alpha=0.25)
         hi = np.asarray(out.get("ratio_highest_suppressed", {}).get(k, []), dtype=float)
         if hi.size and np.any(np.isfinite(hi) & ~np.isclose(hi, out["ratio"][k])):
             ax.plot(out["yaw_deg"], hi, "x", color=line.get_color(), label=f"{k}: highest suppressed")

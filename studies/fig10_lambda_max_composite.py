@@ -17,6 +17,11 @@ from panelflutter_cli.flutter import flutter_boundary
 from panelflutter_cli.placement import optimal_configurations
 from panelflutter_cli.sweep import run_sweep, with_configurations
 
+try:
+    from studies.fig08_lambda_max_isotropic import grid_brackets
+except ImportError:  # run as a script from studies/
+    from fig08_lambda_max_isotropic import grid_brackets
+
 NAME = "fig10_lambda_max_composite"
 YAWS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
 PAPER = {"opt45_min": 750.0, "grouped_min": 900.0, "open_min": 185.0, "open": {0.0: 315.0, 45.0: 250.0, 90.0: 185.0}}
@@ -40,20 +45,26 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     m_open = common.model_of(open_case)
     lcr_open = [float(flutter_boundary(m_open, y, open_case.aero.ca).lambda_cr) for y in yaws]
     lmax = {k: v.tolist() for k, v in res.lambda_max.items()}
+    grid = grid_brackets(res, yaws)
+    tol = base.simulation.search_tol
     summary = [(f"open-loop lambda_cr at {y:g} deg", lcr_open[yaws.index(y)], p)
                for y, p in PAPER["open"].items() if y in yaws]
-    summary += [("open-loop min lambda_cr", min(lcr_open), PAPER["open_min"]),
-                ("opt45 min lambda_max", float(np.min(lmax["opt45"])), PAPER["opt45_min"]),
-                ("grouped min lambda_max", float(np.min(lmax["grouped"])), PAPER["grouped_min"]),
-                ("opt0 min lambda_max", float(np.min(lmax["opt0"])), None)]
-    out = {"yaw_deg": yaws, "lambda_max": lmax, "lambda_cr_open": lcr_open,
+    summary.append(("open-loop min lambda_cr", min(lcr_open), PAPER["open_min"]))
+    # compared: min over yaw of lambda_max as its x1.3 search-grid bracket; the bisection value inside
+    # it moves with round-off and is an "(info) " row
+    for conf, paper in (("opt45", PAPER["opt45_min"]), ("grouped", PAPER["grouped_min"]), ("opt0", None)):
+        g = np.asarray(grid[conf], float)
+        summary += [(f"{conf} min lambda_max: grid bracket lo", float(g[:, 0].min()), paper),
+                    (f"{conf} min lambda_max: grid bracket hi", float(g[:, 1].min()), None),
+                    (f"(info) {conf} min lambda_max, bisection to {tol:g}", float(np.min(lmax[conf])), paper)]
+    out = {"yaw_deg": yaws, "lambda_max": lmax, "lambda_max_grid_bracket": grid, "lambda_cr_open": lcr_open,
            "lambda_cr_piezo": res.lambda_cr.tolist(),
            "configurations": {k: v["patches"] for k, v in confs.items()}, "sweep_artifact": str(res.artifact),
            "not_monotone": [{k: pt.get(k) for k in ("yaw_deg", "configuration", "lambda_max",
                                                     "lambda_suppressed_max", "message")}
                             for pt in res.points if pt.get("kind") == "lmax" and not pt.get("monotone_ok", True)],
            "quick": quick, "summary": summary}
-    summary.append(("lambda_max points suppressed again above the first failure",
+    summary.append(("(info) lambda_max points suppressed again above the first failure",
                     len(out["not_monotone"]), None))
     common.save_json(NAME + ("_quick" if quick else ""), out)
     return out
@@ -64,7 +75,9 @@ def plot(out: dict) -> None:
 
     fig, ax = plt.subplots(figsize=(5, 3.6))
     for k, mk, ms in (("opt0", "o-", 9), ("opt45", "s-", 7), ("grouped", "^-", 5)):   # hollow: coincident points stay visible
-        ax.plot(out["yaw_deg"], out["lambda_max"][k], mk, ms=ms, mfc="none", label=k)
+        line, = ax.plot(out["yaw_deg"], out["lambda_max"][k], mk, ms=ms, mfc="none", label=k)
+        gb = np.asarray(out["lambda_max_grid_bracket"][k], float)   # x1.3 search-grid bracket
+        ax.vlines(out["yaw_deg"], gb[:, 0], gb[:, 1], color=line.get_color(), lw=3, alpha=0.25)
     ax.plot(out["yaw_deg"], out["lambda_cr_open"], "k--", label="open loop, no piezo")
     ax.set_xlabel("flow yaw angle [deg]")
     ax.set_ylabel(r"$\lambda_{max}$")

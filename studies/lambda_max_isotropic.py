@@ -92,19 +92,33 @@ def main(quick: bool = False) -> dict:
     pbh = pbh_controllability(design_model(m_le, lam_pbh, yaw, ca, act, sensors))
     b_even = float(np.abs(m_le.Bv[even]).max() / np.abs(m_le.Bv).max())
     r_lqg, r_ekf = lm["lqg"]["lambda_max"], lm["lqr-ekf"]["lambda_max"]
+    g_lqg, g_ekf = lm["lqg"]["grid_bracket"], lm["lqr-ekf"]["grid_bracket"]
+    pbh_min = min((p["ctrb_sigma_min"] for p in pbh), default=None)
     summary = [
         ("lambda_cr aluminium (no piezo)", lam_al, 512.0),
         ("lambda_cr with piezo layers", lam_pz, 449.0),
         ("lambda_cr piezo, in the aluminium D110", var["piezo_in_al_D110"], 449.0),
         ("lambda_cr piezo, zeta = 0", var["piezo_zeta0"], None),
         ("D110 piezo / D110 aluminium", ratios["D110_piezo/D110_al"], None),
-        ("lambda_max LQG (LE/TE, yaw 0)", r_lqg, 920.0),
-        ("lambda_max LQR/EKF (LE/TE, yaw 0)", r_ekf, 1750.0),
-        ("ratio LQR/EKF / LQG", r_ekf / r_lqg, 1750.0 / 920.0),
+        # lambda_max as its bracket on the fixed x1.3 search grid (1.1 lambda_cr x 1.3^k): the bisection
+        # endpoint inside it moves with round-off (measured 867.2 -> 874.6 on another machine), so the
+        # bisection value and the ratio are "(info) " rows the regression record does not compare
+        ("lambda_max LQG (LE/TE, yaw 0): grid bracket lo (last suppressed)", g_lqg[0], 920.0),
+        ("lambda_max LQG (LE/TE, yaw 0): grid bracket hi (first failure)", g_lqg[1], None),
+        ("lambda_max LQR/EKF (LE/TE, yaw 0): grid bracket lo (last suppressed)", g_ekf[0], 1750.0),
+        ("lambda_max LQR/EKF (LE/TE, yaw 0): grid bracket hi (first failure)", g_ekf[1], None),
+        (f"(info) lambda_max LQG (LE/TE, yaw 0), bisection to {le.simulation.search_tol:g}", r_lqg, 920.0),
+        (f"(info) lambda_max LQR/EKF (LE/TE, yaw 0), bisection to {le.simulation.search_tol:g}", r_ekf, 1750.0),
+        ("(info) ratio LQR/EKF / LQG (bisection)", r_ekf / r_lqg, 1750.0 / 920.0),
         ("lambda_cr of the n-even family (cap)", lam_even, None),
         ("lambda_cr of the n-odd family", lam_odd, None),
-        ("max |Bv| n-even / max |Bv|", b_even, None),
-        ("PBH ctrb sigma_min, worst unstable eig", min((p["ctrb_sigma_min"] for p in pbh), default=None), None),
+        # zero in exact arithmetic (y-symmetric patches): compared as verdicts with a margin of 1e-8,
+        # the round-off-sized numbers themselves are "(info) "
+        ("n-even family not actuated (max |Bv| ratio < 1e-8)", bool(b_even < 1e-8), None),
+        ("unstable n-even mode uncontrollable (PBH sigma_min < 1e-8)",
+         None if pbh_min is None else bool(pbh_min < 1e-8), None),
+        ("(info) max |Bv| n-even / max |Bv|", b_even, None),
+        ("(info) PBH ctrb sigma_min, worst unstable eig", pbh_min, None),
     ]
     return {"quick": quick, "lambda_cr_variants": var, "ratios": ratios, "lambda_max": lm,
             "lambda_cr_n_even": lam_even, "lambda_cr_n_odd": lam_odd, "pbh_lambda": lam_pbh, "pbh": pbh,

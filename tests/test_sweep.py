@@ -150,3 +150,42 @@ def test_configurations_need_a_controller(case_path):
     case = load_case(case_path, ["control.controller=none"])
     with pytest.raises(Exception, match="needs a controller"):
         sweep.plan(case)
+
+
+# 8x8 mesh, 9 modes: large enough that OpenBLAS takes different paths with 1 and 2 threads (measured:
+# with 2 threads the modal build flips the sign of mode 7 and changes M by 7e-13 relative), which is what
+# separated --jobs 1 (main process, cpu_count BLAS threads) from --jobs 2 (loky workers, 1 thread each).
+SMALL8 = dict(TINY, mesh={"nx": 8, "ny": 8}, modes={"count": 9, "mn_max": [3, 3]},
+              piezo={"patches": [{"name": "P", "cells": [27, 28, 35, 36]}], "v_max": 152.0},
+              simulation={"duration": 0.4, "control_on": 0.02, "search_tol": 60.0},
+              sweep={"yaw_deg": [0.0, 45.0], "configurations": {
+                  "lete": [{"name": "LE", "cells": [8 * j + 1 for j in range(2, 6)]},
+                           {"name": "TE", "cells": [8 * j + 6 for j in range(2, 6)]}]}})
+
+
+def _points(case, cdir):
+    return [sweep.load_point(t, cdir) for t in sweep.plan(case)]
+
+
+def test_jobs_1_and_2_bit_identical_on_8x8_points(tmp_path):
+    """Every point of a small sweep (lambda_cr, LCO curve, each evaluated lambda's verdict and W/h after,
+    lambda_max and both brackets) is bit-identical for jobs=1 and jobs=2, cached or not."""
+    case = sweep.validate_case(SMALL8)
+    r1 = sweep.run_sweep(case, tmp_path / "c1", jobs=1, bar=False)
+    r2 = sweep.run_sweep(case, tmp_path / "c2", jobs=2, bar=False)
+    r2n = sweep.run_sweep(case, None, jobs=2, bar=False)      # --no-cache: the workers build the models
+    _same(r1, r2)
+    _same(r1, r2n)
+    p1, p2 = _points(case, tmp_path / "c1"), _points(case, tmp_path / "c2")
+    n_eval = 0
+    for (s1, d1), (s2, d2) in zip(p1, p2):
+        assert s1 == s2
+        assert set(d1) == set(d2)
+        for k in d1:
+            np.testing.assert_array_equal(d1[k], d2[k], err_msg=k)
+        n_eval += len(d1.get("lam", []))
+    assert n_eval >= 6                        # the bisections did run
+    for pt in r1.points:                      # grid bracket encloses the bisection bracket
+        if pt["kind"] == "lmax":
+            (glo, ghi), (lo, hi) = pt["grid_bracket"], pt["bracket"]
+            assert glo <= lo < hi <= ghi and pt["lambda_max"] == lo
