@@ -245,7 +245,7 @@ class PBHReport:
             cause = self.cause(kind)
             return msg + (f"; {cause}" if cause else "")
         weakest = min(self.critical, key=lambda c: self._m(c, kind))
-        return (f"PBH: all {len(self.critical)} unstable or marginal modes can be {verb}; the least is "
+        return (f"PBH: every unstable or marginal mode ({len(self.critical)}) can be {verb}; the least is "
                 f"{weakest.describe()} (margin {self._m(weakest, kind):.1e})")
 
     @staticmethod
@@ -401,7 +401,7 @@ def _care(A, B, Q, R, tol, name: str, report: PBHReport, kind: str):
     try:
         S0 = solve_continuous_are(A, B, Q, R)
     except (np.linalg.LinAlgError, ValueError) as exc:
-        raise NumericalError(f"{name} Riccati: the Schur solve failed ({exc}); {report.summary(kind)}") from exc
+        raise NumericalError(f"{name} Riccati solve failed (Schur method: {exc}); {report.summary(kind)}") from exc
     S0 = 0.5 * (S0 + S0.T)
     res0 = riccati_residual(A, B, Q, R, S0)
     S, res, res1, note = S0, res0, float("nan"), ""

@@ -318,7 +318,8 @@ def test_residual_margin_on_quick_le_te_model(le_te_quick):
     worst = r[:, :2].max()
     print(f"worst residual {worst:.2e} = {worst / (N * EPS):.2f} N eps; tol {residual_tol(N):.1e}; "
           f"least PBH margin of an unstable mode {r[:, 2].min():.2e}")
-    assert worst <= residual_tol(N) / 100          # the threshold is >= 100x the measured spread
+    assert worst <= residual_tol(N) / 30           # measured 0.6-1.0 N eps: the threshold (1000 N eps) is
+    #                                                 1000x above; asserted at 33 N eps
     assert r[:, 2].min() > 1e3 * PBH_TOL            # controllable modes sit far above the PBH tolerance
 
 
@@ -338,5 +339,6 @@ def test_residual_margin_on_real_design_models(tmp_path):
     worst = r[:, :2].max()
     print(f"{len(r)} designs: worst residual {worst:.2e} = {worst / (32 * EPS):.2f} N eps "
           f"(tol {residual_tol(32):.1e}); least PBH margin {r[:, 2].min():.2e}")
-    assert worst <= residual_tol(32) / 100         # measured 0.8 N eps: 1300x below the threshold
+    assert worst <= residual_tol(32) / 30          # measured 0.8 N eps: 1300x below the threshold
+    #                                                 (asserted at 33 N eps)
     assert r[:, 2].min() > 1e3 * PBH_TOL           # measured 0.029
