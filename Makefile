@@ -3,21 +3,33 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
+LOCK   := requirements.lock
 
 .DEFAULT_GOAL := help
-.PHONY: help install test test-all test-portable reproduce bench clean regression-update
+.PHONY: help install test test-all test-portable reproduce bench clean regression-update lock table2
 
 help:  ## list the targets
-	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
+	@grep -E '^[a-z0-9-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
 
-$(STAMP): pyproject.toml | $(PY)
-	$(PY) -m pip install -e '.[dev]' || $(PY) -m pip install --no-build-isolation -e '.[dev]'  # offline fallback
+$(STAMP): pyproject.toml $(LOCK) | $(PY)
+	$(PY) -m pip install -c $(LOCK) -e '.[dev]' || $(PY) -m pip install --no-build-isolation -c $(LOCK) -e '.[dev]'  # offline fallback
 	touch $(STAMP)
 
-install: $(STAMP)  ## create .venv (if missing) and pip install -e '.[dev]' (re-runs when pyproject.toml changes)
+install: $(STAMP)  ## create .venv (if missing) and pip install -e '.[dev]' pinned by requirements.lock (re-runs when pyproject.toml or the lock changes)
+
+# The lock is rewritten only when the whole resolution succeeded; the throw-away venv is always removed.
+lock:  ## re-resolve the ranges of pyproject.toml in a throw-away venv and rewrite requirements.lock (needs PyPI)
+	@tmp=$$(mktemp -d) && trap 'rm -rf "$$tmp"' EXIT && \
+	$(PYTHON) -m venv "$$tmp/venv" && \
+	"$$tmp/venv/bin/python" -m pip install -q -e '.[dev]' && \
+	plat=$$("$$tmp/venv/bin/python" -c 'import platform as p; print("Python", p.python_version() + ",", p.system(), p.machine())') && \
+	{ echo "# Exact versions of the resolved dev environment (constraints for \`make install\`: pip install -c $(LOCK) -e '.[dev]')."; \
+	  echo "# $$plat. Refresh with \`make lock\` (re-resolves the ranges of pyproject.toml in a throw-away venv)."; \
+	  "$$tmp/venv/bin/python" -m pip freeze --exclude-editable | grep -v '^#' | grep -iv '^panelflutter'; } > "$$tmp/lock" && \
+	mv "$$tmp/lock" $(LOCK) && echo "wrote $(LOCK) ($$(grep -c '==' $(LOCK)) packages); review with: git diff $(LOCK)"
 
 test: install  ## fast test suite (not slow)
 	$(VENV)/bin/pytest -q -m "not slow"
@@ -35,6 +47,9 @@ reproduce: install  ## recompute the paper's figures (studies/run_all.py)
 regression-update: install  ## recompute tests/regression/*.json from the quick studies and show what changed
 	$(PY) -m tests.regression.regress update
 	@git --no-pager diff --stat -- tests/regression || true
+
+table2: install  ## paper Table 2: bimorph static deflection (studies/table2_bimorph.py), printed as a table
+	$(PY) studies/table2_bimorph.py
 
 bench: install  ## benchmarks (bench/run_all.py); timings are informative, never pass/fail
 	@if [ -f bench/run_all.py ]; then $(PY) bench/run_all.py; \

@@ -17,9 +17,20 @@ import numpy as np
 from panelflutter_cli.cache import SCHEMA_VERSION
 from panelflutter_cli.errors import CacheDirError
 from panelflutter_cli.rom import ModalModel
+from panelflutter_cli.versions import package_versions
 
 log = logging.getLogger(__name__)
-RESERVED_ATTRS = ("key", "kind", "schema_version", "checksum")
+#: Attributes that :func:`write_h5_atomic` sets itself. ``versions`` (JSON of
+#: :func:`panelflutter_cli.versions.package_versions`) is informational: it is covered by the checksum
+#: like every attribute but is not part of any cache key, so an artifact written by other package
+#: versions is still reused. ``links`` (JSON alias -> dataset) is written only with soft links.
+RESERVED_ATTRS = ("key", "kind", "schema_version", "checksum", "versions", "links")
+#: Names filed for the modal artifact (issue 2) that differ from the ModalModel field names:
+#: HDF5 soft links ``alias -> field``. ``frequencies_hz`` and ``triangles`` are real datasets.
+MODAL_ALIASES = {"mode_mn": "mn", "shapes": "w_modes", "A_x": "Ax", "A_y": "Ay",
+                 "B_piezo": "Bv", "C_sensor": "Cq"}
+#: Scalar ModalModel fields also stored as plain attributes (besides ``field:<name>``).
+MODAL_PLAIN_ATTRS = ("a", "b", "h", "D110", "rho_h")
 #: Test hook: seconds to sleep inside :func:`write_h5_atomic` with the temporary file open and
 #: half-finished (used to SIGKILL a writer mid-write in tests/test_cache_faults.py).
 WRITE_DELAY_ENV = "FLUTTER_TEST_WRITE_DELAY"
@@ -54,7 +65,8 @@ def artifact_checksum(datasets: dict[str, np.ndarray], attrs: dict) -> str:
 
 
 def write_h5_atomic(path, datasets: dict[str, np.ndarray], attrs: dict, *,
-                    key: str | None = None, kind: str | None = None) -> Path:
+                    key: str | None = None, kind: str | None = None,
+                    links: dict[str, str] | None = None) -> Path:
     """Write an HDF5 artifact so that ``path`` is never half-written.
 
     Parameters
@@ -65,7 +77,12 @@ def write_h5_atomic(path, datasets: dict[str, np.ndarray], attrs: dict, *,
         Stored as top-level datasets (numeric or bool arrays).
     attrs : dict
         Scalar or string attributes. Must provide ``key`` and ``kind`` (or pass them as keywords);
-        ``schema_version`` and ``checksum`` (over datasets and attributes) are added.
+        ``schema_version``, ``versions`` (JSON of :func:`~panelflutter_cli.versions.package_versions`,
+        informational) and ``checksum`` (over datasets and attributes) are added.
+    links : dict of str -> str, optional
+        Aliases: ``alias -> dataset name``, stored as HDF5 soft links to the dataset (no copy) and
+        recorded in the ``links`` attribute, so :func:`read_h5_verified` rejects a file whose links
+        were changed.
 
     Returns
     -------
@@ -82,7 +99,17 @@ def write_h5_atomic(path, datasets: dict[str, np.ndarray], attrs: dict, *,
         if req not in attrs:
             raise ValueError(f"write_h5_atomic: attrs must contain {req!r}")
     arrays = {k: np.asarray(v) for k, v in datasets.items()}
+    links = dict(sorted((links or {}).items()))
+    for alias, target in links.items():
+        if alias in arrays or target not in arrays:
+            raise ValueError(f"write_h5_atomic: link {alias!r} -> {target!r} must name a dataset "
+                             "and must not shadow one")
     attrs["schema_version"] = SCHEMA_VERSION
+    attrs["versions"] = json.dumps(package_versions())
+    if links:
+        attrs["links"] = json.dumps(links)
+    else:
+        attrs.pop("links", None)
     attrs = {k: _plain(v) for k, v in attrs.items()}
     attrs["checksum"] = artifact_checksum(arrays, attrs)
     _remove_stale_temps(path)
@@ -99,6 +126,8 @@ def write_h5_atomic(path, datasets: dict[str, np.ndarray], attrs: dict, *,
         with h5py.File(tmp, "w", libver="latest") as f:
             for k, v in arrays.items():
                 f.create_dataset(k, data=v, track_times=False)
+            for alias, target in links.items():
+                f[alias] = h5py.SoftLink(f"/{target}")
             delay = os.environ.get(WRITE_DELAY_ENV)
             if delay:
                 f.flush()
@@ -144,7 +173,8 @@ def read_h5_verified(path, key: str, kind: str):
     (datasets, attrs) or None
         None (with an :class:`ArtifactWarning`; a log line only when the file is simply missing)
         if the file is missing, unreadable or truncated, of another key, kind or schema version,
-        or its checksum does not match.
+        or its checksum does not match, or its soft links differ from its ``links`` attribute.
+        The datasets exclude the soft links (aliases).
     """
     path = Path(path)
     if not path.exists():
@@ -153,7 +183,13 @@ def read_h5_verified(path, key: str, kind: str):
     try:
         with h5py.File(path, "r") as f:
             attrs = {k: _plain(v) for k, v in f.attrs.items()}
-            datasets = {k: f[k][()] for k in f.keys() if isinstance(f[k], h5py.Dataset)}
+            datasets, links = {}, {}
+            for k in f.keys():
+                link = f.get(k, getlink=True)
+                if isinstance(link, h5py.SoftLink):
+                    links[k] = link.path
+                elif isinstance(f[k], h5py.Dataset):
+                    datasets[k] = f[k][()]
     except Exception as exc:  # h5py raises OSError, KeyError, RuntimeError on damaged files
         _reject(path, f"unreadable ({type(exc).__name__}: {exc})")
         return None
@@ -163,6 +199,13 @@ def read_h5_verified(path, key: str, kind: str):
             return None
     if attrs.get("checksum") != artifact_checksum(datasets, attrs):
         _reject(path, "checksum mismatch (corrupted data or attributes)")
+        return None
+    try:
+        want_links = {a: f"/{t}" for a, t in json.loads(attrs.get("links", "{}")).items()}
+    except (TypeError, ValueError, AttributeError):
+        want_links = None
+    if links != want_links:
+        _reject(path, f"soft links {links} differ from the recorded ones {want_links}")
         return None
     return datasets, attrs
 
@@ -175,8 +218,36 @@ def _plain(v):
     return v
 
 
+def modal_triangles(model: ModalModel) -> np.ndarray | None:
+    """Triangle connectivity of the mesh of ``model``, shape (n_elem, 3), or None if unknown.
+
+    The connectivity is not a :class:`ModalModel` field. Every model is built on
+    ``panelflutter_cli.fe.mesh.rect_mesh(a, b, nx, ny)``; that mesh is regenerated from the node grid
+    and used only if its nodes equal ``model.nodes`` (to 1e-12 of the panel size).
+    """
+    from panelflutter_cli.fe.mesh import rect_mesh
+
+    nodes = np.asarray(model.nodes, float)
+    nx, ny = np.unique(nodes[:, 0]).size - 1, np.unique(nodes[:, 1]).size - 1
+    if nx < 1 or ny < 1:
+        return None
+    mesh = rect_mesh(model.a, model.b, nx, ny)
+    if mesh.nodes.shape != nodes.shape or not np.allclose(mesh.nodes, nodes, rtol=0.0,
+                                                          atol=1e-12 * max(model.a, model.b)):
+        log.warning("modal artifact: nodes are not a %d x %d rect_mesh grid; no `triangles` stored", nx, ny)
+        return None
+    return mesh.tris
+
+
 def save_modal(path, model: ModalModel, key: str, meta: dict | None = None) -> Path:
-    """Store every dataclass field of ``model`` (arrays as datasets, scalars and tuples as attrs)."""
+    """Store every dataclass field of ``model`` (arrays as datasets, scalars and tuples as attrs).
+
+    Also stores the names filed in issue 2: datasets ``frequencies_hz`` (``omega / 2 pi``, Hz) and
+    ``triangles`` (see :func:`modal_triangles`), the soft links of :data:`MODAL_ALIASES`, plain
+    attributes ``a, b, h, D110, rho_h`` (beside ``field:<name>``), ``omega_0`` [rad/s] and ``case``
+    (the validated case as JSON, ``meta["case"]``, when given). :func:`load_modal` reads only the
+    fields.
+    """
     datasets, attrs, layout = {}, {}, {}
     for f in dataclasses.fields(model):
         v = getattr(model, f.name)
@@ -193,7 +264,16 @@ def save_modal(path, model: ModalModel, key: str, meta: dict | None = None) -> P
             raise TypeError(f"save_modal: cannot store field {f.name} of type {type(v).__name__}")
     attrs["layout"] = json.dumps(layout)
     attrs["meta"] = json.dumps(meta or {}, default=str)
-    return write_h5_atomic(path, datasets, attrs, key=key, kind="modal")
+    datasets["frequencies_hz"] = np.asarray(model.omega, float) / (2.0 * np.pi)
+    tris = modal_triangles(model)
+    if tris is not None:
+        datasets["triangles"] = tris
+    for name in MODAL_PLAIN_ATTRS:
+        attrs[name] = float(getattr(model, name))
+    attrs["omega_0"] = float(model.omega0)
+    if meta and "case" in meta:
+        attrs["case"] = json.dumps(meta["case"], default=str)
+    return write_h5_atomic(path, datasets, attrs, key=key, kind="modal", links=MODAL_ALIASES)
 
 
 def load_modal(path, key: str) -> ModalModel | None:

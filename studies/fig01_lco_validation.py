@@ -1,7 +1,8 @@
 """Fig. 1: LCO validation, W_max/h vs lambda by harmonic balance and by time integration.
 
-(a) SS isotropic square 12x12, six x-modes (1,1)..(6,1), c_a = 0.1; (b) SS [0/45/-45/90]s
-composite square (``composite_square.yaml``), six x-modes, c_a = 0.1. Both at zero yaw.
+(a) SS isotropic square 12x12, six x-modes (1,1)..(6,1), c_a = 0.1 (``validation_isotropic_lco.yaml``);
+(b) SS [0/45/-45/90]s composite square (``validation_composite_lco.yaml``), six x-modes, c_a = 0.1.
+Both at zero yaw.
 The time integration is run at the harmonic-balance lambdas, from a small disturbance.
 """
 from __future__ import annotations
@@ -22,9 +23,11 @@ NAME = "fig01_lco_validation"
 #: Reference value from the paper's text (section IV.C): 16-mode isotropic panel, c_a = 0.01.
 PAPER = {"lambda_cr_isotropic_16mode_ca001": 512.0}
 
+#: The filed validation cases (issue 2): the same cases as ``isotropic_square`` with
+#: ``modes.count=6, modes.mn_max=[6,1], aero.ca=0.1`` and ``composite_square`` (same modal keys).
 PANELS = {
-    "a_isotropic": ("isotropic_square", ["modes.mn_max=[6,1]", "modes.count=6", "aero.ca=0.1"]),
-    "b_composite": ("composite_square", ["aero.ca=0.1"]),
+    "a_isotropic": ("validation_isotropic_lco", []),
+    "b_composite": ("validation_composite_lco", []),
 }
 
 

@@ -11,13 +11,20 @@ from panelflutter_cli.pipeline import load_or_build_modal
 
 
 def modal_summary(model, path, cached: bool, wall_s: float) -> dict:
-    """JSON-able summary of a modal model (the ``--json`` output of build-modal)."""
+    """JSON-able summary of a modal model (the ``--json`` output of build-modal).
+
+    ``modes`` (the name filed in issue 2) lists ``{"m", "n", "frequency_hz"}`` per mode; it repeats
+    ``mn`` and ``frequencies_hz``, which are kept.
+    """
+    freqs = (np.asarray(model.omega) / (2 * np.pi)).tolist()
+    mn = np.asarray(model.mn, dtype=int).tolist()
     return {
         "artifact": None if path is None else str(path),
         "cached": bool(cached),
         "n_modes": int(model.n),
-        "frequencies_hz": (np.asarray(model.omega) / (2 * np.pi)).tolist(),
-        "mn": np.asarray(model.mn, dtype=int).tolist(),
+        "modes": [{"m": int(m), "n": int(n), "frequency_hz": float(f)} for (m, n), f in zip(mn, freqs)],
+        "frequencies_hz": freqs,
+        "mn": mn,
         "D110": float(model.D110),
         "omega0": float(model.omega0),
         "n_patches": int(np.asarray(model.Bv).shape[1]) if np.ndim(model.Bv) == 2 else 0,
