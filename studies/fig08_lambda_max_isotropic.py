@@ -48,6 +48,7 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     ratio = {k: (v / lcr_plain).tolist() for k, v in res.lambda_max.items()}
     grid = grid_brackets(res, yaws)
     gratio = {k: (np.asarray(v) / lcr_plain).tolist() for k, v in grid.items()}
+    bratio = {k: (np.asarray(v) / lcr_plain).tolist() for k, v in grid_brackets(res, yaws, "bracket").items()}
     tol = base.simulation.search_tol
     # compared: lambda_max/lambda_cr as its bracket on the fixed x1.3 search grid (its ends are fixed
     # numbers; only a verdict at one of them can change). The bisection endpoint inside it depends on
@@ -58,13 +59,17 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
         for yaw, paper in PAPER[conf].items():
             if yaw in yaws:
                 k = yaws.index(yaw)
-                summary += [(f"{conf} lambda_max/lambda_cr at {yaw:g} deg: grid bracket lo", gratio[conf][k][0], paper),
-                            (f"{conf} lambda_max/lambda_cr at {yaw:g} deg: grid bracket hi", gratio[conf][k][1], None),
+                summary += [(f"{conf} lambda_max/lambda_cr at {yaw:g} deg: x1.3 grid bracket", gratio[conf][k], paper),
+                            (f"{conf} lambda_max/lambda_cr at {yaw:g} deg: bisection bracket (to {tol:g})",
+                             bratio[conf][k], paper),
                             (f"(info) {conf} lambda_max/lambda_cr at {yaw:g} deg, bisection to {tol:g}",
                              ratio[conf][k], paper)]
-    g = np.asarray(gratio["grouped"])
-    summary += [("grouped min lambda_max/lambda_cr: grid bracket lo", float(g[:, 0].min()), PAPER["grouped_min"]),
-                ("grouped min lambda_max/lambda_cr: grid bracket hi", float(g[:, 1].min()), None),
+    # the minimum over yaw of bracketed values lies in [min of the lower ends, min of the upper ends]
+    g, bb = np.asarray(gratio["grouped"]), np.asarray(bratio["grouped"])
+    summary += [("grouped min lambda_max/lambda_cr: x1.3 grid bracket", [float(g[:, 0].min()), float(g[:, 1].min())],
+                 PAPER["grouped_min"]),
+                (f"grouped min lambda_max/lambda_cr: bisection bracket (to {tol:g})",
+                 [float(bb[:, 0].min()), float(bb[:, 1].min())], PAPER["grouped_min"]),
                 (f"(info) grouped min lambda_max/lambda_cr, bisection to {tol:g}", float(np.min(ratio["grouped"])),
                  PAPER["grouped_min"])]
     out = {"yaw_deg": yaws, "lambda_cr": lcr_plain, "lambda_cr_note": "panel without piezo layers, yaw 0",
@@ -89,14 +94,14 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     return out
 
 
-def grid_brackets(res, yaws) -> dict:
+def grid_brackets(res, yaws, key: str = "grid_bracket") -> dict:
     """Per configuration, per yaw: ``[last suppressed, first failing]`` lambda of the x1.3 search grid
-    (``grid_bracket`` of :func:`panelflutter_cli.control_stage.find_lambda_max`; [nan, nan] if the
-    point failed)."""
+    (``grid_bracket`` of :func:`panelflutter_cli.control_stage.find_lambda_max`; ``key="bracket"``:
+    the bisection's bracket; [nan, nan] if the point failed)."""
     out = {c: [[float("nan")] * 2 for _ in yaws] for c in res.lambda_max}
     for pt in res.points:
-        if pt.get("kind") == "lmax" and pt.get("grid_bracket"):
-            out[pt["configuration"]][yaws.index(pt["yaw_deg"])] = [float(x) for x in pt["grid_bracket"]]
+        if pt.get("kind") == "lmax" and pt.get(key):
+            out[pt["configuration"]][yaws.index(pt["yaw_deg"])] = [float(x) for x in pt[key]]
     return out
 
 

@@ -45,7 +45,7 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     m_open = common.model_of(open_case)
     lcr_open = [float(flutter_boundary(m_open, y, open_case.aero.ca).lambda_cr) for y in yaws]
     lmax = {k: v.tolist() for k, v in res.lambda_max.items()}
-    grid = grid_brackets(res, yaws)
+    grid, bis = grid_brackets(res, yaws), grid_brackets(res, yaws, "bracket")
     tol = base.simulation.search_tol
     summary = [(f"open-loop lambda_cr at {y:g} deg", lcr_open[yaws.index(y)], p)
                for y, p in PAPER["open"].items() if y in yaws]
@@ -53,9 +53,11 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     # compared: min over yaw of lambda_max as its x1.3 search-grid bracket; the bisection value inside
     # it moves with round-off and is an "(info) " row
     for conf, paper in (("opt45", PAPER["opt45_min"]), ("grouped", PAPER["grouped_min"]), ("opt0", None)):
-        g = np.asarray(grid[conf], float)
-        summary += [(f"{conf} min lambda_max: grid bracket lo", float(g[:, 0].min()), paper),
-                    (f"{conf} min lambda_max: grid bracket hi", float(g[:, 1].min()), None),
+        g, bb = np.asarray(grid[conf], float), np.asarray(bis[conf], float)
+        # min over yaw of bracketed values: [min of the lower ends, min of the upper ends], by overlap
+        summary += [(f"{conf} min lambda_max: x1.3 grid bracket", [float(g[:, 0].min()), float(g[:, 1].min())], paper),
+                    (f"{conf} min lambda_max: bisection bracket (to {tol:g})",
+                     [float(bb[:, 0].min()), float(bb[:, 1].min())], paper),
                     (f"(info) {conf} min lambda_max, bisection to {tol:g}", float(np.min(lmax[conf])), paper)]
     out = {"yaw_deg": yaws, "lambda_max": lmax, "lambda_max_grid_bracket": grid, "lambda_cr_open": lcr_open,
            "lambda_cr_piezo": res.lambda_cr.tolist(),

@@ -94,6 +94,7 @@ def main(quick: bool = False) -> dict:
     r_lqg, r_ekf = lm["lqg"]["lambda_max"], lm["lqr-ekf"]["lambda_max"]
     g_lqg, g_ekf = lm["lqg"]["grid_bracket"], lm["lqr-ekf"]["grid_bracket"]
     pbh_min = min((p["ctrb_sigma_min"] for p in pbh), default=None)
+    tol = le.simulation.search_tol
     summary = [
         ("lambda_cr aluminium (no piezo)", lam_al, 512.0),
         ("lambda_cr with piezo layers", lam_pz, 449.0),
@@ -103,12 +104,13 @@ def main(quick: bool = False) -> dict:
         # lambda_max as its bracket on the fixed x1.3 search grid (1.1 lambda_cr x 1.3^k): the bisection
         # endpoint inside it moves with round-off (measured 867.2 -> 874.6 on another machine), so the
         # bisection value and the ratio are "(info) " rows the regression record does not compare
-        ("lambda_max LQG (LE/TE, yaw 0): grid bracket lo (last suppressed)", g_lqg[0], 920.0),
-        ("lambda_max LQG (LE/TE, yaw 0): grid bracket hi (first failure)", g_lqg[1], None),
-        ("lambda_max LQR/EKF (LE/TE, yaw 0): grid bracket lo (last suppressed)", g_ekf[0], 1750.0),
-        ("lambda_max LQR/EKF (LE/TE, yaw 0): grid bracket hi (first failure)", g_ekf[1], None),
-        (f"(info) lambda_max LQG (LE/TE, yaw 0), bisection to {le.simulation.search_tol:g}", r_lqg, 920.0),
-        (f"(info) lambda_max LQR/EKF (LE/TE, yaw 0), bisection to {le.simulation.search_tol:g}", r_ekf, 1750.0),
+        # [lo, hi] rows are compared by overlap
+        ("lambda_max LQG (LE/TE, yaw 0): x1.3 grid bracket [last suppressed, first failure]", g_lqg, 920.0),
+        ("lambda_max LQR/EKF (LE/TE, yaw 0): x1.3 grid bracket [last suppressed, first failure]", g_ekf, 1750.0),
+        (f"lambda_max LQG (LE/TE, yaw 0): bisection bracket (to {tol:g})", lm["lqg"]["bracket"], 920.0),
+        (f"lambda_max LQR/EKF (LE/TE, yaw 0): bisection bracket (to {tol:g})", lm["lqr-ekf"]["bracket"], 1750.0),
+        (f"(info) lambda_max LQG (LE/TE, yaw 0), bisection to {tol:g}", r_lqg, 920.0),
+        (f"(info) lambda_max LQR/EKF (LE/TE, yaw 0), bisection to {tol:g}", r_ekf, 1750.0),
         ("(info) ratio LQR/EKF / LQG (bisection)", r_ekf / r_lqg, 1750.0 / 920.0),
         ("lambda_cr of the n-even family (cap)", lam_even, None),
         ("lambda_cr of the n-odd family", lam_odd, None),
