@@ -22,25 +22,27 @@ Solution and checks
 4. Acceptance: the backward-error residual (`riccati_residual`) is at most `residual_tol` and
    ``A - B K`` is Hurwitz.
 
-Residual measure (normwise backward error, after Higham, *Accuracy and Stability of Numerical
-Algorithms*, sec. 16.2 for the Sylvester/Lyapunov case)::
+Residual measure (a normwise backward error: the residual relative to the size of its terms)::
 
     rho(S) = ||A^T S + S A - S G S + Q||_F / (||A^T S||_F + ||S A||_F + ||S G S||_F + ||Q||_F)
 
 It is 0 for the exact solution, at most 1 for any S, and unchanged (up to round-off) when
-Q and R are scaled together, the states are scaled (``x -> alpha x``) or rotated
-(``x -> U x``, U orthogonal), or the inputs are scaled; the former ``||.||_F / ||Q||_F`` grew
+Q and R are scaled together, the states are scaled uniformly (``x -> alpha x``) or rotated
+(``x -> U x``, U orthogonal), or the inputs are scaled (a non-uniform state scaling does change
+it, which is why it is evaluated in the omega-scaled coordinates of
+`panelflutter_cli.statespace`); the former ``||.||_F / ||Q||_F`` grew
 with ``||S A|| / ||Q||`` (1e9 for weakly sensed models), so round-off looked like failure.
 The Lyapunov check uses the same form, ``||F^T X + X F + W||_F / (||F^T X||_F + ||X F||_F + ||W||_F)``.
 
-Threshold: the Bartels-Stewart Lyapunov solve of step 3 has a residual of order ``c N eps`` of
-these terms with c a small constant (Higham, sec. 16.2), independent of the conditioning, and the
-quadratic term is of order ``(eps cond)^2``.  `residual_tol` is ``RESIDUAL_C N eps`` with
+Threshold: the Schur-based (Bartels-Stewart) Lyapunov solve of step 3 works with orthogonal
+transformations, so its residual is of order ``c N eps`` of these terms with c a small constant,
+whatever the conditioning; the quadratic term is of order ``(eps cond)^2``.  `residual_tol` is ``RESIDUAL_C N eps`` with
 ``RESIDUAL_C = 1000``: 7.1e-12 for the 32-state (16-mode) models.  Measured (see
 ``tests/test_lqr.py::test_residual_margin_on_real_design_models`` for the recipe) on the LE/TE and
 composite piezo design models at several lambdas and yaws, 1 and 2 BLAS threads and 1e-13
-relative perturbations of the modal matrices: at most 0.8 N eps after the Newton step, so the
-threshold is 1300 times the largest measured value.  The bare Schur solve alone measured up to
+relative perturbations of the modal matrices (108 designs): at most 0.8 N eps after the Newton
+step (1.0 N eps on the 9-mode quick model), so the threshold is 1000 times the largest measured
+value.  The bare Schur solve alone measured up to
 1.5e5 N eps (the 100-sensor Kalman filter of the all-cells placement model): the Newton step
 is what makes those designs pass.
 """
@@ -61,8 +63,9 @@ RESIDUAL_C = 1000.0
 PBH_TOL = 1e-8
 """Relative PBH margin at or below which an eigenvalue counts as uncontrollable / unobservable.
 
-Round-off puts the margin of an exactly uncontrollable mode at ~1e-13 (y-symmetric LE/TE
-patches, n-even modes); controllable unstable modes of the design models measure >= 1e-5.
+Round-off puts the margin of an exactly uncontrollable mode at 1e-15..1e-14 (y-symmetric LE/TE
+patches, n-even modes); the controllable unstable modes of the 108 measured designs (see
+`residual_tol`) have margins >= 0.029 (and >= 0.038 on the 6 x 6 quick model).
 The same tolerance, times ``||A||_2``, defines a marginal eigenvalue (``Re >= -PBH_TOL ||A||``).
 """
 
@@ -93,7 +96,7 @@ def _fro(M) -> float:
 
 
 def residual_tol(n_states: int) -> float:
-    """Default acceptance threshold of `riccati_residual`: ``RESIDUAL_C * N * eps``."""
+    """Default acceptance threshold of `riccati_residual`: ``RESIDUAL_C * N * eps`` (module notes)."""
     return RESIDUAL_C * max(int(n_states), 1) * EPS
 
 
