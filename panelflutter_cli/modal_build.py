@@ -27,6 +27,8 @@ def build_from_parts(plies: list[Ply], a: float, b: float, nx: int, ny: int, bou
     t0 = time.perf_counter()
     patches = patches or {}
     names = tuple(patches)
+    mn_max = tuple(int(v) for v in mn_max) if mn_max is not None else None
+    fmodes.check_request(nx, ny, boundary, count, mn_max, n_solve)   # before any assembly
     mesh = rect_mesh(a, b, nx, ny)
     lam = laminate(plies)
     fe = assemble_model(mesh, lam, boundary, [np.asarray(patches[k]) for k in names],
@@ -42,11 +44,7 @@ def build_from_parts(plies: list[Ply], a: float, b: float, nx: int, ny: int, bou
             want = max(want, 3 * mn_max[0] * mn_max[1])
         n_solve = max(40, 3 * want)
     md = fmodes.solve_modes(KL, Mb, fb, fe.Kb.shape[0], mesh, n_solve)
-    idx = fmodes.select_modes(md, count, tuple(mn_max) if mn_max is not None else None)
-    if idx.size == 0:
-        from .errors import CaseError
-        raise CaseError(f"modes.mn_max: no computed mode has (m, n) <= {tuple(mn_max)} "
-                        f"(with modes.count = {count}); allowed: M, N >= 1 within the mesh resolution")
+    idx = fmodes.select_modes(md, count, mn_max, mesh)   # CaseError when the request cannot be met
     Phi = md.Phi[:, idx]
     t2 = time.perf_counter()
     Pf = Phi[fb]
@@ -89,6 +87,13 @@ def plies_of_case(case) -> list[Ply]:
         out.append(Ply(Q=mat.Q(), Qs=mat.Qs(), rho=float(mat.rho), thickness=float(p.thickness),
                        angle_deg=float(p.angle_deg), d=d, voltage_sign=int(p.voltage_sign or 1)))
     return out
+
+
+def check_case_modes(case) -> None:
+    """Refuse (CaseError, exit 2) a ``modes`` request that the case's mesh cannot resolve, before any build."""
+    mn_max = tuple(case.modes.mn_max) if case.modes.mn_max is not None else None
+    fmodes.check_request(case.mesh.nx, case.mesh.ny, case.panel.boundary, case.modes.count, mn_max,
+                         case.modes.n_solve)
 
 
 def build_modal_model(case) -> tuple[ModalModel, dict]:

@@ -2,7 +2,16 @@
 import numpy as np
 import pytest
 
+import scipy.linalg as sla
+from click.testing import CliRunner
+
+from conftest import CONFIGS
+from panelflutter_cli.cli.main import cli
+from panelflutter_cli.errors import CaseError
+from panelflutter_cli.fe import condense, modes as fmodes
+from panelflutter_cli.fe.assembly import assemble_model
 from panelflutter_cli.fe.laminate import Ply, isotropic_Q, laminate, orthotropic_Q
+from panelflutter_cli.fe.mesh import rect_mesh
 from panelflutter_cli.modal_build import build_from_parts
 
 E, NU, RHO, H, A = 72.4e9, 0.3, 2700.0, 1.27e-3, 0.305
@@ -140,17 +149,140 @@ def test_square_degenerate_pairs_labelled(square12):
         assert min(np.abs(wi - wj).max(), np.abs(wi + wj).max()) <= 1e-8   # (m,n) = (n,m) transposed
 
 
-def test_modes_normalised_and_modal_mass_diagonal(square12):
+@pytest.fixture(scope="module")
+def fe12():
+    """FE pieces of the 12x12 SS square: (mesh, KL, Mb, free_b, nb, lambda_max of K phi = lambda M phi)."""
+    mesh = rect_mesh(A, A, 12, 12)
+    fe = assemble_model(mesh, laminate(ALU), SS, [])
+    KL = condense.condensed_stiffness(fe, condense.inplane_solver(fe))
+    fb = fe.free_b
+    Mb = fe.Mb[fb][:, fb].toarray()
+    n = KL.shape[0]
+    lmax = sla.eigh(KL, Mb, eigvals_only=True, subset_by_index=[n - 1, n - 1])[0]
+    return mesh, KL, Mb, fb, fe.Kb.shape[0], lmax
+
+
+def test_modes_normalised_and_modal_mass_diagonal(square12, fe12):
+    """Projected K, M are diagonal and diag(K)/diag(M) = omega^2 to round-off.
+
+    Round-off scale: eigh's eigenvalues and Rayleigh quotients are accurate to ~eps * lambda_max
+    (absolute), i.e. relative eps * lambda_max / omega_i^2 (lambda_max / omega_1^2 = 1.4e6 here, so
+    3e-10 for (1,1)). Measured |ratio - 1| / (eps lambda_max / omega_i^2) <= 0.53, and <= 0.69 over six
+    runs with K perturbed by 1e-13 relative (random symmetric); off-diagonal K_ij / (eps lambda_max
+    sqrt(M_ii M_jj)) <= 0.21. Tolerance: 10x that scale.
+    """
+    eps, lmax = np.finfo(float).eps, fe12[-1]
     assert np.allclose(np.abs(square12.w_modes).max(axis=0), 1.0, rtol=0, atol=1e-14)
-    M = square12.M
-    off = M - np.diag(np.diag(M))
-    assert np.abs(off).max() <= 1e-10 * np.diag(M).min()
-    K = square12.K
-    assert np.allclose(np.diag(K) / np.diag(M), square12.omega**2, rtol=1e-10)
-    assert np.abs(K - np.diag(np.diag(K))).max() <= 1e-10 * np.diag(K).min()
+    M, K, w2 = square12.M, square12.K, square12.omega**2
+    dM = np.diag(M)
+    off = M - np.diag(dM)
+    assert np.abs(off).max() <= 1e-10 * dM.min()           # observed 3.5e-16
+    tol = 10 * eps * lmax / w2
+    assert np.all(np.abs(np.diag(K) / dM / w2 - 1) <= tol)
+    offK = np.abs(K - np.diag(np.diag(K)))
+    assert np.all(offK <= 10 * eps * lmax * np.sqrt(np.outer(dM, dM)))
     # w = sin sin at unit peak: modal mass ~ rho h a b / 4 (exact for the sine field)
     r = [tuple(x) for x in square12.mn.tolist()].index((1, 1))
     assert M[r, r] == pytest.approx(RHO * H * A * A / 4, rel=1e-2)
+
+
+def _modes(nx, n_solve=40, a=A, b=A, bc=SS):
+    mesh = rect_mesh(a, b, nx, nx)
+    fe = assemble_model(mesh, laminate(ALU), bc, [])
+    KL = condense.condensed_stiffness(fe, condense.inplane_solver(fe))
+    fb = fe.free_b
+    return mesh, fmodes.solve_modes(KL, fe.Mb[fb][:, fb].toarray(), fb, fe.Kb.shape[0], mesh, n_solve)
+
+
+def test_labels_on_12x12_follow_analytic_ordering(fe12):
+    """The lowest 23 modes of the 12x12 square (all with >= 2 cells per half-wave) carry valid, unique
+    labels in the order of the analytic SS frequencies (m^2 + n^2), and no other labels."""
+    mesh, KL, Mb, fb, nb, _ = fe12
+    md = fmodes.solve_modes(KL, Mb, fb, nb, mesh, 40)
+    k = 24                                   # (6,1)/(1,6) at 22, 23; (7,1) (1.7 cells) is next
+    mn = [tuple(x) for x in md.mn[:k].tolist()]
+    assert fmodes.AMBIGUOUS not in mn and len(set(mn)) == k
+    cand = [(m, n) for m in range(1, 7) for n in range(1, 7)]
+    analytic = sorted(cand, key=lambda q: q[0] ** 2 + q[1] ** 2)[:k]
+    assert set(mn) == set(analytic)
+    assert np.all(np.diff([m * m + n * n for m, n in mn]) >= 0)
+    assert md.margin[:k].min() >= 0.9                   # observed 0.917 ((6,5) is beyond k; 0.994 here)
+    assert np.all(np.abs(md.omega[:k] / [mindlin(*q) for q in mn] - 1) < 0.05)   # observed max 4.2 % (6,1)
+
+
+def test_cells_per_half_wave_rule():
+    """>= 2 cells per half-wave: clear labels (margin >= 0.9) and frequencies within 5 % of FSDT on
+    6x6 and 12x12; between 1.5 and 2 cells exact ties occur ((4,2)/(2,4) on 6x6), so such labels are
+    refused even when the projection is clear."""
+    for nx in (6, 12):
+        mesh, md = _modes(nx)
+        M, N = fmodes.resolved_mn(nx, nx)
+        assert (M, N) == (nx // 2, nx // 2)
+        ok = md.mn[:, 0] > 0
+        assert np.all(md.mn[ok] <= [M, N])
+        first = {}
+        for r, (m, n) in enumerate(md.mn_best.tolist()):
+            first.setdefault((m, n), r)
+        for (m, n), r in first.items():
+            if m <= M and n <= N:
+                assert tuple(md.mn[r]) == (m, n) and md.margin[r] >= 0.9, (nx, m, n, md.margin[r])
+                assert abs(md.omega[r] / mindlin(m, n) - 1) < 0.05, (nx, m, n)
+
+
+def test_aliased_labels_ambiguous_on_6x6():
+    """On 6x6 the FE splits the analytically degenerate (4,2)/(2,4) pair (1.5 cells per half-wave) into
+    the +/- combinations: both projections 1/sqrt(2), margin ~0: labelled AMBIGUOUS. The old argmax
+    rule gave repeated labels among the first 40 modes; the labels are now unique."""
+    mesh, md = _modes(6)
+    i = [r for r in range(md.omega.size) if set(map(tuple, [md.mn_best[r]])) <= {(4, 2), (2, 4)}][:2]
+    assert len(i) == 2
+    assert abs(md.omega[i[1]] / md.omega[i[0]] - 1) > 1e-3        # split, not degenerate (observed 1.7 %)
+    assert np.all(md.margin[i] < 1e-6)
+    assert np.all(md.mn[i] == 0)
+    best = [tuple(x) for x in md.mn_best.tolist()]
+    assert len(set(best)) < len(best)                             # repeated argmax labels exist
+    valid = [tuple(x) for x in md.mn.tolist() if x[0] > 0]
+    assert len(set(valid)) == len(valid) and max(max(v) for v in valid) <= 3
+    # a clear projection beyond the resolution, (4,1) with margin 0.99, is not a valid label either
+    r = best.index((4, 1))
+    assert md.margin[r] > 0.9 and tuple(md.mn[r]) == (0, 0)
+
+
+def test_unresolvable_requests_are_input_errors():
+    with pytest.raises(CaseError, match=r"modes\.mn_max.*resolves \(m, n\) up to \(3, 3\)"):
+        build_from_parts(ALU, A, A, 6, 6, SS, count=6, mn_max=(6, 1), nonlinear_terms=False)
+    with pytest.raises(CaseError, match=r"modes\.count = 200.*4 modes"):
+        build_from_parts(ALU, A, A, 4, 4, SS, count=200, nonlinear_terms=False)
+    with pytest.raises(CaseError, match=r"modes\.count = 9: mode 9 .* is \(4,1\)"):
+        build_from_parts(ALU, A, A, 6, 6, SS, count=9, nonlinear_terms=False)
+    with pytest.raises(CaseError, match=r"modes\.count = 16 exceeds the 9 modes"):
+        build_from_parts(ALU, A, A, 6, 6, SS, count=16, mn_max=(3, 3), nonlinear_terms=False)
+    # the clamped square's (1,3)/(3,1) modes are the +/- mixtures (margin 0): not selectable by label
+    with pytest.raises(CaseError, match=r"modes\.mn_max.*\(3,1\)"):
+        build_from_parts(ALU, A, A, 12, 12, "clamped", count=None, mn_max=(3, 1), nonlinear_terms=False)
+    model = build_from_parts(ALU, A, A, 6, 6, SS, count=8, nonlinear_terms=False)[0]
+    assert model.n == 8
+
+
+def test_free_edge_cantilever_selects_by_count():
+    """Free edges: sine labels do not apply (all ambiguous) but the lowest modes are still selectable
+    by count; the bound counts one extra shape per free edge (5x2 cantilever: 3 x 3)."""
+    assert fmodes.resolvable_count(5, 2, {"x0": "clamped", "xa": "free", "y0": "free", "yb": "free"}) == 9
+    model = build_from_parts(ALU, 0.1, 0.005, 5, 2, {"x0": "clamped", "xa": "free", "y0": "free", "yb": "free"},
+                             count=4, nonlinear_terms=False)[0]
+    assert model.n == 4 and np.all(np.diff(model.omega) > 0)
+
+
+@pytest.mark.parametrize("extra, key", [
+    (["--set", "mesh.nx=6", "--set", "mesh.ny=6", "--set", "modes.count=6", "--set", "modes.mn_max=[6,1]"],
+     "modes.mn_max"),
+    (["--set", "mesh.nx=4", "--set", "mesh.ny=4", "--set", "modes.count=200", "--set", "modes.mn_max=null"],
+     "modes.count"),
+])
+def test_cli_unresolvable_exits_2(tmp_path, extra, key):
+    r = CliRunner().invoke(cli, ["build-modal", str(CONFIGS / "isotropic_square.yaml"), "--no-cache", *extra])
+    assert r.exit_code == 2, r.output
+    assert key in r.output and "resolve" in r.output
 
 
 def test_mn_max_selects_x_modes():
