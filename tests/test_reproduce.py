@@ -1,0 +1,245 @@
+"""``make reproduce`` and the README: every study draws its figure, the README's results are the rendering
+of the committed full-run summary, and the README's regression recipe catches a change of lambda.
+
+The quick reproduction (``studies/run_all.py --quick``, all studies, private cache and output
+folder) runs once per module (about 40 s on 2 cores).
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+README = REPO / "README.md"
+#: the studies that draw figures: ten, one PNG each (paper Figs. 1, 3-10 and the lambda_max study)
+FIGURE_STUDIES = {"fig01_lco_validation", "fig03_modal_convergence", "fig04_yaw_lco", "fig05_flutter_shapes",
+                  "fig06_placement_isotropic", "fig07_lqg_vs_ekf", "fig08_lambda_max_isotropic",
+                  "fig09_placement_composite", "fig10_lambda_max_composite", "lambda_max_isotropic"}
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+#: smallest file size of a real figure: the quick figures measured 32-244 kB; an empty 5 x 3.6 in
+#: canvas with axes and labels at 120 dpi is about 12 kB
+MIN_PNG_BYTES = 20_000
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    """``run_all.main(["--quick", "--out-dir=..."])`` in a private cache; (exit status, out dir, summary)."""
+    tmp = tmp_path_factory.mktemp("reproduce")
+    run_all = importlib.import_module("studies.run_all")
+    rt = importlib.import_module("studies.readme_tables")
+    readme_calls = []
+    mp = pytest.MonkeyPatch()
+    mp.setenv("FLUTTER_CACHE_DIR", str(tmp / "cache"))
+    mp.setattr(run_all, "SUMMARY_FULL", tmp / "summary_full.json")
+    mp.setattr(rt, "update_readme", lambda *a, **k: readme_calls.append(a))
+    try:
+        rc = run_all.main(["--quick", f"--out-dir={tmp / 'out'}"])
+    finally:
+        mp.undo()
+    assert not readme_calls and not (tmp / "summary_full.json").exists(), "a quick run must not touch the README"
+    return rc, tmp / "out", json.loads((tmp / "out" / "summary.json").read_text())
+
+
+def test_quick_reproduction_succeeds(quick_run):
+    rc, _, summary = quick_run
+    errors = {r["study"]: r.get("error") for r in summary["studies"] if not r["ok"]}
+    assert rc == 0 and not errors and not summary["failed"], f"studies failed: {errors}"
+    names = {p.stem for p in importlib.import_module("studies.run_all").discover()}
+    assert {r["study"] for r in summary["studies"]} == names
+
+
+def test_every_study_writes_its_json(quick_run):
+    _, out, summary = quick_run
+    for r in summary["studies"]:
+        files = [p for p in out.glob(f"{r['study']}*.json")]
+        assert files, f"{r['study']} wrote no JSON into {out}"
+        for p in files:
+            assert isinstance(json.loads(p.read_text()), dict)
+
+
+def test_every_figure_is_a_png_image(quick_run):
+    import matplotlib.image as mpimg
+
+    _, out, summary = quick_run
+    drawn = {r["study"]: r["figures"] for r in summary["studies"] if r["figures"]}
+    assert set(drawn) == FIGURE_STUDIES, f"figures missing for {FIGURE_STUDIES - set(drawn)}"
+    for study, files in drawn.items():
+        assert len(files) == 1 and files[0].startswith(study), (study, files)
+        path = out / files[0]
+        data = path.read_bytes()
+        assert data[:8] == PNG_SIGNATURE, f"{path} is not a PNG"
+        assert len(data) > MIN_PNG_BYTES, f"{path}: {len(data)} bytes"
+        img = mpimg.imread(path)
+        assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 300, (path, img.shape)
+        rgb = img[..., :3].reshape(-1, 3)
+        # a drawn figure: more than a handful of distinct colours and a good share of non-white pixels
+        assert np.unique(np.round(rgb, 2), axis=0).shape[0] > 20, f"{path} looks blank"
+        assert np.mean(rgb.min(axis=1) < 0.9) > 0.02, f"{path} is almost all white"
+
+
+def test_plot_failures_and_missing_figures_are_reported(tmp_path, monkeypatch):
+    """A study whose plot raises, or whose plot writes nothing, fails the run (exit 1) by name."""
+    run_all = importlib.import_module("studies.run_all")
+    common = importlib.import_module("studies.common")
+    monkeypatch.setattr(common, "OUT", tmp_path / "out")
+    bad = tmp_path / "fig98_plot_raises.py"
+    bad.write_text("def main(quick=False):\n    return {'summary': [('x', 1.0, None)]}\n"
+                   "def plot(res):\n    raise ValueError('no axes')\n")
+    silent = tmp_path / "fig97_plot_silent.py"
+    silent.write_text("def main(quick=False):\n    return {'summary': []}\ndef plot(res):\n    pass\n")
+    records, failed = run_all.run([bad, silent], quick=True)
+    assert failed == ["fig98_plot_raises", "fig97_plot_silent"]
+    assert records[0]["error"].startswith("plot: ValueError") and records[0]["summary"] == [["x", 1.0, None]]
+    assert "wrote no PNG" in records[1]["error"]
+
+
+# --------------------------------------------------------------------------------------------------
+# README blocks generated from the summary
+
+
+def test_readme_results_are_the_rendering_of_summary_full():
+    """The README's generated blocks equal the rendering of the committed full-run summary."""
+    rt = importlib.import_module("studies.readme_tables")
+    assert rt.SUMMARY_FULL.exists(), (
+        "studies/summary_full.json is missing: the README's results are not from a run yet; run the full "
+        "`make reproduce` (it writes the file and the README blocks) and commit both")
+    data = json.loads(rt.SUMMARY_FULL.read_text())
+    assert data["quick"] is False and not data["failed"] and not data.get("filters")
+    blocks = rt.render(data, strict=True)
+    text = README.read_text()
+    for name, body in blocks.items():
+        assert rt.current(text, name) == body, f"README block {name!r} is not the rendering of {rt.SUMMARY_FULL}"
+
+
+def test_rendering_reads_the_summary(quick_run, tmp_path):
+    """The generator takes its numbers from the summary: values of the quick run appear in the blocks,
+    a changed value changes the block, and splicing rewrites only the text between the markers."""
+    rt = importlib.import_module("studies.readme_tables")
+    _, out, summary = quick_run
+    blocks = rt.render(summary, strict=False)
+    s = rt.Summary(summary)
+    pz = s.ours("lambda_max_isotropic", "lambda_cr with piezo layers")
+    assert f"| lambda_cr with PZT layers | {pz:.1f} |" in blocks["results"]
+    tip = s.ours("table2_bimorph", "bimorph w(10 cm) [1e-7 m]")
+    assert f"| {tip:.3f} |" in blocks["results"]
+    with pytest.raises(KeyError, match="summary lacks"):      # a quick run lacks full-run quantities
+        rt.render(summary, strict=True)
+    changed = json.loads(json.dumps(summary))
+    for r in changed["studies"]:
+        for row in r["summary"]:
+            if r["study"] == "lambda_max_isotropic" and row[0] == "lambda_cr with piezo layers":
+                row[1] = 123.45
+    assert "| lambda_cr with PZT layers | 123.5 |" in rt.render(changed, strict=False)["results"]
+    # splice into a copy of the README: outside the markers nothing changes; a second splice is a no-op
+    text = README.read_text()
+    new = rt.splice(text, blocks)
+    assert rt.splice(new, blocks) == new
+
+    def outside(t):
+        for name in rt.BLOCKS:
+            b, e = rt.begin_marker(name), rt.end_marker(name)
+            assert t.count(b) == 1 and t.count(e) == 1
+            t = t[: t.index(b) + len(b)] + t[t.index(e):]
+        return t
+
+    assert outside(new) == outside(text)
+    assert all(rt.current(new, name) == blocks[name] for name in rt.BLOCKS)
+    readme = tmp_path / "README.md"
+    readme.write_text(text)
+    sfile = tmp_path / "summary.json"
+    sfile.write_text(json.dumps(summary))
+    assert rt.update_readme(sfile, readme, strict=False) is True
+    assert rt.update_readme(sfile, readme, strict=False) is False
+    with pytest.raises(ValueError, match="markers"):
+        rt.splice("no markers here", blocks)
+
+
+def test_full_run_copies_summary_and_rewrites_readme(tmp_path, monkeypatch):
+    """A full run without failure writes summary_full.json (with the timings of earlier full runs) and
+    rewrites the README blocks; a failed or quick run does neither (studies stubbed, README a copy)."""
+    run_all = importlib.import_module("studies.run_all")
+    rt = importlib.import_module("studies.readme_tables")
+    common = importlib.import_module("studies.common")
+    readme = tmp_path / "README.md"
+    readme.write_text(README.read_text())
+    full = tmp_path / "summary_full.json"
+    monkeypatch.setattr(run_all, "SUMMARY_FULL", full)
+    monkeypatch.setattr(run_all, "discover", lambda filters=(): [])
+    monkeypatch.setenv("FLUTTER_CACHE_DIR", str(tmp_path / "cache"))
+    out_before = common.OUT
+    calls = []
+    monkeypatch.setattr(rt, "update_readme", lambda path: calls.append(path) or True)
+    assert run_all.main([f"--out-dir={tmp_path / 'out'}", "--quick"]) == 0
+    assert not full.exists() and not calls
+    assert run_all.main([f"--out-dir={tmp_path / 'out'}"]) == 0
+    assert run_all.main([f"--out-dir={tmp_path / 'out'}"]) == 0
+    data = json.loads(full.read_text())
+    assert calls == [full, full] and data["quick"] is False and len(data["timings"]) == 2
+    assert common.OUT == out_before                              # --out-dir does not leak
+
+
+# --------------------------------------------------------------------------------------------------
+# the README's regression recipe
+
+
+def recipe_lines() -> list[str]:
+    """Shell commands of the ```sh block in README section "Regression runs" (continuations joined)."""
+    text = README.read_text()
+    sec = text[text.index("## Regression runs"):]
+    sec = sec[: sec.index("\n## ", 4)]
+    block = re.search(r"```sh\n(.*?)```", sec, re.S).group(1)
+    return [ln for ln in block.replace("\\\n", "").splitlines() if ln.strip()]
+
+
+SMALL_CASE = """\
+panel:
+  a: 0.305
+  b: 0.305
+  boundary: simply-supported
+  layers:
+    - {{material: aluminum, thickness: 1.27e-3}}
+mesh: {{nx: 6, ny: 6}}
+modes: {{count: 4, mn_max: [2, 2]}}
+aero: {{yaw_deg: 0.0, lambda: 0.0, ca: 0.01}}
+damping: {{modal_zeta: {zeta}}}
+lco: {{amplitudes: [0.3, 0.6]}}
+"""
+
+
+def test_readme_recipe_fails_when_lambda_changes(tmp_path):
+    """The recipe passes on an unchanged case and exits non-zero once lambda moves (structural damping
+    0 -> 0.01 at the same amplitudes: lambda moves by ~1 %, W/h stays the requested amplitude, which is
+    all that the recipe compared before)."""
+    lines = recipe_lines()
+    assert len(lines) == 2 and "expected.json" in lines[0] and "'lambda'" in lines[1]
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
+           "FLUTTER_CACHE_DIR": str(tmp_path / "cache")}
+    assert shutil.which("flutter", path=env["PATH"]) and shutil.which("python", path=env["PATH"])
+
+    def sh(line):
+        return subprocess.run(["bash", "-c", line], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+
+    case = tmp_path / "my_case.yaml"
+    case.write_text(SMALL_CASE.format(zeta=0.0))
+    r = sh(lines[0])
+    assert r.returncode == 0, r.stderr
+    expected = json.loads((tmp_path / "expected.json").read_text())["curve"]
+    assert expected["wmax_over_h"] == pytest.approx([0.3, 0.6], rel=1e-9) and all(expected["lambda"])
+    r = sh(lines[1])
+    assert r.returncode == 0, r.stderr                            # unchanged case: passes
+    case.write_text(SMALL_CASE.format(zeta=0.01))
+    r = sh(lines[1])
+    assert r.returncode != 0 and "lambda moved" in r.stderr, (r.returncode, r.stderr)
+    # the quantity that moved, and the one the old recipe compared
+    got = json.loads(sh("flutter lco my_case.yaml --json").stdout)["curve"]
+    moved = max(abs(g / e - 1) for g, e in zip(got["lambda"], expected["lambda"]))
+    assert moved > 1e-3 and got["wmax_over_h"] == pytest.approx(expected["wmax_over_h"], rel=1e-9)
