@@ -48,7 +48,8 @@ def spread(rec: dict, results: dict[str, dict]) -> dict[str, dict]:
     for q, v in rec["values"].items():
         devs = {r: (regress.deviation(v, got[q]) if q in got else math.inf) for r, got in results.items()}
         worst = max(devs, key=devs.get)
-        out[q] = {"spread": devs[worst], "worst": worst, "unperturbed": devs["none"]}
+        out[q] = {"spread": devs[worst], "worst": worst, "unperturbed": devs["none"],
+                  "missing": [r for r, got in results.items() if q not in got]}
     for r, got in results.items():
         for q in set(got) - set(out):
             out[q] = {"spread": math.inf, "worst": r, "unperturbed": math.inf, "new": True}
@@ -79,6 +80,8 @@ def check(name: str, results: dict[str, dict], measure: bool = False) -> tuple[b
             ok_all = False
             continue
         note, unstable = "", False
+        if s.get("missing"):
+            note = f" (missing in run {', '.join(s['missing'])})"
         if measure:
             if s["unperturbed"] > regress.tolerance(rec, q):
                 note = " (record stale: not measured)"
