@@ -326,7 +326,9 @@ def test_residual_margin_on_quick_le_te_model(le_te_quick):
 @pytest.mark.slow
 def test_residual_margin_on_real_design_models(tmp_path):
     """The measurement behind `residual_tol`: full LE/TE case (10 x 10, 16 modes) at lambdas up to
-    the n-even flutter, and the all-cells composite and isotropic placement models at lambda 800."""
+    the n-even flutter, the all-cells composite and isotropic placement models at lambda 800, and
+    the composite case with its displacement sensors at 1.2 and 1.6 lambda_cr, yaw 0 / 45 / 90."""
+    from panelflutter_cli.control_stage import io_plan
     le_case = load_case(CONFIGS / "isotropic_piezo_le_te.yaml")
     mle, _, _ = load_or_build_modal(le_case, tmp_path)
     r = [design_spread(mle, [(lam, 0.0) for lam in (0.0, 300.0, 500.0, 600.0, 800.0, 1000.0, 1040.0)],
@@ -335,6 +337,10 @@ def test_residual_margin_on_real_design_models(tmp_path):
         c = load_case(CONFIGS / cfg)
         m, _, _ = load_or_build_modal(c, tmp_path)
         r.append(design_spread(m, [(800.0, y) for y in yaws], None, "charge", c.placement.re_mode))
+        if cfg.startswith("composite"):      # the case's own estimator: three displacement sensors
+            _, sens = io_plan(m, c)
+            pts = [(f * flutter_boundary(m, y, 0.01).lambda_cr, y) for y in yaws for f in (1.2, 1.6)]
+            r.append(design_spread(m, pts, None, sens))
     r = np.vstack(r)
     worst = r[:, :2].max()
     print(f"{len(r)} designs: worst residual {worst:.2e} = {worst / (32 * EPS):.2f} N eps "
