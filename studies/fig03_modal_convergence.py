@@ -93,13 +93,19 @@ def plot(res: dict) -> None:
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
     for ax, yaw in zip(axes, (0, 45)):
-        d = res[f"yaw_{yaw}"]
-        ax.plot(d["n_modes"], d["lambda_at_1"], "o-", label="(1,1)..(m,m)")
-        lo = res[f"yaw_{yaw}_lowest"]
-        ax.plot(lo["n_modes"], lo["lambda_at_1"], "^--", label="lowest N modes")
+        sets = [(res[f"yaw_{yaw}"], "o-", "(1,1)..(m,m)"), (res[f"yaw_{yaw}_lowest"], "^--", "lowest N modes")]
         if yaw == 0:
             x = res["yaw_0_xmodes"]
-            ax.plot(x["n_modes"], x["lambda_at_1"], "s", label=f"{x['n_modes'][0]} x-modes")
+            sets.append((x, "s", f"{x['n_modes'][0]} x-modes"))
+        missing = []
+        for d, mk, label in sets:
+            ax.plot(d["n_modes"], d["lambda_at_1"], mk, label=label)
+            missing += [f"{label.split(' ')[0] if 'x-modes' not in label else 'x-modes'} N={n}: up to {w:.2g}"
+                        for n, lam, w in zip(d["n_modes"], d["lambda_at_1"], d["wmax_reached"])
+                        if not np.isfinite(float(lam if lam is not None else np.nan))]
+        if missing:   # sets whose branch ends before W/h = 1 have no point: list them
+            ax.text(0.02, 0.97, "branch ends before W/h = 1:\n" + "\n".join(missing), transform=ax.transAxes,
+                    ha="left", va="top", fontsize=7)
         ax.set(xlabel="number of modes", title=f"{'ab'[yaw == 45]}) yaw {yaw} deg")
         ax.grid(alpha=0.3)
         ax.legend()
