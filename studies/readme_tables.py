@@ -211,8 +211,9 @@ def render_results(s: Summary) -> str:
     o, p, fact = s.ours, s.paper, s.fact
     rows = []
 
-    def row(quantity, ours, paper, note=""):
-        rows.append(f"| {quantity} | {ours} | {paper} | {note} |")
+    def row(*cells):
+        cells = [str(c).replace("|", "\\|") for c in (*cells, "")[:4]]   # a bare | would split the cell
+        rows.append("| " + " | ".join(cells) + " |")
 
     iso = [o(f4, f"Fig4a isotropic_square yaw {y}: lambda_cr") for y in (0, 45)]
     row(f"lambda_cr, SS isotropic square, yaw 0 / 45 ({fact(f4, 'a_isotropic_n_modes')} modes)",
@@ -252,14 +253,14 @@ def render_results(s: Summary) -> str:
     row("lambda_max LQG / LQR-EKF, LE/TE patches, yaw 0",
         f"{num(lqg, '.0f')} / {num(ekf, '.0f')} (ratio {num(o(lm, *q_ratio), '.2f')})",
         f"{num(p(lm, *q_lqg), 'g')} / {num(p(lm, *q_ekf), 'g')} ({num(p(lm, *q_ratio), '.2f')})",
-        f"both capped by the n-even mode family (flutters alone at {num(o(lm, 'lambda_cr of the n-even family (cap)'), '.0f')})")
+        f"both bounded by the flutter point of the n-even mode family alone, {num(o(lm, 'lambda_cr of the n-even family (cap)'), '.0f')}")
     v1500 = {c: o(f7, f"{c}@1500: suppressed") for c in ("lqg", "lqr-ekf")}
     ours1500 = (f"{verdict(v1500['lqg'])} for either loop" if v1500["lqg"] == v1500["lqr-ekf"]
                 else f"LQG {verdict(v1500['lqg'])}, LQR/EKF {verdict(v1500['lqr-ekf'])}")
     paper1500 = "LQR/EKF suppresses" if p(f7, "lqr-ekf@1500: suppressed") is True else NA
     row("Fig. 7 at lambda = 1500", ours1500, paper1500,
         f"at lambda = 900: LQG {verdict(o(f7, 'lqg@900: suppressed'))}, LQR/EKF "
-        f"{verdict(o(f7, 'lqr-ekf@900: suppressed'))}, peak |V| {num(o(f7, 'lqg@900: peak |V|'), '.0f')} / "
+        f"{verdict(o(f7, 'lqr-ekf@900: suppressed'))}, peak voltage {num(o(f7, 'lqg@900: peak |V|'), '.0f')} / "
         f"{num(o(f7, 'lqr-ekf@900: peak |V|'), '.0f')} V")
     yaws6 = (0, 15, 30, 45, 60, 75, 90)
     up = _minimum([o(f6, f"yaw {y}: best NFCG cells upstream (fraction)") for y in yaws6])
@@ -360,13 +361,14 @@ def render_reproduce(data: dict) -> str:
     warm = [t for t in timings if (t.get("cache_artifacts_at_start") or 0) > 0]
     lines = ["`make reproduce`, the studies alone (`studies/run_all.py`, `total_wall_s` of "
              "`studies/summary_full.json`; the install comes on top):", ""]
-    for label, ts in (("cold cache (no artifact at start)", cold), ("warm cache", warm)):
+    for label, ts, target in (("cold cache (no artifact at start)", cold, "target with the install: <= 15 min"),
+                              ("warm cache", warm, "target: <= 60 s")):
         if ts:
             t = ts[-1]
             lines.append(f"* {label}: {num(t['total_wall_s'], '.0f')} s ({t.get('finished_utc', '?')}, "
-                         f"{(t.get('git_commit') or '?')[:10]})")
+                         f"{(t.get('git_commit') or '?')[:10]}; {target})")
         else:
-            lines.append(f"* {label}: not measured yet")
+            lines.append(f"* {label}: not measured yet ({target})")
     slow = sorted((r for r in data["studies"] if r.get("wall_s") is not None), key=lambda r: -r["wall_s"])[:3]
     lines.append("* slowest studies in the last run: " + ", ".join(f"{r['study']} {r['wall_s']:.0f} s" for r in slow))
     return "\n".join(lines)
