@@ -32,8 +32,8 @@ def test_tolerances_follow_from_the_measured_spread(name):
         assert q in rec["spread"], f"{name}: tolerance of {q!r} without a measured spread"
         want = regress.derive_tolerance(q, rec["values"][q], rec["spread"][q])
         assert math.isclose(tol, want, rel_tol=1e-12), f"{name}: {q!r} tolerance {tol} != {want}"
-        assert tol < 0.01 or regress.kind(rec["values"][q]) != "number", \
-            f"{name}: {q!r} tolerance {tol} > 1 %: a quantity that round-off moves that much is not a record"
+        assert rec["spread"][q] <= 0.01, \
+            f"{name}: {q!r} moves {rec['spread'][q]:.1e} under round-off: such a quantity is not a record"
     if rec.get("tolerances"):
         assert rec.get("versions", {}).get("numpy"), f"{name}: measured record without package versions"
 

@@ -19,7 +19,8 @@ deviation is the gap between the two intervals over the record's midpoint, 0 whe
 Summary rows whose quantity starts with ``"(info) "`` are informational: never recorded or compared.
 
 Tolerance of a quantity (:func:`derive_tolerance`): ``max(10 x spread, floor)``, where ``floor``
-comes from :data:`FLOORS`, the first rule whose pattern matches the quantity name: the accuracy
+comes from :data:`FLOORS` (relative, or ``("abs", x)`` in the quantity's units, divided by the
+value), the first rule whose pattern matches the quantity name: the accuracy
 to which the computation that produces it is defined (a bisection's bracket, a Newton or
 time-domain convergence tolerance), so that a spread of exactly 0 on this machine still leaves the
 round-off that another machine's last bisection step or Newton iterate may legitimately differ by.
@@ -66,6 +67,9 @@ FLOORS = [
     ("flutter-bisection", r"lambda_cr", 2e-7,
      "flutter_boundary bisection, rtol 1e-7: two runs each return the upper end of a bracket "
      "of relative width 1e-7 around the root"),
+    ("time-vs-hb-difference", r"\|W_time-W_HB\|/W_HB", ("abs", 1e-4),
+     "difference quotient of a time-domain amplitude (converged to lco tol 1e-4 relative) and an HB "
+     "amplitude (Newton 1e-10): defined to 1e-4 absolute, i.e. 1e-4 / value relative"),
     ("time-domain-lco", r"W_time|W_max/h|peak \|V\||converged to W/h", 1e-3,
      "time-domain LCO amplitude, converged to lco tol 1e-4 relative per cycle; a ratio of two "
      "such amplitudes or a difference quotient inherits ~10x"),
@@ -90,6 +94,9 @@ def derive_tolerance(quantity: str, value, spread: float) -> float | None:
     if kind(value) in ("exact", "null"):
         return 0.0
     floor = floor_of(quantity)[0]
+    if isinstance(floor, tuple):                  # ("abs", x): x in the quantity's units
+        ref = abs(0.5 * sum(value)) if kind(value) == "bracket" else abs(value)
+        floor = floor[1] / max(ref, 1e-300)
     return max(SPREAD_FACTOR * spread, floor)
 
 
