@@ -25,6 +25,9 @@ PAPER = {"lambda_cr_isotropic_16mode_ca001": 512.0}
 
 #: The filed validation cases (issue 2): the same cases as ``isotropic_square`` with
 #: ``modes.count=6, modes.mn_max=[6,1], aero.ca=0.1`` and ``composite_square`` (same modal keys).
+#: Quick mesh: the six x-modes need nx >= 12 (2 cells per half-wave, fe/modes.py); n = 1 needs
+#: ny >= 2, ny = 4 keeps 4 cells per y half-wave at a third of the 12x12 cost.
+QUICK_MESH = ["mesh.nx=12", "mesh.ny=4"]
 PANELS = {
     "a_isotropic": ("validation_isotropic_lco", []),
     "b_composite": ("validation_composite_lco", []),
@@ -65,7 +68,7 @@ def main(quick: bool = False) -> dict:
     amps = [0.25, 0.75, 1.25] if quick else [round(0.1 * k, 10) for k in range(1, 17)]
     res = {"quick": quick}
     for key, (name, ov) in PANELS.items():
-        res[key] = panel_curves(name, ov + (common.mesh_overrides(True) if quick else []), amps, harmonics=3)
+        res[key] = panel_curves(name, ov + (QUICK_MESH if quick else []), amps, harmonics=3)
     a, b = res["a_isotropic"], res["b_composite"]
     res["summary"] = [
         ("Fig1a iso 6x-mode ca=0.1 lambda_cr", a["lambda_cr"], None),

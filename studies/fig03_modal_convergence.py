@@ -1,7 +1,7 @@
 """Fig. 3: modal convergence, lambda at W_max/h = 1 against the number of modes (yaw 0 and 45 deg).
 
 SS isotropic square, 12x12 mesh, c_a = 0.01; two families of mode sets at both yaw angles: the
-square sets (1,1)..(m,m) for m = 2..6 and the lowest N modes (N = 6, 9, 16, 25, 36; a degenerate
+square sets (1,1)..(m,m) for m = 2..6 and the lowest N modes (N = 6, 9, 16, 25, 30; mode 31 of 12x12 is (7,1), unresolved; a degenerate
 (m,n)/(n,m) pair may be split at the cut), plus the six x-modes (1,1)..(6,1) at yaw 0. Harmonic balance with the case's harmonics.
 Where the branch ends before W_max/h = 1 (``converged`` False) ``lambda_at_1`` is nan and
 ``wmax_reached`` is the largest amplitude of the converged part of the branch.
@@ -26,7 +26,7 @@ TARGET = 1.0  # W_max/h
 def mode_sets(quick: bool):
     """(label, mn_max) of the square mode sets and of the x-only set."""
     square = [[2, 2], [3, 3]] if quick else [[2, 2], [3, 3], [4, 4], [5, 5], [6, 6]]
-    xonly = [[4, 1]] if quick else [[6, 1]]
+    xonly = [[3, 1]] if quick else [[6, 1]]   # the quick 6x6 mesh resolves (m, n) <= (3, 3) (fe/modes.py)
     return square, xonly
 
 
@@ -52,11 +52,11 @@ def lambda_at(name: str, mn_max, yaw: float, overrides, harmonics=None, count=No
 
 
 def _convergence_rows(summary: list, d: dict, where: str, family: str, paper_tol) -> None:
-    """Summary rows of one mode family: lambda(W/h=1) per set and the relative changes 16->25, 25->36."""
+    """Summary rows of one mode family: lambda(W/h=1) per set and the relative changes 16->25, 25->30."""
     n, lam = d["n_modes"], d["lambda_at_1"]
     for i in range(len(n)):
         summary.append((f"{where}: lambda(W/h=1), {family}{n[i]} modes", lam[i], None))
-    for a, b, tol in ((16, 25, paper_tol), (25, 36, None)):
+    for a, b, tol in ((16, 25, paper_tol), (25, 30, None)):
         if a in n and b in n:
             d[f"rel_change_{a}_to_{b}"] = rel = abs(lam[n.index(b)] - lam[n.index(a)]) / lam[n.index(a)]
             summary.append((f"{where}: rel. change {family}{a} -> {b} modes", rel, tol))
@@ -70,7 +70,8 @@ def main(quick: bool = False) -> dict:
     for yaw in (0, 45):
         rows = [lambda_at("isotropic_square", s, yaw, mesh) for s in square]
         res[f"yaw_{yaw}"] = {k: [r[k] for r in rows] for k in rows[0]}
-    counts = [4, 9] if quick else [6, 9, 16, 25, 36]
+    counts = [4, 8] if quick else [6, 9, 16, 25, 30]
+    # mode 9 of the 6x6 mesh is (4,1) and mode 31 of the 12x12 mesh is (7,1): not resolved (fe/modes.py)
     for yaw in (0, 45):
         rows = [lambda_at("isotropic_square", None, yaw, mesh, count=n) for n in counts]
         res[f"yaw_{yaw}_lowest"] = {k: [r[k] for r in rows] for k in rows[0]}

@@ -100,7 +100,7 @@ def main(quick: bool = False) -> dict:
     for key, (name, yaws) in PANELS.items():
         ov = common.mesh_overrides(True) + ["modes.mn_max=[3,3]", "modes.count=9"] if quick else []
         if quick and name == "composite_rect":
-            ov = common.mesh_overrides(True) + ["modes.count=9"]
+            ov = common.mesh_overrides(True) + ["modes.count=8"]   # mode 9 of 6x6 is (1,4): unresolved
         c = common.case(name, ov)
         model = common.model_of(c)
         yl = yaws[::len(yaws) - 1] if quick else yaws

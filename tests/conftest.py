@@ -83,10 +83,10 @@ TINY_CASE = {
     "panel": {"a": 0.305, "b": 0.305, "boundary": "simply-supported",
               "layers": [{"material": "pzt5a", "thickness": 2.54e-4}, {"material": "aluminum", "thickness": 1.27e-3},
                          {"material": "pzt5a", "thickness": 2.54e-4}]},
-    "mesh": {"nx": 4, "ny": 4}, "modes": {"count": 3, "mn_max": [3, 1]},
+    "mesh": {"nx": 4, "ny": 4}, "modes": {"count": 2, "mn_max": [2, 1]},   # 4x4 resolves m <= 2 (fe/modes.py)
     "aero": {"yaw_deg": 0.0, "lambda": 500.0, "ca": 0.01}, "damping": {"modal_zeta": 0.01},
     "piezo": {"patches": [{"name": "le", "cells": [0, 4, 8, 12]}, {"name": "te", "cells": [3, 7, 11, 15]}]},
     "lco": {"method": "lum-ntf", "amplitudes": [0.2, 0.4]},
     "control": {"controller": "lqr", "r": 1.0}, "simulation": {"duration": 0.05, "control_on": 0.01},
 }
-"""A tiny piezo case (4 x 4 mesh, 3 modes, two patches) shared by the CLI fault and determinism tests."""
+"""A tiny piezo case (4 x 4 mesh, 2 modes, two patches) shared by the CLI fault and determinism tests."""

@@ -1,7 +1,7 @@
 """Cache faults on real artifacts: each damaged file is detected (a warning naming it), rebuilt, and
 the rebuilt artifact equals a clean build, dataset for dataset and byte for byte.
 
-Tiny case: 4x4 MIN3 mesh, 3 modes (1,1)..(3,1), LCO by harmonic balance at W/h = 0.2, 0.4.
+Tiny case: 6x4 MIN3 mesh, 3 modes (1,1)..(3,1), LCO by harmonic balance at W/h = 0.2, 0.4.
 Faults: truncation, flipped bytes (in a dataset, in an attribute, and at 24 spread offsets),
 wrong schema version, foreign key, foreign kind, a non-HDF5 or empty file, a directory at the
 artifact path, leftover temporary files; unusable, missing and read-only cache directories;
@@ -35,7 +35,7 @@ from panelflutter_cli.pipeline import modal_key
 TINY = {
     "panel": {"a": 0.305, "b": 0.305, "boundary": "simply-supported",
               "layers": [{"material": "aluminum", "thickness": 1.27e-3}]},
-    "mesh": {"nx": 4, "ny": 4}, "modes": {"count": 3, "mn_max": [3, 1]},
+    "mesh": {"nx": 6, "ny": 4}, "modes": {"count": 3, "mn_max": [3, 1]},   # (3,1) needs nx >= 6 (fe/modes.py)
     "aero": {"yaw_deg": 0.0, "lambda": 0.0, "ca": 0.01}, "damping": {"modal_zeta": 0.01},
     "lco": {"method": "lum-ntf", "amplitudes": [0.2, 0.4]},
 }

@@ -9,7 +9,7 @@ from click.testing import CliRunner
 from conftest import CONFIGS
 from panelflutter_cli.cli.main import cli
 
-SMALL = ["--set", "mesh.nx=6", "--set", "mesh.ny=6", "--set", "modes.mn_max=[4,1]", "--set", "modes.count=4",
+SMALL = ["--set", "mesh.nx=8", "--set", "mesh.ny=4", "--set", "modes.mn_max=[4,1]", "--set", "modes.count=4",
          "--set", "aero.ca=0.1"]
 
 

@@ -18,9 +18,9 @@ AMPS = [0.3, 0.7, 1.1, 1.5]   # W_max/h over the Fig. 1a range
 
 @pytest.fixture(scope="module")
 def xmodel():
-    """Isotropic square, 8x8 mesh, six x-modes (1,1)..(6,1) (Fig. 1a modal basis, coarser mesh)."""
+    """Isotropic square, 12x12 mesh (the x-modes need nx >= 12, fe/modes.py), six x-modes (1,1)..(6,1): Fig. 1a."""
     case = load_case(CONFIGS / "isotropic_square.yaml",
-                     ["mesh.nx=8", "mesh.ny=8", "modes.mn_max=[6,1]", "modes.count=6", f"aero.ca={CA}"])
+                     ["modes.mn_max=[6,1]", "modes.count=6", f"aero.ca={CA}"])
     return build_modal_model(case)[0]
 
 
@@ -30,7 +30,7 @@ def curves(xmodel):
 
 
 # (H, rel. tolerance on W/h per amplitude of AMPS, rel. tolerance on frequency).
-# Observed (8x8 mesh): H=3  3e-5, 4e-5, 9e-4, 4.4e-3 in W/h, <= 5e-4 in frequency;
+# Observed (8x8 mesh, before 8x8 was refused for (5,1), (6,1); 12x12 passes them): H=3  3e-5, 4e-5, 9e-4, 4.4e-3 in W/h, <= 5e-4 in frequency;
 #                      H=1  2.6e-3, 1.1e-2, 9.5e-3, 3.6e-2 in W/h, <= 8.5e-3 in frequency:
 # the single harmonic misses 3.6 % of the peak at W/h = 1.5 (3rd harmonic content), hence 5 % there.
 TOL = {3: ([0.01, 0.01, 0.01, 0.01], 0.002), 1: ([0.03, 0.03, 0.03, 0.05], 0.01)}
