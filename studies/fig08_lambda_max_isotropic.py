@@ -51,8 +51,9 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     bratio = {k: (np.asarray(v) / lcr_plain).tolist() for k, v in grid_brackets(res, yaws, "bracket").items()}
     tol = base.simulation.search_tol
     # compared: lambda_max/lambda_cr as its bracket on the fixed x1.3 search grid (its ends are fixed
-    # numbers; only a verdict at one of them can change). The bisection endpoint inside it depends on
-    # round-off (chaotic saturated transients near the boundary), so it is an "(info) " row.
+    # numbers; only a verdict at one of them can change), by overlap. The bisection inside it depends on
+    # round-off (chaotic saturated transients near the boundary; opt45 at 45 deg: its bracket moved by
+    # 12 % under a 1e-13 perturbation of the modal matrices), so its bracket and endpoint are "(info) ".
     summary = [("lambda_cr without piezo layers (yaw 0)", lcr_plain, PAPER["lambda_cr_plain"]),
                ("lambda_cr with piezo layers (yaw 0)", float(res.lambda_cr[0]), 449.0)]
     for conf in ("opt0", "opt45"):
@@ -60,7 +61,7 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
             if yaw in yaws:
                 k = yaws.index(yaw)
                 summary += [(f"{conf} lambda_max/lambda_cr at {yaw:g} deg: x1.3 grid bracket", gratio[conf][k], paper),
-                            (f"{conf} lambda_max/lambda_cr at {yaw:g} deg: bisection bracket (to {tol:g})",
+                            (f"(info) {conf} lambda_max/lambda_cr at {yaw:g} deg: bisection bracket (to {tol:g})",
                              bratio[conf][k], paper),
                             (f"(info) {conf} lambda_max/lambda_cr at {yaw:g} deg, bisection to {tol:g}",
                              ratio[conf][k], paper)]
@@ -68,7 +69,7 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     g, bb = np.asarray(gratio["grouped"]), np.asarray(bratio["grouped"])
     summary += [("grouped min lambda_max/lambda_cr: x1.3 grid bracket", [float(g[:, 0].min()), float(g[:, 1].min())],
                  PAPER["grouped_min"]),
-                (f"grouped min lambda_max/lambda_cr: bisection bracket (to {tol:g})",
+                (f"(info) grouped min lambda_max/lambda_cr: bisection bracket (to {tol:g})",
                  [float(bb[:, 0].min()), float(bb[:, 1].min())], PAPER["grouped_min"]),
                 (f"(info) grouped min lambda_max/lambda_cr, bisection to {tol:g}", float(np.min(ratio["grouped"])),
                  PAPER["grouped_min"])]

@@ -50,13 +50,13 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     summary = [(f"open-loop lambda_cr at {y:g} deg", lcr_open[yaws.index(y)], p)
                for y, p in PAPER["open"].items() if y in yaws]
     summary.append(("open-loop min lambda_cr", min(lcr_open), PAPER["open_min"]))
-    # compared: min over yaw of lambda_max as its x1.3 search-grid bracket; the bisection value inside
-    # it moves with round-off and is an "(info) " row
+    # compared: min over yaw of lambda_max as its x1.3 search-grid bracket (by overlap); the bisection
+    # inside it moves with round-off (see fig08_lambda_max_isotropic), so its bracket and value are "(info) "
     for conf, paper in (("opt45", PAPER["opt45_min"]), ("grouped", PAPER["grouped_min"]), ("opt0", None)):
         g, bb = np.asarray(grid[conf], float), np.asarray(bis[conf], float)
         # min over yaw of bracketed values: [min of the lower ends, min of the upper ends], by overlap
         summary += [(f"{conf} min lambda_max: x1.3 grid bracket", [float(g[:, 0].min()), float(g[:, 1].min())], paper),
-                    (f"{conf} min lambda_max: bisection bracket (to {tol:g})",
+                    (f"(info) {conf} min lambda_max: bisection bracket (to {tol:g})",
                      [float(bb[:, 0].min()), float(bb[:, 1].min())], paper),
                     (f"(info) {conf} min lambda_max, bisection to {tol:g}", float(np.min(lmax[conf])), paper)]
     out = {"yaw_deg": yaws, "lambda_max": lmax, "lambda_max_grid_bracket": grid, "lambda_cr_open": lcr_open,

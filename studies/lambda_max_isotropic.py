@@ -101,14 +101,16 @@ def main(quick: bool = False) -> dict:
         ("lambda_cr piezo, in the aluminium D110", var["piezo_in_al_D110"], 449.0),
         ("lambda_cr piezo, zeta = 0", var["piezo_zeta0"], None),
         ("D110 piezo / D110 aluminium", ratios["D110_piezo/D110_al"], None),
-        # lambda_max as its bracket on the fixed x1.3 search grid (1.1 lambda_cr x 1.3^k): the bisection
-        # endpoint inside it moves with round-off (measured 867.2 -> 874.6 on another machine), so the
-        # bisection value and the ratio are "(info) " rows the regression record does not compare
-        # [lo, hi] rows are compared by overlap
+        # lambda_max as its bracket on the fixed x1.3 search grid (1.1 lambda_cr x 1.3^k), compared by
+        # overlap. The bisection inside it is not well-posed: its endpoint moved 867.2 -> 874.6 on
+        # another machine, and under a 1e-13 relative perturbation of the modal matrices
+        # (tests.regression.portable, "matrix") the bisection brackets moved by 7 % (LQG) and 11 %
+        # (LQR/EKF) without overlapping, while the grid brackets did not move; so the bisection
+        # value, its bracket and the ratio are "(info) " rows the regression record does not compare
         ("lambda_max LQG (LE/TE, yaw 0): x1.3 grid bracket [last suppressed, first failure]", g_lqg, 920.0),
         ("lambda_max LQR/EKF (LE/TE, yaw 0): x1.3 grid bracket [last suppressed, first failure]", g_ekf, 1750.0),
-        (f"lambda_max LQG (LE/TE, yaw 0): bisection bracket (to {tol:g})", lm["lqg"]["bracket"], 920.0),
-        (f"lambda_max LQR/EKF (LE/TE, yaw 0): bisection bracket (to {tol:g})", lm["lqr-ekf"]["bracket"], 1750.0),
+        (f"(info) lambda_max LQG (LE/TE, yaw 0): bisection bracket (to {tol:g})", lm["lqg"]["bracket"], 920.0),
+        (f"(info) lambda_max LQR/EKF (LE/TE, yaw 0): bisection bracket (to {tol:g})", lm["lqr-ekf"]["bracket"], 1750.0),
         (f"(info) lambda_max LQG (LE/TE, yaw 0), bisection to {tol:g}", r_lqg, 920.0),
         (f"(info) lambda_max LQR/EKF (LE/TE, yaw 0), bisection to {tol:g}", r_ekf, 1750.0),
         ("(info) ratio LQR/EKF / LQG (bisection)", r_ekf / r_lqg, 1750.0 / 920.0),
