@@ -38,7 +38,7 @@ def simulate(run: Run, find_lambda_max: bool) -> None:
                    "wmax_over_h_before": at.get("wmax_before"), "wmax_over_h_after": at.get("wmax_after"),
                    "peak_voltage": at.get("peak_voltage"),
                    "lambda_max": out["lambda_max"], "lambda_suppressed_max": out.get("lambda_suppressed_max"),
-                   "lambda_cr": out["lambda_cr"], "bracket": out["bracket"],
+                   "lambda_cr": out["lambda_cr"], "bracket": out["bracket"], "grid_bracket": out.get("grid_bracket"),
                    "monotone_ok": out["monotone_ok"], "message": out["message"], "protocol": out["protocol"],
                    "wall_s": time.perf_counter() - t0}
         lines = [f"controller {ctl}, yaw {case.aero.yaw_deg:g} deg",
@@ -49,7 +49,9 @@ def simulate(run: Run, find_lambda_max: bool) -> None:
         lines += [f"lambda_cr  = {out['lambda_cr']:.1f}",
                   f"highest suppressed lambda evaluated = {out.get('lambda_suppressed_max', float('nan')):.1f}",
                   f"lambda_max = {out['lambda_max']:.1f}  bracket {out['bracket']}"
-                  f"  ({out['message']})", f"protocol: {out['protocol']}"]
+                  f"  ({out['message']})",
+                  f"x1.3 search-grid bracket {out.get('grid_bracket')} (robust to round-off; the bisection "
+                  f"endpoint inside it is not)", f"protocol: {out['protocol']}"]
         run.emit(payload, "\n".join(lines))
         return
     key = cs.sim_key(case)
@@ -64,6 +66,7 @@ def simulate(run: Run, find_lambda_max: bool) -> None:
         summ = {"controller": ctl, "lambda": case.aero.lam, "suppressed": bool(res.suppressed),
                 "wmax_over_h_before": res.wmax_before, "wmax_over_h_after": res.wmax_after,
                 "peak_voltage": res.peak_voltage, "saturated_fraction": res.saturated_fraction,
+                "decay_rate": res.decay_rate,
                 "protocol": dict(cs.protocol_text(case), **{k: res.protocol.get(k) for k in
                                  ("lqr_residual", "kalman_residual", "Q_kind", "rk4_substeps", "re_mode")})}
         if path:
