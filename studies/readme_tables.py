@@ -193,6 +193,13 @@ def verdict(v) -> str:
     return {True: "suppressed", False: "not suppressed", "design failed": "no stabilising design"}.get(v, str(v))
 
 
+def bracket(v, fmt: str = ".2f") -> str:
+    """A ``[lo, hi]`` pair as text."""
+    if isinstance(v, (list, tuple)) and len(v) == 2:
+        return f"[{num(v[0], fmt)}, {num(v[1], fmt)}]"
+    return v if isinstance(v, str) else "-"
+
+
 def _minimum(values) -> float | str:
     vals = [v for v in values if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)]
     return min(vals) if vals else NA
@@ -253,7 +260,9 @@ def render_results(s: Summary) -> str:
     row("lambda_max LQG / LQR-EKF, LE/TE patches, yaw 0",
         f"{num(lqg, '.0f')} / {num(ekf, '.0f')} (ratio {num(o(lm, *q_ratio), '.2f')})",
         f"{num(p(lm, *q_lqg), 'g')} / {num(p(lm, *q_ekf), 'g')} ({num(p(lm, *q_ratio), '.2f')})",
-        f"both bounded by the flutter point of the n-even mode family alone, {num(o(lm, 'lambda_cr of the n-even family (cap)'), '.0f')}")
+        f"x1.3 search-grid brackets {bracket(o(lm, 'lambda_max LQG (LE/TE, yaw 0): x1.3 grid bracket*'), '.0f')} / "
+        f"{bracket(o(lm, 'lambda_max LQR/EKF (LE/TE, yaw 0): x1.3 grid bracket*'), '.0f')}; both bounded by the "
+        f"flutter point of the n-even mode family alone, {num(o(lm, 'lambda_cr of the n-even family (cap)'), '.0f')}")
     v1500 = {c: o(f7, f"{c}@1500: suppressed") for c in ("lqg", "lqr-ekf")}
     ours1500 = (f"{verdict(v1500['lqg'])} for either loop" if v1500["lqg"] == v1500["lqr-ekf"]
                 else f"LQG {verdict(v1500['lqg'])}, LQR/EKF {verdict(v1500['lqr-ekf'])}")
@@ -275,9 +284,10 @@ def render_results(s: Summary) -> str:
         f"{num(p(f9, 'grouped: number of actuators'), 'g')} actuators", "")
     lcr_plain = o(f8, "lambda_cr without piezo layers (yaw 0)")
     for conf in ("opt0", "opt45"):
-        qs = [f"{conf} lambda_max/lambda_cr at {y} deg" for y in (0, 45, 90)]
-        row(f"Fig. 8 lambda_max/lambda_cr, {conf} at 0 / 45 / 90 deg", " / ".join(num(o(f8, q), ".2f") for q in qs),
-            " / ".join(num(p(f8, q), "g") for q in qs),
+        qs = [(f"{conf} lambda_max/lambda_cr at {y} deg", f"{conf} lambda_max/lambda_cr at {y} deg, bisection to *")
+              for y in (0, 45, 90)]
+        row(f"Fig. 8 lambda_max/lambda_cr, {conf} at 0 / 45 / 90 deg", " / ".join(num(o(f8, *q), ".2f") for q in qs),
+            " / ".join(num(p(f8, *q), "g") for q in qs),
             f"lambda_cr = {num(lcr_plain)}: the panel without piezo layers, yaw 0" if conf == "opt0" else "")
     ratio = fact(f8, "ratio")
     yaws8 = fact(f8, "yaw_deg")
@@ -285,17 +295,19 @@ def render_results(s: Summary) -> str:
         {c: NA for c in ("opt0", "opt45", "grouped")}
     per_yaw = (", ".join(f"{num(r, '.2f')} at {y:g}" for y, r in zip(yaws8, ratio["grouped"]))
                if isinstance(ratio, dict) else NA)
+    q_gmin = ("grouped min lambda_max/lambda_cr", "grouped min lambda_max/lambda_cr, bisection to *")
     row("Fig. 8 grouped, minimum over the yaws",
-        f"{num(o(f8, 'grouped min lambda_max/lambda_cr'), '.2f')} first failure ({per_yaw}); "
+        f"{num(o(f8, *q_gmin), '.2f')} first failure ({per_yaw}); "
         f"{num(o(f8, 'grouped min over yaw of the highest suppressed lambda / lambda_cr'), '.2f')} highest "
-        f"suppressed lambda", num(p(f8, "grouped min lambda_max/lambda_cr"), "g"),
-        "minima over yaw, opt0 / opt45 / grouped: " + " / ".join(num(mins[c], ".2f") for c in mins))
+        f"suppressed lambda", num(p(f8, *q_gmin), "g"),
+        "minima over yaw, opt0 / opt45 / grouped: " + " / ".join(num(mins[c], ".2f") for c in mins)
+        + f"; x1.3 search-grid bracket of the grouped minimum {bracket(o(f8, 'grouped min lambda_max/lambda_cr: x1.3 grid bracket'))}")
+    q10 = [("open-loop min lambda_cr",)] + [(f"{c} min lambda_max", f"{c} min lambda_max, bisection to *")
+                                            for c in ("opt45", "grouped")]
     row("Fig. 10 minimum lambda_max: open loop / opt45 / grouped",
-        " / ".join(num(o(f10, q), ".1f" if "open" in q else ".0f") for q in
-                   ("open-loop min lambda_cr", "opt45 min lambda_max", "grouped min lambda_max")),
-        " / ".join(num(p(f10, q), "g") for q in
-                   ("open-loop min lambda_cr", "opt45 min lambda_max", "grouped min lambda_max")),
-        f"opt0: {num(o(f10, 'opt0 min lambda_max'), '.0f')}")
+        " / ".join(num(o(f10, *q), ".1f" if "open" in q[0] else ".0f") for q in q10),
+        " / ".join(num(p(f10, *q), "g") for q in q10),
+        f"opt0: {num(o(f10, 'opt0 min lambda_max', 'opt0 min lambda_max, bisection to *'), '.0f')}")
 
     nm8, nm10 = fact(f8, "not_monotone_ratio"), fact(f10, "not_monotone")
 

@@ -155,7 +155,12 @@ def _main(quick: bool, filters: list[str], common, readme_tables) -> int:
     summary["timings"] = (earlier + [this])[-N_TIMINGS:]
     path = common.save_json("summary", summary)
     shutil.copyfile(path, SUMMARY_FULL)
-    changed = readme_tables.update_readme(SUMMARY_FULL)
+    try:
+        changed = readme_tables.update_readme(SUMMARY_FULL)
+    except (KeyError, ValueError) as exc:   # a summary row the README names was renamed, or no markers
+        print(f"{SUMMARY_FULL} written, but README.md not updated: {exc}\nfix studies/readme_tables.py and "
+              "run `python studies/readme_tables.py` (no recomputation needed)", file=sys.stderr)
+        return 1
     print(f"{SUMMARY_FULL} written; README.md {'updated' if changed else 'unchanged'}")
     return 0
 

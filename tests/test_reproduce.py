@@ -120,6 +120,11 @@ def test_readme_results_are_the_rendering_of_summary_full():
         assert rt.current(text, name) == body, f"README block {name!r} is not the rendering of {rt.SUMMARY_FULL}"
 
 
+#: quantities of the full run that the quick run does not compute (fewer yaws, fewer modes)
+QUICK_GAPS = re.compile(r"yaw (15|30|60|75)\b|Fig4b composite_rect yaw 45|Fig4b yaw 45|at 90 deg|lowest (16|25) modes"
+                        r"|16 -> 25 modes|6 x-modes")
+
+
 def test_rendering_reads_the_summary(quick_run, tmp_path):
     """The generator takes its numbers from the summary: values of the quick run appear in the blocks,
     a changed value changes the block, and splicing rewrites only the text between the markers."""
@@ -133,6 +138,12 @@ def test_rendering_reads_the_summary(quick_run, tmp_path):
     assert f"| {tip:.3f} |" in blocks["results"]
     with pytest.raises(KeyError, match="summary lacks"):      # a quick run lacks full-run quantities
         rt.render(summary, strict=True)
+    # ... but only those of the yaws and mode sets that quick mode leaves out: a summary row the README
+    # names and that was renamed shows up here, before the full run
+    s = rt.Summary(summary)
+    rt.render_results(s)
+    renamed = [m for m in s.missing if not QUICK_GAPS.search(m)]
+    assert not renamed, f"README quantities absent from the quick summary (renamed?): {renamed}"
     changed = json.loads(json.dumps(summary))
     for r in changed["studies"]:
         for row in r["summary"]:
@@ -184,6 +195,13 @@ def test_full_run_copies_summary_and_rewrites_readme(tmp_path, monkeypatch):
     assert run_all.main([f"--out-dir={tmp_path / 'out'}"]) == 0
     data = json.loads(full.read_text())
     assert calls == [full, full] and data["quick"] is False and len(data["timings"]) == 2
+
+    def renamed(path):
+        raise KeyError("summary lacks quantities the README needs: x")
+
+    monkeypatch.setattr(rt, "update_readme", renamed)            # the README cannot be rendered: exit 1
+    assert run_all.main([f"--out-dir={tmp_path / 'out'}"]) == 1
+    assert len(json.loads(full.read_text())["timings"]) == 3     # the summary is kept for a re-render
     assert common.OUT == out_before                              # --out-dir does not leak
 
 
