@@ -59,7 +59,9 @@ def load_or_build_modal(case: Case, cache_dir: Path | None, no_cache: bool = Fal
         if model is not None:
             log.info("modal model read from %s", path)
             return model, path, True
-    importlib.import_module("panelflutter_cli.modal_build").check_case_modes(case)   # modes the mesh resolves
+    mn_max = tuple(case.modes.mn_max) if case.modes.mn_max is not None else None   # modes the mesh resolves:
+    importlib.import_module("panelflutter_cli.fe.modes").check_request(
+        case.mesh.nx, case.mesh.ny, case.panel.boundary, case.modes.count, mn_max, case.modes.n_solve)
     need = check_build_budget(case.mesh.nx, case.mesh.ny, case.modes.count)
     if need > LOUD_BUILD_BYTES:
         log.warning("building the modal model of a %d x %d mesh (about %.1f GB, this can take minutes)",

@@ -264,6 +264,18 @@ def test_unresolvable_requests_are_input_errors():
     assert model.n == 8
 
 
+def test_clamped_box_selects_mixed_pairs():
+    """Clamped square: the (1,3)/(3,1) and (4,2)/(2,4) modes are the +/- mixtures (split frequencies,
+    ambiguous labels), but they lie inside the (4,4) box, so mn_max = [4, 4] selects 16 modes that span it."""
+    model = build_from_parts(ALU, A, A, 12, 12, "clamped", count=None, mn_max=(4, 4), nonlinear_terms=False)[0]
+    mn = [tuple(x) for x in model.mn.tolist()]
+    assert model.n == 16 and mn.count((0, 0)) == 4
+    valid = [q for q in mn if q != (0, 0)]
+    assert len(set(valid)) == 12 and max(max(q) for q in valid) <= 4
+    amb = model.omega[[i for i, q in enumerate(mn) if q == (0, 0)]]
+    assert abs(amb[1] / amb[0] - 1) > 1e-3 and abs(amb[3] / amb[2] - 1) > 1e-3     # split pairs
+
+
 def test_free_edge_cantilever_selects_by_count():
     """Free edges: sine labels do not apply (all ambiguous) but the lowest modes are still selectable
     by count; the bound counts one extra shape per free edge (5x2 cantilever: 3 x 3)."""

@@ -37,6 +37,10 @@ LABEL_MARGIN = 0.5
 CELLS_PER_HALF_WAVE = 2
 #: Extra eigenpairs computed beyond the request, so that a degenerate group at the cut is whole.
 DEGENERATE_PAD = 4
+#: Share of a mode's sine content (squared projections) on the box m <= M, n <= N that puts it in the box.
+BOX_SHARE = 0.75
+#: Smallest singular value of the box projections of the modes selected by ``modes.mn_max``.
+BOX_SPAN = 0.5
 #: Label of a mode without a valid (m, n) label.
 AMBIGUOUS = (0, 0)
 
@@ -229,6 +233,30 @@ def check_request(nx: int, ny: int, boundary, count: int | None, mn_max: tuple[i
         raise CaseError(f"modes.n_solve = {n_solve} is below modes.count = {count}; allowed: n_solve >= count")
 
 
+def _box_modes(modes: Modes, mesh: PanelMesh, mn_max: tuple[int, int]) -> tuple[np.ndarray, list]:
+    """The lowest M N modes whose sine content lies in the box m <= M, n <= N, and the box labels they miss.
+
+    A mode belongs to the box when >= :data:`BOX_SHARE` of its sine content (sum of squared normalised
+    projections) is on box sine modes. The selected modes must span the box: the smallest singular
+    value of their (M N, M N) box projections is >= :data:`BOX_SPAN`, else the labels that no selected
+    mode carries are reported missing. Mixtures inside the box (the (1,3)/(3,1) pair of a clamped
+    square: projections 0.70/0.70) are selected although their labels are ambiguous.
+    """
+    W = modes.Phi[0::3]
+    Cs = _signed_projections(mesh, W) / np.linalg.norm(W, axis=0)
+    _, labels = sine_projections(mesh, W[:, :1])
+    box = (labels[:, 0] <= mn_max[0]) & (labels[:, 1] <= mn_max[1])
+    want = [tuple(int(v) for v in lab) for lab in labels[box]]
+    share = (Cs[box] ** 2).sum(axis=0) / np.maximum((Cs ** 2).sum(axis=0), 1e-300)
+    idx = np.flatnonzero(share >= BOX_SHARE)[: len(want)]
+    P = Cs[box][:, idx]
+    if idx.size == len(want) and np.linalg.svd(P, compute_uv=False).min() >= BOX_SPAN:
+        return idx, []
+    carried = np.abs(P).max(axis=1) if idx.size else np.zeros(len(want))
+    missing = [w for w, c in zip(want, carried) if c < BOX_SPAN] or want
+    return idx, missing
+
+
 def select_modes(modes: Modes, count: int | None, mn_max: tuple[int, int] | None,
                  mesh: PanelMesh | None = None) -> np.ndarray:
     """Indices of the retained modes; never a silently shorter list.
@@ -250,15 +278,20 @@ def select_modes(modes: Modes, count: int | None, mn_max: tuple[int, int] | None
     where = f"the {mesh.nx}x{mesh.ny} mesh" if mesh is not None else "the mesh"
     if mn_max is not None:
         want = [(m, n) for n in range(1, mn_max[1] + 1) for m in range(1, mn_max[0] + 1)]
-        have = {tuple(int(v) for v in lab): r for r, lab in enumerate(modes.mn) if lab[0] > 0}
-        missing = [mn for mn in want if mn not in have]
+        if mesh is None:                                   # labels only
+            have = {tuple(int(v) for v in lab): r for r, lab in enumerate(modes.mn) if lab[0] > 0}
+            missing = [mn for mn in want if mn not in have]
+            idx = np.sort(np.array([have[mn] for mn in want if mn in have], dtype=np.int64))
+        else:
+            idx, missing = _box_modes(modes, mesh, mn_max)
         if missing:
             txt = ", ".join(f"({m},{n})" for m, n in missing[:8]) + (" ..." if len(missing) > 8 else "")
-            raise CaseError(f"modes.mn_max = [{mn_max[0]}, {mn_max[1]}]: no mode of {where} among the lowest {k} "
-                            f"(modes.n_solve) has the label {txt} ({_rule()}; mixed modes, e.g. of coupled "
-                            f"laminates or the (1,3)/(3,1) pair of a clamped square, are ambiguous); allowed: a "
-                            f"smaller modes.mn_max, a larger modes.n_solve, or modes.mn_max = null with modes.count")
-        idx = np.sort(np.array([have[mn] for mn in want], dtype=np.int64))
+            raise CaseError(f"modes.mn_max = [{mn_max[0]}, {mn_max[1]}]: the lowest {k} modes of {where} "
+                            f"(modes.n_solve) do not carry {txt}: fewer than {len(want)} modes have >= "
+                            f"{BOX_SHARE:.0%} of their sine content in the box, or they do not span it "
+                            f"(modes mixing sines inside and outside the box, e.g. of bend-twist coupled "
+                            f"laminates, are neither in nor out); allowed: a smaller modes.mn_max, a larger "
+                            f"modes.n_solve, or modes.mn_max = null with modes.count")
         return idx[:count] if count is not None else idx
     n = k if count is None else count
     if n > k:
