@@ -100,11 +100,23 @@ class SweepResult:
     cached: bool
     wall_s: float
 
+    def grid_brackets(self) -> dict:
+        """Per configuration, per yaw: the lambda_max bracket ``[last suppressed, first failing]`` on the
+        x1.3 search grid (robust to round-off, unlike the bisection value inside it); None if absent."""
+        yaws = self.yaw_deg.tolist()
+        out = {k: [None] * len(yaws) for k in self.lambda_max}
+        for p in self.points:
+            if p.get("kind") == "lmax" and p.get("grid_bracket"):
+                out[p["configuration"]][yaws.index(p["yaw_deg"])] = [float(x) for x in p["grid_bracket"]]
+        return out
+
     def to_json(self) -> dict:
-        """``{"artifact", "yaw_deg", "lambda_cr", "lambda_max": {name: [...]}}`` plus bookkeeping."""
+        """``{"artifact", "yaw_deg", "lambda_cr", "lambda_max": {name: [...]}, "lambda_max_grid_bracket":
+        {name: [[lo, hi], ...]}}`` plus bookkeeping."""
         return {"artifact": None if self.artifact is None else str(self.artifact),
                 "yaw_deg": self.yaw_deg.tolist(), "lambda_cr": self.lambda_cr.tolist(),
                 "lambda_max": {k: v.tolist() for k, v in self.lambda_max.items()},
+                "lambda_max_grid_bracket": self.grid_brackets(),
                 "cached": self.cached, "n_computed": self.n_computed, "wall_s": self.wall_s}
 
 

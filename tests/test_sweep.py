@@ -189,3 +189,6 @@ def test_jobs_1_and_2_bit_identical_on_8x8_points(tmp_path):
         if pt["kind"] == "lmax":
             (glo, ghi), (lo, hi) = pt["grid_bracket"], pt["bracket"]
             assert glo <= lo < hi <= ghi and pt["lambda_max"] == lo
+    gb = r1.to_json()["lambda_max_grid_bracket"]
+    assert gb == r2n.to_json()["lambda_max_grid_bracket"]
+    assert all(b is not None and b[0] < b[1] for b in gb["lete"])
