@@ -20,6 +20,13 @@ within 4.7 % of Kirchhoff (square) and 7.2 % (rectangle, cell aspect 1.25); betw
 cells per half-wave exact ties appear (margin 0.000: (4,2)/(2,4) on 6x6, (5,7)/(7,5) on 12x12).
 Physically mixed modes (bend-twist coupled laminates, the (1,3)/(3,1) pair of a clamped square)
 have margins 0.0-0.6 and are rightly ambiguous.
+
+``modes.mn_max`` selects by box content, not by label (:func:`_box_modes`): measured shares of the
+sine content in the box, for the modes up to the last selected one, are >= 0.93 inside / <= 0.065
+outside (SS 6x6, 12x12, 24x24; clamped 8x8, 12x12 with (4,4); composite square 12x12 with (6,1)),
+smallest singular value of the box projections >= 0.96; hence :data:`BOX_SHARE` 0.75 and
+:data:`BOX_SPAN` 0.5. A (4,4) box on the bend-twist coupled composite has modes with shares 0.43 and
+0.58 (neither in nor out; the latter is skipped).
 """
 from __future__ import annotations
 
