@@ -27,7 +27,8 @@ import time
 from tests.regression import perturb, regress
 
 #: the cheap subset run by ``make test`` (tests/test_portable.py)
-QUICK_STUDIES = ("table2_bimorph", "fig05_flutter_shapes", "fig06_placement_isotropic")
+QUICK_STUDIES = ("table2_bimorph", "fig05_flutter_shapes", "fig06_placement_isotropic", "fig09_placement_composite",
+                 "fig07_lqg_vs_ekf")
 #: a relative move this large under round-off means the quantity hinges on round-off
 UNSTABLE = 1e-2
 
