@@ -70,7 +70,10 @@ FLOORS = [
     ("time-vs-hb-difference", r"\|W_time-W_HB\|/W_HB", ("abs", 1e-4),
      "difference quotient of a time-domain amplitude (converged to lco tol 1e-4 relative) and an HB "
      "amplitude (Newton 1e-10): defined to 1e-4 absolute, i.e. 1e-4 / value relative"),
-    ("time-domain-lco", r"W_time|W_max/h|peak \|V\||converged to W/h", 1e-3,
+    ("input-amplitude", r"converged to W/h", 1e-12,
+     "the largest amplitude of the study's input list at which harmonic balance converged: it moves "
+     "only by a whole step of that list"),
+    ("time-domain-lco", r"W_time|W_max/h|peak \|V\|", 1e-3,
      "time-domain LCO amplitude, converged to lco tol 1e-4 relative per cycle; a ratio of two "
      "such amplitudes or a difference quotient inherits ~10x"),
     ("harmonic-balance", r"lambda ?\(W/h=1\)|lambda at W/h=1", 1e-8,
