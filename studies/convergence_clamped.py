@@ -134,16 +134,16 @@ def main(full=False):
         lam = np.array([r[0] for r in rows])
         res["fe"][label] = {"meshes": list(ms), "lambda_cr": lam.tolist(), "gap": [r[1] for r in rows],
                             **converged_estimate(list(ms), lam)}
-        print(label, [round(x, 3) for x in lam], flush=True)
+        print(label, [round(float(x), 3) for x in lam], flush=True)
     return res
 
 
 def report(res):
     ref = res["references"]
     print("Independent references (c_a = 0.01, yaw 0)")
-    for k in ("ritz_cl_all", "ritz_cl_mn44", "ritz_cl_count20"):
+    for k in ("ritz_cl_all", "ritz_cl_mn44", "ritz_cl_count11"):
         print(f"  clamped Kirchhoff Ritz {k[8:]:8s}: " + ", ".join(f"{n} terms {v:.4f}" for n, v in ref[k].items()))
-    for sel in ("count20", "mn44"):
+    for sel in ("count11", "mn44"):
         kf, ff = ref[f"ss_kirchhoff_{sel}"], ref[f"ss_fsdt_{sel}"]
         print(f"  SS {sel:8s}: Kirchhoff {kf:.4f}, Mindlin+rotary inertia (h/a = {H / A:.5f}) {ff:.4f} "
               f"(FSDT difference {100 * (ff / kf - 1):+.4f} %)")
