@@ -25,8 +25,10 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
+from numba import njit, objmode
 from threadpoolctl import threadpool_limits
+
+from .interrupt import POLL_SAMPLES, poll
 
 from .estimation import (DEFAULT_SAMPLE_RATE_HZ, LINEARIZATIONS, build_plant, discretize_filter,
                          ekf_predict, ekf_update, ekf_update_info, rk4_steps)
@@ -220,6 +222,9 @@ def _run(x, xh, P, ns, dt, nsub, pl, ctrl, K, vmax, k_on, C, Qd, Rd, mode, F, Gu
     status = 0
     k = 0
     for k in range(ns):
+        if k % POLL_SAMPLES == 0:
+            with objmode():
+                poll()
         _mv(C, x, y, False)
         if ctrl == 3:
             if info:

@@ -20,7 +20,7 @@ from .artifacts import read_h5_verified, write_h5_atomic
 from .cache import artifact_key, artifact_path
 from .closedloop import simulate as _simulate
 from .config import section_digest
-from .errors import NumericalError
+from .errors import CaseError, NumericalError
 from .flutter import flutter_boundary
 from .lco_time import lco_time
 from .pipeline import modal_key
@@ -71,8 +71,23 @@ def io_plan(model, case):
     return act, sensors
 
 
+def check_sample_rate(model, case) -> None:
+    """Refuse a controller rate below twice the highest retained mode frequency (exit 2).
+
+    A sampled controller cannot act on a mode above its Nyquist frequency; the default 10 kHz is
+    about ten times the highest mode of the 16-mode panels.
+    """
+    c = case.control
+    f_max = float(np.max(model.omega)) / (2 * np.pi)
+    if c.controller != "none" and c.sample_rate_hz < 2.0 * f_max:
+        raise CaseError(f"control.sample_rate_hz: {c.sample_rate_hz:g} Hz is below twice the highest retained "
+                        f"mode frequency ({f_max:.1f} Hz); allowed: >= {2.0 * f_max:.0f} Hz "
+                        f"(about 10 x, the default 10000 Hz, is advisable)")
+
+
 def sim_kwargs(model, case) -> dict:
     """Keyword arguments of :func:`panelflutter_cli.closedloop.simulate` from the case."""
+    check_sample_rate(model, case)
     act, sensors = io_plan(model, case)
     c = case.control
     return dict(actuators=act, sensors=sensors, r=c.r, v_max=float(case.v_max() or np.inf),
@@ -203,6 +218,11 @@ def _find_lambda_max(model, case, progress, ol, cache_dir) -> dict:
         return bool(h["suppressed"])
 
     base = {"lambda_cr": fl.lambda_cr, "protocol": protocol_text(case), "lambda_suppressed_max": float("nan")}
+    if sim.search_lambda is None and not fl.found:
+        nan = float("nan")
+        return dict(base, lambda_max=nan, bracket=[nan, nan], grid_bracket=[nan, nan], monotone_ok=True,
+                    history=history, lambda_cr_note=fl.note,
+                    message=f"lambda_max undefined: {fl.note}; give simulation.search_lambda to search anyway")
     if sim.search_lambda is not None:
         lo, hi = map(float, sim.search_lambda)
         ok_lo, ok_hi = ok(lo), ok(hi)

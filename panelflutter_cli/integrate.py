@@ -14,9 +14,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, objmode
 
 from .cubic import CubicForce, cubic_force
+from .interrupt import POLL_STEPS, poll
 
 # no 'nnan'/'ninf': the divergence guard must see NaN and inf
 _FM = {"nsz", "arcp", "contract", "afn", "reassoc"}
@@ -154,6 +155,9 @@ def _rk4_loop(x0, t0, dt, nsteps, record_every, q_bound, A, b, i2, j2, C2, i3, j
     status = 0
     done = 0
     for k in range(nsteps):
+        if k % POLL_STEPS == 0:
+            with objmode():
+                poll()
         modal_rhs(x, A, b, i2, j2, C2, i3, j3, k3, C3, k1)
         for i in range(m):
             xs[i] = x[i] + 0.5 * dt * k1[i]
@@ -216,7 +220,12 @@ def _dopri5_loop(x0, t0, t_end, h0, rtol, atol, h_max, max_steps, record_every, 
     naccept = 0
     status = 0
     h_min_rel = 1e-14
+    npoll = 0
     while t < t_end:
+        npoll += 1
+        if npoll % POLL_STEPS == 0:
+            with objmode():
+                poll()
         if naccept >= max_steps:
             status = -1
             break

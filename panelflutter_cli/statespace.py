@@ -141,7 +141,7 @@ def selection_matrix(actuators, n_patch: int) -> np.ndarray:
             raise ValueError(f"`actuators` matrix must have {n_patch} rows, got {arr.shape[0]}.")
         return arr.astype(float)
     idx = arr.astype(int).ravel()
-    if idx.size == 0 or idx.min() < 0 or idx.max() >= n_patch:
+    if idx.size and (idx.min() < 0 or idx.max() >= n_patch):
         raise ValueError(f"`actuators` indices must lie in [0, {n_patch}).")
     S = np.zeros((n_patch, idx.size))
     S[idx, np.arange(idx.size)] = 1.0

@@ -1,0 +1,214 @@
+"""Careless and hostile use of every subcommand: exit 0, 1 or 2, never an internal error or a hang.
+
+A property-based driver runs each subcommand on a small valid case with random ``--set``
+overrides drawn from values within and just beyond each key's range, and asserts: exit status in
+{0, 1, 2}; no "internal error" and no traceback; with ``--json`` exactly one JSON object on stdout
+(the result or ``{"error", "exit_code"}``); wall time and memory under a bound. A second test
+sends SIGINT or SIGTERM at seeded random moments to real ``flutter`` processes and asserts exit
+130 (or a normal exit when the run finished first), one "interrupted" line, and a cache that a
+later run trusts (no temporary files left, every artifact verified).
+"""
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import pytest
+import yaml
+from click.testing import CliRunner
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from panelflutter_cli.cli.main import cli
+
+FLUTTER = Path(sys.executable).with_name("flutter")
+
+BASE = {
+    "name": "hostile",
+    "panel": {"a": 0.305, "b": 0.305, "boundary": "simply-supported",
+              "layers": [{"material": "pzt5a", "thickness": 2.54e-4}, {"material": "aluminum", "thickness": 1.27e-3},
+                         {"material": "pzt5a", "thickness": 2.54e-4}]},
+    "mesh": {"nx": 6, "ny": 6}, "modes": {"count": 3, "mn_max": [3, 1]},
+    "aero": {"yaw_deg": 0.0, "lambda": 500.0, "ca": 0.01}, "damping": {"modal_zeta": 0.01},
+    "piezo": {"patches": [{"name": "le", "cells": [0, 1, 6, 7, 12, 13, 18, 19, 24, 25, 30, 31]},
+                          {"name": "te", "cells": [4, 5, 10, 11, 16, 17, 22, 23, 28, 29, 34, 35]}]},
+    "lco": {"method": "lum-ntf", "amplitudes": [0.2, 0.4]},
+    "control": {"controller": "lqr", "r": 1.0},
+    "simulation": {"duration": 0.04, "control_on": 0.01},
+    "placement": {"yaw_deg": [0.0], "lambda": 400.0, "n_elements": 4},
+    "sweep": {"yaw_deg": [0.0]},
+}
+
+#: key -> values within and just beyond its range (and a few absurd ones)
+OVERRIDES = {
+    "mesh.nx": [1, 2, 4, 6, 7, 201, -3, "x"],
+    "mesh.ny": [2, 6, 0],
+    "modes.count": [0, 1, 3, 5, 200],
+    "modes.mn_max": ["[3,1]", "[1,1]", "[6,1]", "[0,1]", "[99,99]"],
+    "aero.yaw_deg": [-400, -30, 0, 45, 90, 359.9, 360, 361, 720, "1e300", ".nan"],
+    "aero.lambda": [-1, 0, 100, 500, 900, 1.0e5, 1.0e9],
+    "aero.ca": [0, 0.01, 1, -0.1],
+    "damping.modal_zeta": [0, 0.02, 0.99, 1, -1],
+    "lco.method": ["lum-ntf", "time", "both", "none"],
+    "lco.amplitudes": ["[0.1]", "[100]", "[1e6]", "[-1]", "[]"],
+    "lco.lambda": ["[600]", "[1e9]", "[0]", "[-5]"],
+    "lco.harmonics": [1, 3, 10, 0],
+    "lco.t_end": [0.01, 0.2, 101, 1e5],
+    "control.controller": ["none", "lqr", "lqg", "lqr-ekf", "pid"],
+    "control.sample_rate_hz": [1, 10, 2000, 10000, 1e9],
+    "control.r": [1e-9, 1, 1e9, 0],
+    "simulation.duration": [1e-4, 0.02, 0.05, 100.1, 1e5],
+    "simulation.control_on": [0, 0.01, 1],
+    "placement.n_elements": [1, 4, 36, 37],
+    "placement.yaw_deg": ["[0]", "[0, 90]", "[]", "[721]"],
+    "sweep.yaw_deg": ["[0]", "[0, 45]", "[]"],
+    "name": ["ok", "../../x", "", ".hidden", "a/b"],
+    "piezo.patches": ["none", "[]"],
+}
+
+SUBCOMMANDS = {
+    "build-modal": [],
+    "lco": [],
+    "simulate": [],
+    "place": ["--out-dir", "{tmp}/out"],
+    "sweep-yaw": ["--jobs", "1", "--no-progress"],
+}
+
+overrides = st.lists(st.sampled_from(sorted(OVERRIDES)).flatmap(
+    lambda k: st.sampled_from(OVERRIDES[k]).map(lambda v: f"{k}={v}")), max_size=3)
+
+COUNTS: dict[str, int] = {}
+WALL_LIMIT_S, MEMORY_LIMIT_MB = 120.0, 1500.0
+
+
+def _run(tmp: Path, sub: str, sets: list[str]):
+    case = tmp / "case.yaml"
+    case.write_text(yaml.safe_dump(BASE))
+    args = [sub, str(case), "--json", "--cache-dir", str(tmp / "cache")]
+    args += [a.format(tmp=tmp) for a in SUBCOMMANDS[sub]]
+    for s in sets:
+        args += ["--set", s]
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    r = CliRunner().invoke(cli, args, catch_exceptions=True)
+    wall = time.perf_counter() - t0
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return r, wall, peak / 2**20
+
+
+@pytest.mark.parametrize("sub", sorted(SUBCOMMANDS))
+@settings(max_examples=12, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(sets=overrides)
+def test_random_cases_exit_cleanly(sub, sets, tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("hostile")
+    r, wall, peak_mb = _run(tmp, sub, sets)
+    COUNTS[sub] = COUNTS.get(sub, 0) + 1
+    what = f"flutter {sub} --set {' --set '.join(sets)}"
+    assert r.exit_code in (0, 1, 2), f"{what}: exit {r.exit_code}: {r.output[-2000:]} {r.exception!r}"
+    assert r.exception is None or isinstance(r.exception, SystemExit), f"{what}: {r.exception!r}"
+    assert "internal error" not in r.output, f"{what}: {r.output[-2000:]}"
+    assert "Traceback" not in r.output, f"{what}: {r.output[-2000:]}"
+    out = r.stdout.strip().splitlines()
+    assert len(out) == 1, f"{what}: stdout is not one JSON line: {r.stdout[-2000:]!r}"
+    payload = json.loads(out[0])
+    if r.exit_code:
+        assert payload.get("exit_code") == r.exit_code and payload.get("error"), f"{what}: {payload}"
+    assert wall < WALL_LIMIT_S, f"{what}: {wall:.1f} s"
+    assert peak_mb < MEMORY_LIMIT_MB, f"{what}: {peak_mb:.0f} MB traced"
+
+
+#: The examples of issue 11, each with the exit status it must now give.
+ISSUE_EXAMPLES = [
+    ("simulate", ["piezo.patches=none", "control.controller=none"], (0,)),
+    ("simulate", ["control.sample_rate_hz=10"], (2,)),
+    ("place", ["placement.n_elements=37"], (2,)),
+    ("lco", ["lco.lambda=[1e9]"], (0, 1)),
+    ("lco", ["lco.amplitudes=[100]"], (2,)),
+    ("build-modal", ["aero.yaw_deg=720"], (2,)),
+    ("build-modal", ["aero.yaw_deg=1e300"], (2,)),
+    ("build-modal", ["modes.count=200"], (2,)),
+    ("build-modal", ["name=../../x"], (2,)),
+    ("simulate", ["simulation.duration=1e5"], (2,)),
+    ("build-modal", ["mesh.nx=200", "mesh.ny=200"], (2,)),
+    ("simulate", ["aero.lambda=1e9", "control.controller=none"], (0, 1)),
+]
+
+
+@pytest.mark.parametrize("sub,sets,codes", ISSUE_EXAMPLES, ids=[" ".join(e[1]) for e in ISSUE_EXAMPLES])
+def test_issue_examples(sub, sets, codes, tmp_path):
+    r, _, _ = _run(tmp_path, sub, sets)
+    assert "internal error" not in r.output and "Traceback" not in r.output, r.output[-2000:]
+    assert r.exit_code in codes, f"exit {r.exit_code}: {r.output[-2000:]}"
+    json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def test_counts_reported():
+    """The property-based test ran its examples (prints the counts with -s)."""
+    print("hostile cases per subcommand:", COUNTS)
+    if COUNTS:  # run after the parametrised test in the same session
+        assert all(v >= 1 for v in COUNTS.values())
+
+
+#: runs that last far longer than the latest signal (3 s), so every signal lands mid-run
+INTERRUPT_RUNS = {
+    "lco-time": ["lco", "--set", "lco.method=time", "--set", "lco.lambda=[1000]", "--set", "lco.t_end=100",
+                 "--set", "lco.rtol=1e-14"],
+    "simulate": ["simulate", "--set", "control.controller=lqr-ekf", "--set", "simulation.duration=100"],
+    "find-lambda-max": ["simulate", "--find-lambda-max", "--set", "simulation.duration=100"],
+    "sweep-yaw": ["sweep-yaw", "--jobs", "1", "--no-progress", "--set", "sweep.yaw_deg=[0,45]",
+                  "--set", "simulation.duration=100",
+                  "--set", "sweep.configurations={both: [{name: le, cells: [0, 6, 12]}, {name: te, cells: [5, 11, 17]}]}"],
+    "build-modal": ["build-modal", "--set", "mesh.nx=40", "--set", "mesh.ny=40"],
+}
+
+
+def _artifacts_trusted(cache: Path) -> None:
+    """No temporary file left; every artifact opens and verifies."""
+    from panelflutter_cli.artifacts import read_h5_verified
+    import h5py
+
+    assert not [p for p in cache.rglob("*") if p.name.endswith(".tmp") or ".tmp" in p.suffixes], \
+        sorted(p.name for p in cache.rglob("*"))
+    for p in cache.glob("*.h5"):
+        with h5py.File(p, "r") as f:
+            key, kind = f.attrs["key"], f.attrs["kind"]
+        assert read_h5_verified(p, key, kind) is not None, p
+
+
+@pytest.mark.skipif(not FLUTTER.exists(), reason="console script not installed")
+@pytest.mark.parametrize("name", sorted(INTERRUPT_RUNS))
+def test_interrupt_exits_130_and_leaves_a_clean_cache(name, tmp_path):
+    rng = random.Random(f"interrupt-{name}")
+    case = tmp_path / "case.yaml"
+    case.write_text(yaml.safe_dump(BASE))
+    sent = 0
+    for k, delay in enumerate(sorted(rng.uniform(0.2, 3.0) for _ in range(4))):
+        cache = tmp_path / f"cache{k}"  # fresh: a reused cache would let later runs finish first
+        sig = signal.SIGINT if k % 2 == 0 else signal.SIGTERM
+        args = [str(FLUTTER)] + INTERRUPT_RUNS[name][:1] + [str(case), "--json", "--cache-dir", str(cache)] \
+            + INTERRUPT_RUNS[name][1:]
+        p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             start_new_session=True)
+        time.sleep(delay)
+        if p.poll() is None:
+            os.killpg(p.pid, sig)
+            sent += 1
+            out, err = p.communicate(timeout=60)
+            assert p.returncode == 130, f"{name} {sig.name} after {delay:.2f} s: exit {p.returncode}\n{err[-3000:]}"
+            assert "Traceback" not in err and "internal error" not in err, err[-3000:]
+            assert json.loads(out.strip().splitlines()[-1]) == {"error": "interrupted", "exit_code": 130}, out
+        else:
+            p.communicate(timeout=60)
+            assert p.returncode in (0, 1, 2), p.returncode
+        _artifacts_trusted(cache)
+    print(f"{name}: {sent} signals sent, all exit 130")
+    assert sent == 4, f"only {sent} of 4 runs were still going when signalled: make the run longer"
