@@ -347,3 +347,29 @@ def test_orthotropic_zero_degree_plate(ortho_series):
         assert abs(e24) < 1.5e-2, mn        # observed max +1.14 % for (2,3)
         # shear deformation is a small correction here: FSDT within 0.1 % of Kirchhoff
         assert abs(ref / kirchhoff_ortho(*mn, a, b, lam) - 1) < 1e-3
+
+
+def test_mode_signs_well_posed_under_round_off(fe12):
+    """Mode signs do not hinge on round-off: the largest sine projection is positive.
+
+    With the former rule (sign of w at the node of largest |w|) an antisymmetric mode has two
+    such nodes of opposite sign, and 1e-13 noise in K flips it (measured on 12x12: several modes
+    flip; 1 vs 2 BLAS threads flipped modes 3, 5, 8, 10, 12, 14, 15 of sweep_isotropic). The
+    new signs must agree for every seed; the old rule must flip somewhere (so the test can fail).
+    """
+    mesh, KL, Mb, fb, nb, _ = fe12
+    ref = fmodes.solve_modes(KL, Mb, fb, nb, mesh, 20)
+    W0 = ref.Phi[0::3]
+    old = lambda W: np.sign(W[np.argmax(np.abs(W), axis=0), np.arange(W.shape[1])])
+    rng = np.random.default_rng(7)
+    old_flips = 0
+    for _ in range(4):
+        E = rng.standard_normal(KL.shape)
+        Kp = KL * (1 + 1e-13 * (E + E.T) / 2)
+        md = fmodes.solve_modes(Kp, Mb, fb, nb, mesh, 20)
+        W = md.Phi[0::3]
+        assert np.array_equal(md.mn, ref.mn)
+        assert np.all(np.einsum("ik,ik->k", W, W0) > 0), "a mode flipped its sign under 1e-13 noise"
+        # the former rule applied to the same (now consistently signed) shapes
+        old_flips += int(np.sum(old(W) != old(W0)))
+    assert old_flips > 0, "the old rule did not flip: the perturbation does not exercise the ties"

@@ -185,10 +185,34 @@ def solve_modes(K: np.ndarray, M: np.ndarray, free_b: np.ndarray, nb: int, mesh:
     lam, V, n_solve = lam[:cut], V[:, :cut], cut
     W = wnodes(V)
     mn, mn_best, pb, pn = label_modes(mesh, W)
-    scale = W[np.argmax(np.abs(W), axis=0), np.arange(n_solve)]
+    scale = np.abs(W).max(axis=0) * mode_signs(mesh, W)
     Phi = np.zeros((nb, n_solve))
     Phi[free_b] = V / scale
     return Modes(omega=np.sqrt(np.maximum(lam, 0.0)), Phi=Phi, mn=mn, mn_best=mn_best, proj_best=pb, proj_next=pn)
+
+
+#: Projections (or nodal values) within this relative distance of the largest count as tied.
+SIGN_TIE_RTOL = 1e-6
+
+
+def mode_signs(mesh: PanelMesh, W: np.ndarray) -> np.ndarray:
+    """Sign of each mode, (k,) of +-1: its largest signed sine projection is made positive.
+
+    The sign of w at the node of largest |w| is not well-posed: a mode antisymmetric about a
+    mirror line has two such nodes with opposite values, and round-off (a BLAS thread count)
+    picks one. The largest projection onto the sine modes is well separated from the others for
+    every labelled mode; among projections tied within :data:`SIGN_TIE_RTOL` (and on meshes too
+    coarse for any sine mode) the lowest index wins, for projections and nodes alike.
+    """
+    k = W.shape[1]
+    C = _signed_projections(mesh, W)
+    if C.shape[0] == 0:
+        C = W
+    mag = np.abs(C)
+    first = np.argmax(mag >= (1.0 - SIGN_TIE_RTOL) * mag.max(axis=0), axis=0)
+    sgn = np.sign(C[first, np.arange(k)])
+    sgn[sgn == 0] = 1.0
+    return sgn
 
 
 def _signed_projections(mesh: PanelMesh, W: np.ndarray) -> np.ndarray:
