@@ -14,7 +14,7 @@ from .flutter import flutter_boundary
 from .lco_freq import lco_at_lambdas, lco_curve
 from .lco_time import lco_time
 from .pipeline import modal_key
-from .validity import SLOPE_LIMIT, amplitude_limit, valid_amplitude
+from .validity import SLOPE_LIMIT, SLOPE_VALID, amplitude_limit, valid_amplitude
 
 KIND = "lco"
 
@@ -44,6 +44,12 @@ def _freq(model, case, progress):
         pts, fl = lco_at_lambdas(model, yaw, ca, lc.lam, lc.harmonics, cb)
     else:
         pts, fl = lco_curve(model, yaw, ca, lc.amplitude_grid, lc.harmonics, cb)
+    valid = valid_amplitude(model.h, model.a, model.b)
+    beyond = [p.wmax_over_h for p in pts if p.converged and p.wmax_over_h > valid]
+    if beyond and progress:
+        progress(f"warning: {len(beyond)} LCO point(s) with W_max/h > {valid:.3g} (up to {max(beyond):.3g}) lie beyond "
+                 f"the moderate-rotation range of the von Karman model (slope pi W/min(a, b) > {SLOPE_VALID} rad): "
+                 f"flagged beyond_valid_range")
     bad = [p for p in pts if not p.converged]
     if len(bad) == len(pts):
         raise NumericalError(f"stage lco (lum-ntf): harmonic balance did not converge at any point "

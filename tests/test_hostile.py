@@ -167,6 +167,9 @@ INTERRUPT_RUNS = {
     "sweep-yaw": ["sweep-yaw", "--jobs", "1", "--no-progress", "--set", "sweep.yaw_deg=[0,45]",
                   "--set", "simulation.duration=100",
                   "--set", "sweep.configurations={both: [{name: le, cells: [0, 6, 12]}, {name: te, cells: [5, 11, 17]}]}"],
+    "sweep-yaw-jobs2": ["sweep-yaw", "--jobs", "2", "--no-progress", "--set", "sweep.yaw_deg=[0,45]",
+                        "--set", "simulation.duration=100",
+                        "--set", "sweep.configurations={both: [{name: le, cells: [0, 6, 12]}, {name: te, cells: [5, 11, 17]}]}"],
     "build-modal": ["build-modal", "--set", "mesh.nx=40", "--set", "mesh.ny=40"],
 }
 

@@ -11,11 +11,13 @@ from panelflutter_cli.lco_stage import load_or_run_lco
 from panelflutter_cli.pipeline import load_or_build_modal
 
 
-def _curve(r: dict) -> dict:
+def _curve(r: dict, valid: float | None = None) -> dict:
     c = {k: [None if not np.isfinite(v) else float(v) for v in np.asarray(r[k], float)]
          for k in ("lambda", "wmax_over_h", "frequency_hz")}
     if "converged" in r:
         c["converged"] = [bool(x) for x in r["converged"]]
+    if valid is not None:
+        c["beyond_valid_range"] = [v is not None and v > valid for v in c["wmax_over_h"]]
     return c
 
 
@@ -30,10 +32,13 @@ def lco(run: Run) -> None:
     main = "lum-ntf" if "lum-ntf" in res else "time"
     payload = {"artifact": None if path is None else str(path), "cached": cached,
                "lambda_cr": res["lambda_cr"], "flutter_frequency_hz": res["flutter_frequency_hz"],
-               "flutter_modes": res["flutter_modes"], "method": res["method"], "curve": _curve(res[main]),
+               "flutter_modes": res["flutter_modes"], "method": res["method"], "valid_wmax_over_h": res.get("valid_wmax_over_h"),
+               "curve": _curve(res[main], res.get("valid_wmax_over_h")),
                "wall_s": time.perf_counter() - t0}
+    if "lambda_cr_note" in res:
+        payload["lambda_cr_note"] = res["lambda_cr_note"]
     if "time" in res and main != "time":
-        payload["curve_time"] = _curve(res["time"])
+        payload["curve_time"] = _curve(res["time"], res.get("valid_wmax_over_h"))
     lines = [f"yaw = {case.aero.yaw_deg:g} deg, ca = {case.aero.ca:g}",
              f"lambda_cr = {res['lambda_cr']:.2f}  (flutter {res['flutter_frequency_hz']:.2f} Hz, modes {res['flutter_modes']})",
              f"{'lambda':>10} {'W/h ' + main:>14} {'f [Hz]':>9}" + (f" {'W/h time':>10} {'f time':>9}" if "curve_time" in payload else "")]

@@ -9,7 +9,7 @@ import click
 import numpy as np
 
 from panelflutter_cli.cli.main import cli
-from panelflutter_cli.cli.options import Run, case_options
+from panelflutter_cli.cli.options import Run, case_options, nonempty_path
 from panelflutter_cli.errors import CaseError
 
 PLACEMENT_SECTIONS = ["placement", "aero", "control", "sensors"]
@@ -103,7 +103,7 @@ def _fragment_file(case, out, path: Path) -> None:
 
 
 @cli.command("place")
-@click.option("--out-dir", type=click.Path(file_okay=False, path_type=Path), default=Path("flutter-out"),
+@click.option("--out-dir", type=click.Path(file_okay=False), default="flutter-out", callback=nonempty_path,
               show_default=True, help="Directory of the heat-map PNGs and the case fragment.")
 @case_options
 def place(run: Run, out_dir: Path) -> None:
