@@ -288,6 +288,10 @@ def warm_numba(case: Case, cache_dir) -> None:
                  duration=8.0 / kw["sample_rate_hz"], control_on=0.0, **kw)
 
 
+#: Seconds to wait for a Dask scheduler before the address is reported unreachable (exit 2).
+SCHEDULER_TIMEOUT_S = 10.0
+
+
 def _dispatch(tasks: list[Task], cache_dir, jobs: int, backend: str, scheduler):
     """Yield run_task results as they finish (unordered)."""
     from joblib import Parallel, delayed, parallel_config
@@ -299,7 +303,13 @@ def _dispatch(tasks: list[Task], cache_dir, jobs: int, backend: str, scheduler):
 
         if scheduler is None:
             raise CaseError("sweep: --backend dask needs --scheduler ADDRESS (or sweep.scheduler)")
-        with Client(scheduler) as _client, parallel_config(backend="dask"):
+        try:
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise CaseError(f"sweep.scheduler / --scheduler: cannot reach the Dask scheduler {scheduler!r} "
+                            f"within {SCHEDULER_TIMEOUT_S:g} s ({exc}); allowed: the address of a running "
+                            f"scheduler, e.g. tcp://HOST:8786") from None
+        with client, parallel_config(backend="dask"):
             yield from Parallel(n_jobs=-1, return_as="generator_unordered")(calls)
     elif backend == "loky":
         yield from Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(calls)

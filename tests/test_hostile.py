@@ -140,6 +140,9 @@ ISSUE_EXAMPLES = [
     ("simulate", ["simulation.duration=1e5"], (2,)),
     ("build-modal", ["mesh.nx=200", "mesh.ny=200"], (2,)),
     ("simulate", ["aero.lambda=1e9", "control.controller=none"], (0, 1)),
+    ("sweep-yaw", ["sweep.backend=dask", "sweep.scheduler=tcp://127.0.0.1:1"], (2,)),  # nothing listens
+    ("sweep-yaw", ["sweep.backend=dask", "sweep.scheduler=not an address"], (2,)),
+    ("simulate", ["modes.count=1", "simulation.search_lambda=null"], (0, 1)),
 ]
 
 

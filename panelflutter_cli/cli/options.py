@@ -125,8 +125,12 @@ def handle_errors(func: Callable) -> Callable:
                 fail(str(exc), exc.exit_code)
             except KeyboardInterrupt:
                 fail("interrupted", EXIT_INTERRUPTED, prefix="")
-            except (click.exceptions.Exit, click.ClickException, click.Abort):
+            except (click.exceptions.Exit, click.Abort):
                 raise
+            except click.ClickException as exc:  # a usage error found inside the command
+                if not json_out:
+                    raise
+                fail(exc.format_message(), exc.exit_code)
             except Exception as exc:  # noqa: BLE001 - last resort: never a traceback
                 if interrupted(exc):  # Ctrl-C / SIGTERM surfacing through compiled code or a worker
                     fail("interrupted", EXIT_INTERRUPTED, prefix="")
