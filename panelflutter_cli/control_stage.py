@@ -18,8 +18,8 @@ from threadpoolctl import threadpool_limits
 
 from .artifacts import read_h5_verified, write_h5_atomic
 from .cache import artifact_key, artifact_path
+from .case.digest import section_digest
 from .closedloop import simulate as _simulate
-from .config import section_digest
 from .errors import CaseError, NumericalError
 from .flutter import flutter_boundary
 from .lco_time import lco_time

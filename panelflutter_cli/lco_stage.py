@@ -8,7 +8,7 @@ import numpy as np
 
 from .artifacts import read_h5_verified, write_h5_atomic
 from .cache import artifact_key, artifact_path
-from .config import section_digest
+from .case.digest import section_digest
 from .errors import CaseError, NumericalError
 from .flutter import flutter_boundary
 from .lco_freq import lco_at_lambdas, lco_curve

@@ -9,7 +9,8 @@ from pathlib import Path
 from panelflutter_cli.artifacts import load_modal, save_modal
 from panelflutter_cli.budget import check_build_budget
 from panelflutter_cli.cache import artifact_key, artifact_path
-from panelflutter_cli.config import Case, case_to_dict, section_digest
+from panelflutter_cli.case.digest import case_to_dict, section_digest
+from panelflutter_cli.case.schema import Case
 from panelflutter_cli.rom import ModalModel
 
 log = logging.getLogger(__name__)

@@ -24,7 +24,9 @@ import numpy as np
 
 from .artifacts import read_h5_verified, write_h5_atomic
 from .cache import artifact_key, artifact_path, cache_dir as resolve_cache_dir
-from .config import Case, case_to_dict, section_digest, validate_case
+from .case.digest import case_to_dict, section_digest
+from .case.schema import Case
+from .case.validate import validate_case
 from .errors import CaseError, NumericalError
 from .pipeline import load_or_build_modal, modal_key
 

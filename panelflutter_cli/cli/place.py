@@ -18,7 +18,7 @@ PLACEMENT_SECTIONS = ["placement", "aero", "control", "sensors"]
 def placement_key(case) -> str:
     """Artifact key: modal key + the placement, aero, control and sensors sections."""
     from panelflutter_cli.cache import artifact_key
-    from panelflutter_cli.config import section_digest
+    from panelflutter_cli.case.digest import section_digest
     from panelflutter_cli.pipeline import modal_key
 
     return artifact_key("placement", {"modal": modal_key(case),

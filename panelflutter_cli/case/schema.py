@@ -1,0 +1,331 @@
+"""The case schema: one frozen pydantic model per case-file section, the limits, and :class:`Case`."""
+from __future__ import annotations
+
+import dataclasses
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import AfterValidator, BeforeValidator, Discriminator, Field, Tag, ValidationInfo, field_validator
+
+from panelflutter_cli.case.fields import TAG_PREFIX, Int, Name, NonNegReal, PosReal, Real, YawDeg, _Model
+from panelflutter_cli.case.material_specs import MaterialSpec
+from panelflutter_cli.materials import Material
+
+
+EdgeKind = Literal["clamped", "simply-supported", "free"]
+
+
+class Boundary(_Model):
+    """Edge conditions; ``x0``/``xa`` are the edges x = 0, a and ``y0``/``yb`` the edges y = 0, b."""
+
+    x0: EdgeKind
+    xa: EdgeKind
+    y0: EdgeKind
+    yb: EdgeKind
+
+    def __getitem__(self, edge: str) -> str:
+        """Edge kind by name (``boundary['x0']``), so the model can be used as a mapping."""
+        if edge not in type(self).model_fields:
+            raise KeyError(edge)
+        return getattr(self, edge)
+
+    def as_dict(self) -> dict[str, str]:
+        """``{x0, xa, y0, yb}`` -> edge kind."""
+        return self.model_dump()
+
+
+def _expand_boundary(v: Any) -> Any:
+    if isinstance(v, str):
+        if v not in ("simply-supported", "clamped"):
+            raise ValueError(
+                f"must be 'simply-supported', 'clamped' or a mapping {{x0, xa, y0, yb}}, got {v!r}"
+            )
+        return {"x0": v, "xa": v, "y0": v, "yb": v}
+    return v
+
+
+class LayerSpec(_Model):
+    """One ply, listed bottom to top."""
+
+    material: str
+    thickness: PosReal
+    angle_deg: Real = 0.0
+    voltage_sign: Literal[-1, 1] | None = None
+
+    @field_validator("material")
+    @classmethod
+    def _known_material(cls, v: str, info: ValidationInfo) -> str:
+        known = (info.context or {}).get("material_names")
+        if known is not None and v not in known:
+            raise ValueError(f"unknown material {v!r}; known: {', '.join(sorted(known))}")
+        return v
+
+
+class Panel(_Model):
+    """Panel geometry, edge conditions and lay-up [m]."""
+
+    a: PosReal
+    b: PosReal
+    boundary: Annotated[Boundary, BeforeValidator(_expand_boundary)]
+    layers: Annotated[tuple[LayerSpec, ...], Field(min_length=1)]
+
+    @property
+    def h(self) -> float:
+        """Total thickness [m]."""
+        return float(sum(layer.thickness for layer in self.layers))
+
+
+#: Bound on nx and ny: keeps ``all-cells`` patch lists and the FE assembly of any valid case finite.
+MAX_MESH_CELLS_PER_SIDE = 200
+
+
+class Mesh(_Model):
+    """Structured mesh: ``nx`` x ``ny`` rectangular cells (each split into MIN3 triangles)."""
+
+    nx: Annotated[Int, Field(ge=2, le=MAX_MESH_CELLS_PER_SIDE)] = 10
+    ny: Annotated[Int, Field(ge=2, le=MAX_MESH_CELLS_PER_SIDE)] = 10
+
+    @property
+    def n_cells(self) -> int:
+        """Number of cells ``nx * ny``; cell ``i + nx j`` has i along x, j along y."""
+        return self.nx * self.ny
+
+
+class Modes(_Model):
+    """Modal basis selection."""
+
+    count: Annotated[Int, Field(ge=1)] = 16
+    mn_max: tuple[Annotated[Int, Field(ge=1)], Annotated[Int, Field(ge=1)]] | None = None
+    n_solve: Annotated[Int, Field(ge=1)] | None = None
+
+
+class Aero(_Model):
+    """First-order piston theory parameters."""
+
+    yaw_deg: YawDeg = 0.0
+    lam: NonNegReal = Field(0.0, alias="lambda")
+    ca: NonNegReal = 0.01
+
+
+class Damping(_Model):
+    """Structural damping."""
+
+    modal_zeta: Annotated[Real, Field(ge=0.0, lt=1.0)] = 0.0
+
+
+def _cells_in_mesh(v: tuple[int, ...], info: ValidationInfo) -> tuple[int, ...]:
+    problems = []
+    if len(set(v)) != len(v):
+        problems.append("cell indices must be unique")
+    n = (info.context or {}).get("n_cells")
+    if n is not None:
+        bad = sorted({c for c in v if c >= n})
+        if bad:
+            problems.append(f"cells {bad} outside the mesh; allowed 0..{n - 1} (nx*ny = {n})")
+    if problems:
+        raise ValueError("; ".join(problems))
+    return v
+
+
+class PatchSpec(_Model):
+    """A piezoelectric patch: a named group of mesh cells driven by one voltage."""
+
+    name: Name
+    cells: Annotated[tuple[Annotated[Int, Field(ge=0)], ...], Field(min_length=1)]
+
+    _check_cells = field_validator("cells")(_cells_in_mesh)
+
+
+def _patches_tag(v: Any) -> str:
+    return TAG_PREFIX + ("word" if isinstance(v, str) else "list")
+
+
+def _none_patches(v: Any) -> Any:
+    return () if v == "none" or v is None else v
+
+
+Patches = Annotated[
+    Union[
+        Annotated[Literal["all-cells"], Tag(TAG_PREFIX + "word")],
+        Annotated[tuple[PatchSpec, ...], Tag(TAG_PREFIX + "list")],
+    ],
+    Discriminator(_patches_tag),
+    BeforeValidator(_none_patches),
+]
+
+
+class Piezo(_Model):
+    """Piezoelectric patches and their voltage limit."""
+
+    patches: Patches = ()
+    v_max: PosReal | None = None
+
+
+#: Longest simulated time [s] of any time integration (lco.t_end, simulation.duration): at the
+#: measured 0.4 s of wall time per simulated second (16 modes, LQR/EKF at 10 kHz) about a minute.
+MAX_DURATION_S = 100.0
+#: Most controller samples of one closed-loop run (simulation.duration x control.sample_rate_hz):
+#: the stored time histories then stay below about 1 GB.
+MAX_CONTROL_SAMPLES = 2_000_000
+
+
+class Lco(_Model):
+    """Limit-cycle analysis settings."""
+
+    method: Literal["lum-ntf", "time", "both"] = "lum-ntf"
+    lam: Annotated[tuple[NonNegReal, ...], Field(min_length=1)] | None = Field(None, alias="lambda")
+    amplitudes: Annotated[tuple[PosReal, ...], Field(min_length=1)] | None = None
+    t_end: Annotated[PosReal, Field(le=MAX_DURATION_S)] = 2.0
+    rtol: PosReal = 1e-4
+    harmonics: Annotated[int, Field(ge=1, le=9)] = 3
+
+    @property
+    def amplitude_grid(self) -> tuple[float, ...] | None:
+        """``amplitudes``, or 0.1..1.6 step 0.1 when neither lambda nor amplitudes are given."""
+        if self.amplitudes is None and self.lam is None:
+            return tuple(round(0.1 * k, 10) for k in range(1, 17))
+        return self.amplitudes
+
+
+class Control(_Model):
+    """Controller design settings."""
+
+    controller: Literal["none", "lqr", "lqg", "lqr-ekf"] = "none"
+    r: PosReal = 1.0
+    ekf_linearization: Literal["secant", "jacobian"] = "jacobian"
+    design_lambda: NonNegReal | None = None
+    sample_rate_hz: PosReal = 10000.0
+    actuators: tuple[str, ...] | None = None
+    re_scale: PosReal = 1.0
+
+
+def _point_in_panel(v: tuple[float, float], info: ValidationInfo) -> tuple[float, float]:
+    ab = (info.context or {}).get("ab")
+    if ab is not None and not (0.0 <= v[0] <= ab[0] and 0.0 <= v[1] <= ab[1]):
+        raise ValueError(f"point {list(v)} outside the panel [0, {ab[0]}] x [0, {ab[1]}]")
+    return v
+
+
+Point = Annotated[tuple[Real, Real], AfterValidator(_point_in_panel)]
+
+
+class Sensors(_Model):
+    """Measurements available to the estimator; ``points`` are [x, y] in m."""
+
+    kind: Literal["charge", "displacement"] = "charge"
+    points: tuple[Point, ...] = ()
+    patches: tuple[str, ...] | None = None
+
+
+class Simulation(_Model):
+    """Closed-loop time simulation."""
+
+    duration: Annotated[PosReal, Field(le=MAX_DURATION_S)] = 0.5
+    control_on: NonNegReal = 0.25
+    wmax_tol: PosReal = 1e-3
+    search_lambda: tuple[PosReal, PosReal] | None = None
+    search_tol: PosReal = 10.0
+
+
+class Placement(_Model):
+    """Actuator/sensor placement study."""
+
+    yaw_deg: Annotated[tuple[YawDeg, ...], Field(min_length=1)] = (0.0,)
+    lam: PosReal = Field(800.0, alias="lambda")
+    n_elements: Annotated[Int, Field(ge=1)] = 12
+    re_mode: Literal["diag", "reg", "full"] = "diag"
+    group_cover: Annotated[Real, Field(gt=0.0, le=1.0)] = 0.5
+
+
+class Sweep(_Model):
+    """Yaw-angle sweep and its parallel backend."""
+
+    yaw_deg: Annotated[tuple[YawDeg, ...], Field(min_length=1)] = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0)
+    backend: Literal["loky", "dask"] = "loky"
+    scheduler: str | None = None
+    configurations: dict[str, tuple[PatchSpec, ...]] | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class Ply:
+    """A resolved ply of the stack.
+
+    Attributes
+    ----------
+    material : Isotropic or Orthotropic
+    material_name : str
+    thickness : float
+        [m].
+    angle_deg : float
+        Fibre angle from x [deg].
+    z0, z1 : float
+        Bottom and top coordinates from the mid-plane [m].
+    voltage_sign : int
+        +1/-1 for piezoelectric plies, 0 for passive ones.
+    """
+
+    material: Material
+    material_name: str
+    thickness: float
+    angle_deg: float
+    z0: float
+    z1: float
+    voltage_sign: int
+
+
+@dataclasses.dataclass(frozen=True)
+class Patch:
+    """A resolved patch: ``cells`` indices ``i + nx j`` into the mesh."""
+
+    name: str
+    cells: tuple[int, ...]
+
+
+class Case(_Model):
+    """A validated, immutable case (every section of the case file; SI units)."""
+
+    name: Name
+    materials: dict[str, MaterialSpec]
+    panel: Panel
+    mesh: Mesh = Mesh()
+    modes: Modes = Modes()
+    aero: Aero = Aero()
+    damping: Damping = Damping()
+    piezo: Piezo = Piezo()
+    lco: Lco = Lco()
+    control: Control = Control()
+    sensors: Sensors = Sensors()
+    simulation: Simulation = Simulation()
+    placement: Placement = Placement()
+    sweep: Sweep = Sweep()
+
+    def material(self, name: str) -> Material:
+        """Frozen dataclass of the material called ``name``."""
+        return self.materials[name].to_material()
+
+    def plies(self) -> tuple[Ply, ...]:
+        """The stack bottom to top with z from the mid-plane and resolved voltage signs."""
+        z = -0.5 * self.panel.h
+        out = []
+        for layer in self.panel.layers:
+            mat = self.material(layer.material)
+            z0, z1 = z, z + layer.thickness
+            sign = 0
+            if mat.is_piezo:
+                sign = layer.voltage_sign or (-1 if 0.5 * (z0 + z1) < 0.0 else 1)
+            out.append(Ply(mat, layer.material, layer.thickness, layer.angle_deg, z0, z1, sign))
+            z = z1
+        return tuple(out)
+
+    def patches(self) -> tuple[Patch, ...]:
+        """Resolved patches (``all-cells`` becomes one patch ``cell<c>`` per cell, c = i + nx*j)."""
+        if self.piezo.patches == "all-cells":
+            return tuple(Patch(f"cell{c}", (c,)) for c in range(self.mesh.n_cells))
+        return tuple(Patch(p.name, tuple(p.cells)) for p in self.piezo.patches)
+
+    def v_max(self) -> float | None:
+        """Voltage limit [V]: ``piezo.v_max`` or e_max times the thinnest piezo ply thickness."""
+        if self.piezo.v_max is not None:
+            return self.piezo.v_max
+        limits = [p.material.e_max * p.thickness for p in self.plies()
+                  if p.voltage_sign and p.material.e_max is not None]
+        return min(limits) if limits else None
