@@ -25,7 +25,8 @@ log = logging.getLogger(__name__)
 #: like every attribute but is not part of any cache key, so an artifact written by other package
 #: versions is still reused. ``links`` (JSON alias -> dataset) is written only with soft links.
 RESERVED_ATTRS = ("key", "kind", "schema_version", "checksum", "versions", "links")
-#: Names filed for the modal artifact (issue 2) that differ from the ModalModel field names:
+#: Names other tools read from the modal artifact (checked by tests/test_contracts.py) that differ
+#: from the ModalModel field names:
 #: HDF5 soft links ``alias -> field``. ``frequencies_hz`` and ``triangles`` are real datasets.
 MODAL_ALIASES = {"mode_mn": "mn", "shapes": "w_modes", "A_x": "Ax", "A_y": "Ay",
                  "B_piezo": "Bv", "C_sensor": "Cq"}
@@ -242,7 +243,8 @@ def modal_triangles(model: ModalModel) -> np.ndarray | None:
 def save_modal(path, model: ModalModel, key: str, meta: dict | None = None) -> Path:
     """Store every dataclass field of ``model`` (arrays as datasets, scalars and tuples as attrs).
 
-    Also stores the names filed in issue 2: datasets ``frequencies_hz`` (``omega / 2 pi``, Hz) and
+    Also stores the names other tools read (checked by tests/test_contracts.py): datasets
+    ``frequencies_hz`` (``omega / 2 pi``, Hz) and
     ``triangles`` (see :func:`modal_triangles`), the soft links of :data:`MODAL_ALIASES`, plain
     attributes ``a, b, h, D110, rho_h`` (beside ``field:<name>``), ``omega_0`` [rad/s] and ``case``
     (the validated case as JSON, ``meta["case"]``, when given). :func:`load_modal` reads only the

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 from contextlib import contextmanager
-from functools import lru_cache
 
 import numpy as np
 import scipy.linalg  # noqa: F401  (loads scipy's own BLAS before stage_blas limits it)

@@ -1,6 +1,6 @@
 """Fast quadratic + cubic modal force on distinct monomials (numba kernels).
 
-The nonlinear modal force of the ROM (NOTES section 4)::
+The nonlinear modal force of the ROM (the modal equations of :mod:`panelflutter_cli.rom`)::
 
     f2_r = sum_st  Kq[r,s,t]    q_s q_t
     f3_r = sum_stu Kqq[r,s,t,u] q_s q_t q_u

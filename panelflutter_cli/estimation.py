@@ -3,7 +3,7 @@
 Everything here works in the omega-scaled state ``x_s = [Omega q, q']`` of
 `panelflutter_cli.statespace`.
 
-EKF (discrete time, at the controller sample period ``dt``; default 20 kHz):
+EKF (discrete time, at the controller sample period ``dt``; default :data:`DEFAULT_SAMPLE_RATE_HZ`, 10 kHz):
 
 * update with ``y_k``: ``S = C P C^T + R_d``, ``K_k = P C^T S^-1``,
   ``x += K_k (y - C x)``, Joseph form ``P = (I-KC) P (I-KC)^T + K R_d K^T``;

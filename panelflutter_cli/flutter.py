@@ -1,4 +1,8 @@
-"""Linear flutter boundary of the damped modal system (NOTES section 5)."""
+"""Linear flutter boundary of the damped modal system.
+
+lambda_cr is the smallest lambda at which the damped linear modal system has an eigenvalue with a
+positive real part.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass

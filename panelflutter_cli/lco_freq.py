@@ -1,6 +1,6 @@
 """Limit-cycle oscillations in the frequency domain: harmonic balance solved by Newton.
 
-With one harmonic this is the LUM/NTF system of the paper (NOTES section 6): the
+With one harmonic this is the LUM/NTF system of the paper: the
 amplitude-dependent equivalent linear system ``K + lam A + (3/4) Kqq(Q, Q, conj Q)`` is
 neutrally stable at the LCO frequency. Solving for the modal amplitudes, the frequency and
 lambda together by Newton (one amplitude condition on W_max/h, one phase condition) is the
@@ -10,7 +10,7 @@ alternating frequency/time sampling (exact for the cubic force with 4H+1 samples
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import warnings
 
@@ -65,7 +65,6 @@ class _HB:
     yaw_deg: float
     ca: float
     H: int
-    nt: int = field(default=0)
 
     @property
     def N(self) -> int:
@@ -150,8 +149,7 @@ def _newton(hb: _HB, Xc, w, lam, target, fix: str, phase_mode: int, tol=1e-10, m
         if fix == "amplitude":
             res.append(np.array([amp - target]))
             rows.append(np.concatenate([gamp, [0.0, 0.0]])[None])
-            Jm = np.vstack(rows); r = np.concatenate(res)
-            Jm = Jm  # unknowns: x, w, lam
+            Jm = np.vstack(rows); r = np.concatenate(res)  # unknowns: x, w, lam
         else:
             Jm = np.vstack(rows)[:, : nk + 1]; r = np.concatenate(res)
         err = np.linalg.norm(r, np.inf)

@@ -16,7 +16,9 @@ def build_from_parts(plies: list[Ply], a: float, b: float, nx: int, ny: int, bou
                      patches: dict[str, np.ndarray] | None = None, count: int | None = 16,
                      mn_max=None, n_solve: int | None = None, zeta: float = 0.0,
                      nonlinear_terms: bool = True, c_b: float | None = None) -> tuple[ModalModel, dict]:
-    """Assemble the MIN3 model, solve the modes, project every matrix (NOTES section 4).
+    """Assemble the MIN3 model, solve the modes, project every matrix onto them.
+
+    The projected matrices are those of the modal equations of :mod:`panelflutter_cli.rom`.
 
     Returns
     -------
@@ -87,13 +89,6 @@ def plies_of_case(case) -> list[Ply]:
         out.append(Ply(Q=mat.Q(), Qs=mat.Qs(), rho=float(mat.rho), thickness=float(p.thickness),
                        angle_deg=float(p.angle_deg), d=d, voltage_sign=int(p.voltage_sign or 1)))
     return out
-
-
-def check_case_modes(case) -> None:
-    """Refuse (CaseError, exit 2) a ``modes`` request that the case's mesh cannot resolve, before any build."""
-    mn_max = tuple(case.modes.mn_max) if case.modes.mn_max is not None else None
-    fmodes.check_request(case.mesh.nx, case.mesh.ny, case.panel.boundary, case.modes.count, mn_max,
-                         case.modes.n_solve)
 
 
 def build_modal_model(case) -> tuple[ModalModel, dict]:

@@ -1,4 +1,4 @@
-"""Actuator and sensor placement by NFCG / NKFEG (paper section III.B, IV.C; NOTES section 9).
+"""Actuator and sensor placement by NFCG / NKFEG (paper section III.B, IV.C).
 
 Conventions
 -----------

@@ -1,6 +1,6 @@
 """Reduced-order (modal) model of the panel: the contract every analysis stage reads.
 
-The modal equations (NOTES section 4)::
+The modal equations (also in README.md, section "Modal model")::
 
     M q'' + (Cs + (g_a/omega0) G) q' + (K + lam (cos a Ax + sin a Ay)) q
           + f2(q) + f3(q) = Bv V

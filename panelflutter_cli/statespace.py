@@ -3,7 +3,8 @@
 Physical state ``x = [q, q']`` (m, m/s).  The design works in the scaled state
 ``x_s = T x = [Omega q, q']`` with ``Omega = diag(omega_r)`` (both blocks in m/s):
 with modal displacements in metres and omega up to ~7000 rad/s, cond(A) drops from
-~5e7 to ~1e2 and the Riccati residuals from O(1) to ~1e-12 (ECOSYSTEM.md).
+~5e7 to ~1e2 (the plate-like 16-mode model of
+``tests/test_statespace.py::test_scaling_improves_conditioning``).
 
 Conversions (all exact, all invariant):
 

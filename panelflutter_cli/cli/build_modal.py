@@ -13,7 +13,8 @@ from panelflutter_cli.pipeline import load_or_build_modal
 def modal_summary(model, path, cached: bool, wall_s: float) -> dict:
     """JSON-able summary of a modal model (the ``--json`` output of build-modal).
 
-    ``modes`` (the name filed in issue 2) lists ``{"m", "n", "frequency_hz"}`` per mode; it repeats
+    ``modes`` (a name other tools read, checked by tests/test_contracts.py) lists
+    ``{"m", "n", "frequency_hz"}`` per mode; it repeats
     ``mn`` and ``frequencies_hz``, which are kept.
     """
     freqs = (np.asarray(model.omega) / (2 * np.pi)).tolist()

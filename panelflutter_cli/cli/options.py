@@ -6,7 +6,6 @@ import functools
 import json
 import math
 import logging
-import sys
 import traceback
 import warnings
 from pathlib import Path
@@ -173,8 +172,3 @@ def case_options(func: Callable) -> Callable:
         return func(run, **kwargs)
 
     return wrapper
-
-
-def stdout_is_tty() -> bool:
-    """True when stdout is an interactive terminal."""
-    return sys.stdout.isatty()

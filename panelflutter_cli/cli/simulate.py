@@ -4,7 +4,6 @@ from __future__ import annotations
 import time
 
 import click
-import numpy as np
 
 from panelflutter_cli.cli.main import cli
 from panelflutter_cli.cli.options import Run, case_options

@@ -3,7 +3,8 @@
 Local bending DOF order: ``[w1 w2 w3, psi_x1 psi_x2 psi_x3, psi_y1 psi_y2 psi_y3]``;
 membrane DOF order ``[u1 u2 u3, v1 v2 v3]``. Paper conventions: gamma_xz = w_,x + psi_y,
 gamma_yz = w_,y + psi_x, kappa = (psi_y,x, psi_x,y, psi_x,x + psi_y,y).
-The transverse displacement is anisoparametric (NOTES section 2)::
+The transverse displacement is anisoparametric (quadratic, with the tangential shear strain constant
+along each edge)::
 
     w = sum L_i w_i + sum_edges(i,j) L_i L_j [(x_j-x_i)(psi_y,j-psi_y,i) + (y_j-y_i)(psi_x,j-psi_x,i)] / 2
 """
