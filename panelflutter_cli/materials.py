@@ -5,6 +5,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from panelflutter_cli.fe.laminate import isotropic_Q, orthotropic_Q
+
 
 @dataclass(frozen=True)
 class Isotropic:
@@ -37,13 +39,12 @@ class Isotropic:
         return self.E / (2.0 * (1.0 + self.nu))
 
     def Q(self) -> np.ndarray:
-        """Plane-stress reduced stiffness, shape (3, 3) [Pa], order (xx, yy, xy)."""
-        c = self.E / (1.0 - self.nu**2)
-        return np.array([[c, self.nu * c, 0.0], [self.nu * c, c, 0.0], [0.0, 0.0, self.G]])
+        """Plane-stress reduced stiffness, shape (3, 3) [Pa], order (xx, yy, xy) (:func:`isotropic_Q`)."""
+        return isotropic_Q(self.E, self.nu)[0]
 
     def Qs(self) -> np.ndarray:
-        """Transverse shear stiffness, shape (2, 2) [Pa], order (yz, xz)."""
-        return self.G * np.eye(2)
+        """Transverse shear stiffness ``G I``, shape (2, 2) [Pa], order (yz, xz) (:func:`isotropic_Q`)."""
+        return isotropic_Q(self.E, self.nu)[1]
 
     @property
     def d(self) -> np.ndarray:
@@ -88,15 +89,12 @@ class Orthotropic:
     e_max: float | None = None
 
     def Q(self) -> np.ndarray:
-        """Plane-stress reduced stiffness, shape (3, 3) [Pa], order (11, 22, 12)."""
-        nu21 = self.nu12 * self.E2 / self.E1
-        den = 1.0 - self.nu12 * nu21
-        q11, q22, q12 = self.E1 / den, self.E2 / den, self.nu12 * self.E2 / den
-        return np.array([[q11, q12, 0.0], [q12, q22, 0.0], [0.0, 0.0, self.G12]])
+        """Plane-stress reduced stiffness, shape (3, 3) [Pa], order (11, 22, 12) (:func:`orthotropic_Q`)."""
+        return orthotropic_Q(self.E1, self.E2, self.G12, self.G13, self.G23, self.nu12)[0]
 
     def Qs(self) -> np.ndarray:
         """Transverse shear stiffness ``[[G23, 0], [0, G13]]``, shape (2, 2) [Pa], order (yz, xz)."""
-        return np.diag([self.G23, self.G13])
+        return orthotropic_Q(self.E1, self.E2, self.G12, self.G13, self.G23, self.nu12)[1]
 
     @property
     def d(self) -> np.ndarray:
