@@ -16,3 +16,27 @@ POLL_SAMPLES = 256
 def poll() -> None:
     """Nothing: being called from compiled code is what lets a pending signal handler run."""
     return None
+
+
+_INTERRUPTED = [False]
+
+
+def mark_interrupted(ignore_signals: bool = False) -> None:
+    """The run is ending because of an interrupt: :func:`interrupted` says so to the unraisable
+    hook; with ``ignore_signals`` (the console script only) further SIGINT/SIGTERM are ignored
+    during the clean-up (main thread only)."""
+    import signal
+
+    _INTERRUPTED[0] = True
+    if not ignore_signals:
+        return
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            signal.signal(sig, signal.SIG_IGN)
+        except ValueError:  # not the main thread
+            pass
+
+
+def interrupted() -> bool:
+    """True once :func:`mark_interrupted` was called in this process."""
+    return _INTERRUPTED[0]

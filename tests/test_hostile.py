@@ -218,3 +218,30 @@ def test_interrupt_exits_130_and_leaves_a_clean_cache(name, tmp_path):
         _artifacts_trusted(cache)
     print(f"{name}: {sent} signals sent, all exit 130")
     assert sent == 4, f"only {sent} of 4 runs were still going when signalled: make the run longer"
+
+
+def test_interrupt_swallowed_by_a_finaliser_is_redelivered(monkeypatch):
+    """Python "ignores" a KeyboardInterrupt raised in a finaliser or weakref callback (a traceback,
+    and the run goes on: seen as exit 0 after SIGTERM). The console script's unraisable hook sends
+    the interrupt again, outside the finaliser, unless the run is already ending because of one."""
+    from panelflutter_cli import interrupt
+    from panelflutter_cli.cli import entry
+
+    class Info:
+        exc_value = KeyboardInterrupt()
+
+    got = []
+    old = signal.signal(signal.SIGINT, lambda s, f: got.append(s))
+    try:
+        monkeypatch.setitem(interrupt._INTERRUPTED, 0, False)
+        entry._unraisable(Info())
+        deadline = time.time() + 2.0
+        while not got and time.time() < deadline:
+            time.sleep(0.01)
+        assert got == [signal.SIGINT]
+        monkeypatch.setitem(interrupt._INTERRUPTED, 0, True)  # already ending: dropped silently
+        entry._unraisable(Info())
+        time.sleep(0.2)
+        assert got == [signal.SIGINT]
+    finally:
+        signal.signal(signal.SIGINT, old)

@@ -18,6 +18,23 @@ def _terminate(signum, frame):  # SIGTERM: unwind like Ctrl-C (finally blocks ru
     raise KeyboardInterrupt
 
 
+def _unraisable(info) -> None:
+    """An interrupt that lands in a finaliser or weakref callback is "ignored" by Python (a
+    traceback on stderr, and the run would go on): re-deliver it to the main flow instead (a new
+    SIGINT 10 ms later, from a helper thread), or drop it silently when the run is already ending
+    because of an interrupt."""
+    if isinstance(info.exc_value, KeyboardInterrupt):
+        from panelflutter_cli.interrupt import interrupted
+
+        if not interrupted():  # re-send it from another thread, to land outside the finaliser
+            import os
+            import threading
+
+            threading.Timer(0.01, os.kill, (os.getpid(), signal.SIGINT)).start()
+        return
+    sys.__unraisablehook__(info)
+
+
 def _json_error(message: str, code: int) -> None:
     sys.stdout.write(json.dumps({"error": message, "exit_code": code}) + "\n")
     sys.stdout.flush()
@@ -31,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, _terminate)
     except ValueError:  # not the main thread (embedded use): keep the default
         pass
+    sys.unraisablehook = _unraisable
     try:
         import click
 
@@ -45,8 +63,16 @@ def main(argv: list[str] | None = None) -> int:
             if json_out:
                 _json_error(exc.format_message(), exc.exit_code)
             return exc.exit_code
-        return rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
+        code = rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
+        if code == EXIT_INTERRUPTED:
+            from panelflutter_cli.interrupt import mark_interrupted
+
+            mark_interrupted(ignore_signals=True)
+        return code
     except KeyboardInterrupt:
+        from panelflutter_cli.interrupt import mark_interrupted
+
+        mark_interrupted(ignore_signals=True)  # a second signal must not interrupt the clean-up
         try:
             sys.stderr.write("interrupted\n")
             if json_out:

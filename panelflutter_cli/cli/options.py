@@ -78,6 +78,14 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     click.echo(f"warning: {message}", err=True)
 
 
+def _interrupt_exit(fail) -> None:
+    """Report an interrupt (exit 130) with further signals ignored during the clean-up."""
+    from panelflutter_cli.interrupt import mark_interrupted
+
+    mark_interrupted()
+    fail("interrupted", EXIT_INTERRUPTED, prefix="")
+
+
 def interrupted(exc: BaseException) -> bool:
     """True when ``exc`` was caused by an interrupt.
 
@@ -123,7 +131,7 @@ def handle_errors(func: Callable) -> Callable:
             except FlutterError as exc:
                 fail(str(exc), exc.exit_code)
             except KeyboardInterrupt:
-                fail("interrupted", EXIT_INTERRUPTED, prefix="")
+                _interrupt_exit(fail)
             except (click.exceptions.Exit, click.Abort):
                 raise
             except click.ClickException as exc:  # a usage error found inside the command
@@ -132,7 +140,7 @@ def handle_errors(func: Callable) -> Callable:
                 fail(exc.format_message(), exc.exit_code)
             except Exception as exc:  # noqa: BLE001 - last resort: never a traceback
                 if interrupted(exc):  # Ctrl-C / SIGTERM surfacing through compiled code or a worker
-                    fail("interrupted", EXIT_INTERRUPTED, prefix="")
+                    _interrupt_exit(fail)
                 verbose = ctx.find_root().params.get("verbose") or 0
                 if verbose >= 2 or logging.getLogger().isEnabledFor(logging.DEBUG):
                     click.echo(traceback.format_exc(), err=True)
