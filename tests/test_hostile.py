@@ -233,13 +233,13 @@ def test_interrupt_swallowed_by_a_finaliser_is_redelivered(monkeypatch):
     got = []
     old = signal.signal(signal.SIGINT, lambda s, f: got.append(s))
     try:
-        monkeypatch.setitem(interrupt._INTERRUPTED, 0, False)
+        monkeypatch.setattr(interrupt, "_INTERRUPTED", [False])
         entry._unraisable(Info())
         deadline = time.time() + 2.0
         while not got and time.time() < deadline:
             time.sleep(0.01)
         assert got == [signal.SIGINT]
-        monkeypatch.setitem(interrupt._INTERRUPTED, 0, True)  # already ending: dropped silently
+        interrupt._INTERRUPTED[0] = True  # already ending: dropped silently
         entry._unraisable(Info())
         time.sleep(0.2)
         assert got == [signal.SIGINT]
