@@ -148,7 +148,7 @@ def test_lqr_ekf_beats_lqg_at_the_same_lambda(setup):
 
 @pytest.mark.slow
 def test_lambda_max_ratio_full_model(tmp_path):
-    """Paper case (10x10, 16 modes, LE/TE): LQR/EKF lambda_max >= 1.5 x LQG (measured 1053 / 597)."""
+    """Paper case (10x10, 16 modes, LE/TE): LQR/EKF lambda_max >= 1.5 x LQG (the full run in studies/summary_full.json: 1053 / 628)."""
     case = load_case(CONFIGS / "isotropic_piezo_le_te.yaml")
     model, _, _ = load_or_build_modal(case, tmp_path)
     ol = OpenLoopLCO(model, 0.0, 0.01)
