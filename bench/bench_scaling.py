@@ -42,6 +42,8 @@ def main(quick: bool = False) -> list[dict]:
     iso = str(CONFIGS / "isotropic_square.yaml")
     for nm, mn in modes:
         for nx in meshes:
+            if nx < 2 * max(int(v) for v in mn.strip("[]").split(",")):
+                continue  # the mesh does not resolve these modes (>= 2 cells per half-wave): refused, exit 2
             s = [f"--set=mesh.nx={nx}", f"--set=mesh.ny={nx}", f"--set=modes.mn_max={mn}", "--set=modes.count=100"]
             w, m = run(["build-modal", iso, *s])
             rows.append({"command": "build-modal", "modes": int(nm), "mesh": nx, "wall_s": w, "peak_mb": m})
