@@ -16,7 +16,9 @@ import resource, sys, time
 from panelflutter_cli.config import load_case
 from panelflutter_cli.pipeline import build_modal
 n = int(sys.argv[1])
-case = load_case('configs/isotropic_square.yaml', [f'mesh.nx={n}', f'mesh.ny={n}'])
+m = min(4, n // 2)  # the modes an n x n mesh resolves (>= 2 cells per half-wave), at most the case's 16
+case = load_case('configs/isotropic_square.yaml', [f'mesh.nx={n}', f'mesh.ny={n}', f'modes.mn_max=[{m},{m}]',
+                                                   f'modes.count={m * m}'])
 t = time.perf_counter(); build_modal(case); print(time.perf_counter() - t)
 print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 """
@@ -28,7 +30,7 @@ def main(argv=None) -> int:
     for n in sizes:
         r = subprocess.run([sys.executable, "-c", CHILD, str(n)], capture_output=True, text=True, check=True)
         wall, kb = r.stdout.split()
-        print(f"{n:>3} x {n:<3} {float(wall):9.2f} {int(kb) / 1024:10.0f} {estimate_build_bytes(n, n, 16) / 1e6:14.0f}")
+        print(f"{n:>3} x {n:<3} {float(wall):9.2f} {int(kb) / 1024:10.0f} {estimate_build_bytes(n, n, min(4, n // 2) ** 2) / 1e6:14.0f}")
     return 0
 
 

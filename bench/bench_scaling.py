@@ -44,11 +44,11 @@ def main(quick: bool = False) -> list[dict]:
         for nx in meshes:
             if nx < 2 * max(int(v) for v in mn.strip("[]").split(",")):
                 continue  # the mesh does not resolve these modes (>= 2 cells per half-wave): refused, exit 2
-            s = [f"--set=mesh.nx={nx}", f"--set=mesh.ny={nx}", f"--set=modes.mn_max={mn}", "--set=modes.count=100"]
+            s = [f"--set=mesh.nx={nx}", f"--set=mesh.ny={nx}", f"--set=modes.mn_max={mn}", f"--set=modes.count={nm}"]
             w, m = run(["build-modal", iso, *s])
             rows.append({"command": "build-modal", "modes": int(nm), "mesh": nx, "wall_s": w, "peak_mb": m})
             print(json.dumps(rows[-1]), flush=True)
-        s = [f"--set=modes.mn_max={mn}", "--set=modes.count=100", "--set=lco.amplitudes=[0.2,0.6,1.0]"]
+        s = [f"--set=modes.mn_max={mn}", f"--set=modes.count={nm}", "--set=lco.amplitudes=[0.2,0.6,1.0]"]
         w, m = run(["lco", iso, *s])
         rows.append({"command": "lco (HB, 3 points, incl. build)", "modes": int(nm), "mesh": 12, "wall_s": w, "peak_mb": m})
         print(json.dumps(rows[-1]), flush=True)
