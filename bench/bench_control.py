@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from panelflutter_cli.cache import cache_dir
-from panelflutter_cli.closedloop import simulate
-from panelflutter_cli.config import load_case
-from panelflutter_cli.control_stage import OpenLoopLCO, sim_kwargs
-from panelflutter_cli.pipeline import load_or_build_modal
+from panelflutter_cli.store.cache import cache_dir
+from panelflutter_cli.control.closedloop import simulate
+from panelflutter_cli.case import load_case
+from panelflutter_cli.stages.control import OpenLoopLCO, sim_kwargs
+from panelflutter_cli.stages.modal import load_or_build_modal
 
 REPO = Path(__file__).resolve().parents[1]
 CONTROLLERS = ("none", "lqg", "lqr-ekf")

@@ -2,7 +2,7 @@
 
 Compares scipy ``solve_ivp`` RK45 (rtol 1e-8) with a numpy full-tensor
 right-hand side (baseline) against the compiled paths of
-``panelflutter_cli.integrate``; each line also gives the error at the end time
+``panelflutter_cli.dynamics.integrate``; each line also gives the error at the end time
 against a DOP853 rtol 1e-12 reference, relative to max |x| per component.
 Run: ``python bench/bench_integrate.py [t_sim]``. Timings vary 2-5x run to run.
 """
@@ -14,8 +14,8 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from panelflutter_cli.cubic import CubicForce
-from panelflutter_cli.integrate import ModalODE, default_dt, integrate_adaptive, integrate_fixed
+from panelflutter_cli.rom.forces import CubicForce
+from panelflutter_cli.dynamics.integrate import ModalODE, default_dt, integrate_adaptive, integrate_fixed
 
 
 def random_model(n: int = 16, seed: int = 0):

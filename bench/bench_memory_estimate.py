@@ -13,8 +13,8 @@ from panelflutter_cli.budget import estimate_build_bytes
 
 CHILD = """
 import resource, sys, time
-from panelflutter_cli.config import load_case
-from panelflutter_cli.pipeline import build_modal
+from panelflutter_cli.case import load_case
+from panelflutter_cli.stages.modal import build_modal
 n = int(sys.argv[1])
 m = min(4, n // 2)  # the modes an n x n mesh resolves (>= 2 cells per half-wave), at most the case's 16
 case = load_case('configs/isotropic_square.yaml', [f'mesh.nx={n}', f'mesh.ny={n}', f'modes.mn_max=[{m},{m}]',

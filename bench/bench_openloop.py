@@ -16,9 +16,9 @@ from scipy.integrate import solve_ivp
 
 from common import alternate, load_model
 
-from panelflutter_cli.cubic import CubicForce
-from panelflutter_cli.integrate import ModalODE, integrate_adaptive, integrate_fixed
-from panelflutter_cli.lco_time import lco_time
+from panelflutter_cli.rom.forces import CubicForce
+from panelflutter_cli.dynamics.integrate import ModalODE, integrate_adaptive, integrate_fixed
+from panelflutter_cli.dynamics.lco_time import lco_time
 
 LAM, YAW, CA = 900.0, 0.0, 0.01
 

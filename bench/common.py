@@ -23,7 +23,7 @@ def alternate(fns: dict, repeats: int = 3) -> dict:
 
 def load_model(case_name: str, overrides=()):
     """Modal model of a shipped case, built in-process (cached artifacts are not used)."""
-    from panelflutter_cli.config import load_case
-    from panelflutter_cli.modal_build import build_modal_model
+    from panelflutter_cli.case import load_case
+    from panelflutter_cli.rom.build import build_modal_model
     case = load_case(CONFIGS / case_name, list(overrides))
     return case, build_modal_model(case)[0]

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import os
 
-from .errors import CaseError
+from panelflutter_cli.errors import CaseError
 
 #: Environment variable with the budget in GB (default: half of the physical memory).
 ENV_VAR = "FLUTTER_MEMORY_BUDGET_GB"

@@ -11,9 +11,9 @@ matplotlib.use("Agg")
 
 import numpy as np  # noqa: E402
 
-from panelflutter_cli.cache import cache_dir as _resolve_cache_dir  # noqa: E402
-from panelflutter_cli.config import load_case  # noqa: E402
-from panelflutter_cli.pipeline import load_or_build_modal  # noqa: E402
+from panelflutter_cli.store.cache import cache_dir as _resolve_cache_dir  # noqa: E402
+from panelflutter_cli.case import load_case  # noqa: E402
+from panelflutter_cli.stages.modal import load_or_build_modal  # noqa: E402
 
 STUDIES = Path(__file__).resolve().parent
 REPO = STUDIES.parent

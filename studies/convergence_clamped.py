@@ -31,8 +31,8 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from panelflutter_cli.fe.laminate import Ply, isotropic_Q  # noqa: E402
-from panelflutter_cli.flutter import flutter_boundary  # noqa: E402
-from panelflutter_cli.modal_build import build_from_parts  # noqa: E402
+from panelflutter_cli.dynamics.linear import flutter_boundary  # noqa: E402
+from panelflutter_cli.rom.build import build_from_parts  # noqa: E402
 from tests.reference.ritz_clamped import fsdt_flutter_ss, ritz_flutter_clamped  # noqa: E402
 
 E, NU, RHO, H, A = 72.4e9, 0.3, 2700.0, 1.27e-3, 0.305

@@ -16,8 +16,8 @@ try:
 except ImportError:  # run as a script from studies/
     import common
 
-from panelflutter_cli.lco_freq import lco_curve
-from panelflutter_cli.lco_time import lco_time
+from panelflutter_cli.dynamics.lco_freq import lco_curve
+from panelflutter_cli.dynamics.lco_time import lco_time
 
 NAME = "fig01_lco_validation"
 #: Reference value from the paper's text (section IV.C): 16-mode isotropic panel, c_a = 0.01.

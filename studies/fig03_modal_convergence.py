@@ -17,7 +17,7 @@ try:
 except ImportError:
     import common
 
-from panelflutter_cli.lco_freq import lco_curve
+from panelflutter_cli.dynamics.lco_freq import lco_curve
 
 NAME = "fig03_modal_convergence"
 TARGET = 1.0  # W_max/h

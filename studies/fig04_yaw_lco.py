@@ -19,9 +19,9 @@ try:
 except ImportError:
     import common
 
-from panelflutter_cli.flutter import flutter_boundary
-from panelflutter_cli.lco_freq import lco_curve
-from panelflutter_cli.lco_time import lco_time
+from panelflutter_cli.dynamics.linear import flutter_boundary
+from panelflutter_cli.dynamics.lco_freq import lco_curve
+from panelflutter_cli.dynamics.lco_time import lco_time
 
 NAME = "fig04_yaw_lco"
 #: Paper, section IV.C.2: lambda_cr of the composite rectangle at yaw 0, 45, 90 deg.

@@ -12,7 +12,7 @@ try:
 except ImportError:
     import common
 
-from panelflutter_cli.lco_freq import lco_curve
+from panelflutter_cli.dynamics.lco_freq import lco_curve
 
 NAME = "fig05_flutter_shapes"
 YAWS = (0, 15, 30, 45)

@@ -3,7 +3,7 @@
 Case ``isotropic_square_piezo`` (10x10 mesh, one PZT5A patch per cell, 16 modes (1,1)..(4,4),
 c_a = 0.01, zeta = 0.01, r = 1) at ``placement.lambda`` = 800 for yaw 0, 15, ..., 90 deg; the
 12 best cells and the best 12-cell rectangle per yaw, and the grouped configuration over
-0..90 deg (:func:`panelflutter_cli.placement.group`). Quick mode: 6x6 mesh, 9 modes, 6 cells,
+0..90 deg (:func:`panelflutter_cli.placement.layout.group`). Quick mode: 6x6 mesh, 9 modes, 6 cells,
 yaw 0/45/90.
 
 On the square, mirror-image rectangles tie at yaw 0, 45 and 90 deg (equal sums in exact
@@ -22,7 +22,7 @@ try:
 except ImportError:
     import common
 
-from panelflutter_cli import placement as pl
+from panelflutter_cli.placement import layout as pl
 
 NAME = "fig06_placement_isotropic"
 YAWS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]

@@ -14,7 +14,7 @@ try:
 except ImportError:
     from lambda_max_isotropic import le_te_overrides
 
-from panelflutter_cli.control_stage import OpenLoopLCO, run_simulation
+from panelflutter_cli.stages.control import OpenLoopLCO, run_simulation
 from panelflutter_cli.errors import NumericalError
 
 NAME = "fig07_lqg_vs_ekf"

@@ -2,7 +2,7 @@
 
 The ratio divides by lambda_cr of the same panel *without* piezoelectric layers (aluminium,
 0.05 in, same mesh and modes) at yaw 0, as the paper does (its lambda_cr = 512).
-Configurations come from :func:`panelflutter_cli.placement.optimal_configurations`; every patch
+Configurations come from :func:`panelflutter_cli.placement.layout.optimal_configurations`; every patch
 of a configuration acts and senses (self-sensing). Full run: 10x10 mesh, 16 modes, horizon 1.0 s,
 bisection to ``simulation.search_tol`` = 50; quick run: 6x6 mesh, 4 modes, yaws 0 and 45.
 The summary (and the regression record) gives lambda_max/lambda_cr as its bracket on the x1.3 search
@@ -17,9 +17,9 @@ try:
     from studies import common
 except ImportError:  # run as a script from studies/
     import common
-from panelflutter_cli.flutter import flutter_boundary
-from panelflutter_cli.placement import optimal_configurations
-from panelflutter_cli.sweep import run_sweep, with_configurations
+from panelflutter_cli.dynamics.linear import flutter_boundary
+from panelflutter_cli.placement.layout import optimal_configurations
+from panelflutter_cli.stages.sweep import run_sweep, with_configurations
 
 NAME = "fig08_lambda_max_isotropic"
 YAWS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
@@ -97,7 +97,7 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
 
 def grid_brackets(res, yaws, key: str = "grid_bracket") -> dict:
     """Per configuration, per yaw: ``[last suppressed, first failing]`` lambda of the x1.3 search grid
-    (``grid_bracket`` of :func:`panelflutter_cli.control_stage.find_lambda_max`; ``key="bracket"``:
+    (``grid_bracket`` of :func:`panelflutter_cli.stages.control.find_lambda_max`; ``key="bracket"``:
     the bisection's bracket; [nan, nan] if the point failed)."""
     out = {c: [[float("nan")] * 2 for _ in yaws] for c in res.lambda_max}
     for pt in res.points:

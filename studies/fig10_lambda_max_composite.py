@@ -1,6 +1,6 @@
 """Fig. 10: lambda_max vs yaw (LQR/EKF, PZT5A actuators, three displacement sensors) of the composite panel.
 
-Actuator configurations from :func:`panelflutter_cli.placement.optimal_configurations` of
+Actuator configurations from :func:`panelflutter_cli.placement.layout.optimal_configurations` of
 ``composite_rect_piezo.yaml``; sensors at (3a/4, b/2), (3a/4, 3b/4), (a/2, 3b/4) (the case's).
 ``lambda_cr_open`` is the flutter boundary of ``composite_rect.yaml`` (no piezo) on the same mesh
 and modes. Full run: 10x10 mesh, 16 modes, horizon 1.0 s, ``search_tol`` 50; quick: 6x6, 4 modes, 2 yaws.
@@ -13,9 +13,9 @@ try:
     from studies import common
 except ImportError:  # run as a script from studies/
     import common
-from panelflutter_cli.flutter import flutter_boundary
-from panelflutter_cli.placement import optimal_configurations
-from panelflutter_cli.sweep import run_sweep, with_configurations
+from panelflutter_cli.dynamics.linear import flutter_boundary
+from panelflutter_cli.placement.layout import optimal_configurations
+from panelflutter_cli.stages.sweep import run_sweep, with_configurations
 
 try:
     from studies.fig08_lambda_max_isotropic import grid_brackets

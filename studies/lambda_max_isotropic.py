@@ -12,9 +12,9 @@ try:
 except ImportError:  # run as a script from studies/
     import common
 
-from panelflutter_cli.control_stage import OpenLoopLCO, find_lambda_max, io_plan
-from panelflutter_cli.flutter import flutter_boundary
-from panelflutter_cli.statespace import design_model
+from panelflutter_cli.stages.control import OpenLoopLCO, find_lambda_max, io_plan
+from panelflutter_cli.dynamics.linear import flutter_boundary
+from panelflutter_cli.control.statespace import design_model
 
 NAME = "lambda_max_isotropic"
 

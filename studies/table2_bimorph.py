@@ -8,8 +8,8 @@ try:
 except ImportError:  # run as a script from studies/
     from common import save_json
 
-from panelflutter_cli.config import load_case
-from panelflutter_cli.static import static_piezo_deflection
+from panelflutter_cli.case import load_case
+from panelflutter_cli.rom.static import static_piezo_deflection
 
 from pathlib import Path
 

@@ -10,7 +10,7 @@ import pytest
 import yaml
 from hypothesis import settings
 
-from panelflutter_cli.rom import ModalModel
+from panelflutter_cli.rom.model import ModalModel
 
 # A numba compile exceeds hypothesis' default 200 ms deadline (ECOSYSTEM.md).
 settings.register_profile("ci", deadline=None, derandomize=True, max_examples=50)
@@ -41,18 +41,18 @@ def random_modal_model(n: int = 3, n_patch: int = 2, n_nodes: int = 7, seed: int
 
 @pytest.fixture
 def fake_builder(monkeypatch):
-    """Install a fake ``panelflutter_cli.modal_build``; returns the list of cases it was called with."""
+    """Install a fake ``panelflutter_cli.rom.build``; returns the list of cases it was called with."""
     calls = []
 
     def build_modal_model(case):
         calls.append(case)
         return random_modal_model(n=min(case.modes.count, 4), n_patch=len(case.patches())), {"fake": True}
 
-    module = types.ModuleType("panelflutter_cli.modal_build")
+    module = types.ModuleType("panelflutter_cli.rom.build")
     module.build_modal_model = build_modal_model
-    monkeypatch.setitem(sys.modules, "panelflutter_cli.modal_build", module)
-    import panelflutter_cli
-    monkeypatch.setattr(panelflutter_cli, "modal_build", module, raising=False)
+    monkeypatch.setitem(sys.modules, "panelflutter_cli.rom.build", module)
+    import panelflutter_cli.rom
+    monkeypatch.setattr(panelflutter_cli.rom, "build", module, raising=False)
     return calls
 
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from conftest import random_modal_model
-from panelflutter_cli import cache
-from panelflutter_cli.artifacts import (ArtifactWarning, load_meta, load_modal, read_h5_verified,
+from panelflutter_cli.store import cache as cache
+from panelflutter_cli.store.artifacts import (ArtifactWarning, load_meta, load_modal, read_h5_verified,
                                         save_modal, write_h5_atomic)
 from panelflutter_cli.errors import CacheDirError
 

@@ -25,12 +25,12 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from panelflutter_cli import cache
-from panelflutter_cli.artifacts import STALE_TMP_S, WRITE_DELAY_ENV, read_h5_verified, write_h5_atomic
+from panelflutter_cli.store import cache as cache
+from panelflutter_cli.store.artifacts import STALE_TMP_S, WRITE_DELAY_ENV, read_h5_verified, write_h5_atomic
 from panelflutter_cli.cli.main import cli
-from panelflutter_cli.config import load_case
-from panelflutter_cli.lco_stage import lco_key
-from panelflutter_cli.pipeline import modal_key
+from panelflutter_cli.case import load_case
+from panelflutter_cli.stages.lco import lco_key
+from panelflutter_cli.stages.modal import modal_key
 
 TINY = {
     "panel": {"a": 0.305, "b": 0.305, "boundary": "simply-supported",
@@ -328,7 +328,7 @@ def test_sigkill_while_overwriting_keeps_the_old_valid_file(clean, tmp_path):
     d.mkdir()
     final = d / clean["paths"]["modal"].name
     shutil.copyfile(clean["paths"]["modal"], final)
-    code = (f"import numpy as np; from panelflutter_cli.artifacts import write_h5_atomic; "
+    code = (f"import numpy as np; from panelflutter_cli.store.artifacts import write_h5_atomic; "
             f"write_h5_atomic({str(final)!r}, {{'junk': np.ones(10**6)}}, {{}}, key='k', kind='modal')")
     left = _kill_mid_write([sys.executable, "-c", code], d, _env(**{WRITE_DELAY_ENV: "60"}))
     assert len(left) == 1 and left[0].stat().st_size >= 8 * 10**6

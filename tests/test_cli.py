@@ -80,7 +80,7 @@ def test_no_cache_and_human_table(tmp_path, fake_builder):
 
 
 def test_numerical_error_and_interrupt_exit_codes(tmp_path, fake_builder, monkeypatch):
-    import panelflutter_cli.modal_build as mb  # the fake
+    import panelflutter_cli.rom.build as mb  # the fake
 
     def fail(case):
         raise NumericalError("eigensolver did not converge")

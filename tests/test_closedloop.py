@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from panelflutter_cli.closedloop import (design_gains, lambda_max, lqg_closed_loop_matrix,
+from panelflutter_cli.control.closedloop import (design_gains, lambda_max, lqg_closed_loop_matrix,
                                          simulate)
-from panelflutter_cli.rom import ModalModel
+from panelflutter_cli.rom.model import ModalModel
 
 LAM = 95.0   # above the damped flutter point (~91) of hopf_model
 

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from conftest import CONFIGS
-from panelflutter_cli.config import apply_overrides, case_to_dict, load_case, section_digest, validate_case
+from panelflutter_cli.case import apply_overrides, case_to_dict, load_case, section_digest, validate_case
 from panelflutter_cli.errors import CaseError
-from panelflutter_cli.materials import BUILTIN_MATERIALS, Isotropic, Orthotropic
+from panelflutter_cli.fe.materials import BUILTIN_MATERIALS, Isotropic, Orthotropic
 
 
 @pytest.mark.parametrize("path", sorted(CONFIGS.glob("*.yaml")), ids=lambda p: p.stem)

@@ -21,10 +21,10 @@ import pytest
 from click.testing import CliRunner
 from packaging.requirements import Requirement
 
-from panelflutter_cli.artifacts import ArtifactWarning, load_modal, read_h5_verified
+from panelflutter_cli.store.artifacts import ArtifactWarning, load_modal, read_h5_verified
 from panelflutter_cli.cli.main import cli
-from panelflutter_cli.config import case_to_dict, load_case
-from panelflutter_cli.pipeline import modal_key
+from panelflutter_cli.case import case_to_dict, load_case
+from panelflutter_cli.stages.modal import modal_key
 from panelflutter_cli.versions import package_versions
 
 if sys.version_info >= (3, 11):
@@ -118,7 +118,7 @@ def test_modal_artifact_reads_back_and_a_tampered_link_is_rejected(built, tmp_pa
 
 def test_versions_are_informational_not_part_of_the_cache_key(built, tmp_path, monkeypatch):
     """An artifact written under other package versions is reused (the key is unchanged)."""
-    import panelflutter_cli.artifacts as art
+    import panelflutter_cli.store.artifacts as art
 
     _, path = built
     key = modal_key(load_case(CASE, SMALL))

@@ -5,13 +5,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from panelflutter_cli.closedloop import design_gains, simulate
-from panelflutter_cli.config import load_case
-from panelflutter_cli.control_stage import OpenLoopLCO, find_lambda_max, io_plan, run_simulation
-from panelflutter_cli.flutter import flutter_boundary
-from panelflutter_cli.lco_time import lco_time
-from panelflutter_cli.pipeline import load_or_build_modal
-from panelflutter_cli.statespace import design_model
+from panelflutter_cli.control.closedloop import design_gains, simulate
+from panelflutter_cli.case import load_case
+from panelflutter_cli.stages.control import OpenLoopLCO, find_lambda_max, io_plan, run_simulation
+from panelflutter_cli.dynamics.linear import flutter_boundary
+from panelflutter_cli.dynamics.lco_time import lco_time
+from panelflutter_cli.stages.modal import load_or_build_modal
+from panelflutter_cli.control.statespace import design_model
 
 from conftest import CONFIGS
 

@@ -5,7 +5,7 @@ from math import comb
 import numpy as np
 import pytest
 
-from panelflutter_cli.cubic import CubicForce
+from panelflutter_cli.rom.forces import CubicForce
 
 
 def random_tensors(n, seed=0, scale2=1e6, scale3=1e9):

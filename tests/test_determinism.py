@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import yaml
 
-from panelflutter_cli.artifacts import load_meta, write_h5_atomic
+from panelflutter_cli.store.artifacts import load_meta, write_h5_atomic
 
 from conftest import TINY_CASE  # noqa: E402
 

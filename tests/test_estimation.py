@@ -4,11 +4,11 @@ import itertools
 import numpy as np
 import pytest
 
-from panelflutter_cli.estimation import (build_plant, compact_terms, ekf_filter, ekf_update,
+from panelflutter_cli.control.ekf import (build_plant, compact_terms, ekf_filter, ekf_update,
                                          linearized_A, plant_rhs, rk4_steps, taylor4_transition)
-from panelflutter_cli.lqr import kalman, measurement_noise
-from panelflutter_cli.rom import ModalModel
-from panelflutter_cli.statespace import design_model
+from panelflutter_cli.control.riccati import kalman, measurement_noise
+from panelflutter_cli.rom.model import ModalModel
+from panelflutter_cli.control.statespace import design_model
 
 
 def random_model(n=4, seed=0, nonlinear=True):
@@ -141,7 +141,7 @@ def test_ekf_on_linear_plant_equals_discrete_kalman_filter():
 
 
 def test_information_form_update_equals_joseph_update():
-    from panelflutter_cli.estimation import ekf_update_info
+    from panelflutter_cli.control.ekf import ekf_update_info
     rng = np.random.default_rng(2)
     N, p = 6, 15                                   # more sensors than states
     L = rng.normal(size=(N, N))

@@ -8,8 +8,8 @@ except ImportError:
     from tests.reference.ritz_plate import galerkin_flutter_ss
 
 from panelflutter_cli.fe.laminate import Ply, isotropic_Q, orthotropic_Q
-from panelflutter_cli.flutter import flutter_boundary, growth_rate
-from panelflutter_cli.modal_build import build_from_parts
+from panelflutter_cli.dynamics.linear import flutter_boundary, growth_rate
+from panelflutter_cli.rom.build import build_from_parts
 
 E, NU, RHO, H, A = 72.4e9, 0.3, 2700.0, 1.27e-3, 0.305
 CA = 0.01

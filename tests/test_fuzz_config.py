@@ -24,7 +24,8 @@ from hypothesis import strategies as st
 
 from conftest import CONFIGS
 from panelflutter_cli.cli.main import cli
-from panelflutter_cli.config import MAX_CASE_BYTES, MAX_YAML_NODES, Case, load_case
+from panelflutter_cli.case import Case, load_case
+from panelflutter_cli.case.yaml_safe import MAX_CASE_BYTES, MAX_YAML_NODES
 from panelflutter_cli.errors import CaseError
 
 SECTIONS = ["name", "materials", "panel", "mesh", "modes", "aero", "damping", "piezo", "lco",

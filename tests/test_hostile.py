@@ -184,7 +184,7 @@ def _artifacts_trusted(cache: Path, workers: bool = False) -> None:
     ``.<name>.<random>.tmp``, as after SIGKILL: never read by any run (tests/test_cache_faults.py)
     and removed by a later write once stale, so it is allowed there, and only there.
     """
-    from panelflutter_cli.artifacts import read_h5_verified
+    from panelflutter_cli.store.artifacts import read_h5_verified
     import h5py
 
     tmps = [p for p in cache.rglob("*") if p.name.endswith(".tmp")]

@@ -4,8 +4,8 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.special import ellipk
 
-from panelflutter_cli.cubic import CubicForce
-from panelflutter_cli.integrate import (ModalODE, default_dt, integrate, integrate_adaptive,
+from panelflutter_cli.rom.forces import CubicForce
+from panelflutter_cli.dynamics.integrate import (ModalODE, default_dt, integrate, integrate_adaptive,
                                         integrate_fixed)
 
 

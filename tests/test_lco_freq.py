@@ -6,11 +6,11 @@ import pytest
 from scipy.special import ellipk
 
 from conftest import CONFIGS
-from panelflutter_cli.config import load_case
-from panelflutter_cli.lco_freq import lco_at_lambdas, lco_curve
-from panelflutter_cli.lco_time import lco_time
-from panelflutter_cli.modal_build import build_modal_model
-from panelflutter_cli.rom import ModalModel
+from panelflutter_cli.case import load_case
+from panelflutter_cli.dynamics.lco_freq import lco_at_lambdas, lco_curve
+from panelflutter_cli.dynamics.lco_time import lco_time
+from panelflutter_cli.rom.build import build_modal_model
+from panelflutter_cli.rom.model import ModalModel
 
 YAW, CA = 0.0, 0.1
 AMPS = [0.3, 0.7, 1.1, 1.5]   # W_max/h over the Fig. 1a range

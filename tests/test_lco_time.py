@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 from scipy.optimize import fsolve
 
-from panelflutter_cli.lco_time import (first_harmonic, lco_time, state_from_harmonic,
+from panelflutter_cli.dynamics.lco_time import (first_harmonic, lco_time, state_from_harmonic,
                                        upward_crossings)
-from panelflutter_cli.rom import ModalModel
+from panelflutter_cli.rom.model import ModalModel
 
 # two-mode "panel": M = I, K = diag(w1^2, w2^2), Ax = k [[0, -1], [1, 0]], Cs = c I, ca = 0.
 # Eigenvalues s solve s^2 + c s + mu = 0 with mu = -m +- i sqrt(lam^2 k^2 - D^2),

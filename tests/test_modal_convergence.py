@@ -7,9 +7,9 @@ that the yaw-0 LCO needs); the claim holds for the lowest-N family, which is wha
 import pytest
 
 from conftest import CONFIGS
-from panelflutter_cli.config import load_case
-from panelflutter_cli.lco_freq import lco_curve
-from panelflutter_cli.modal_build import build_modal_model
+from panelflutter_cli.case import load_case
+from panelflutter_cli.dynamics.lco_freq import lco_curve
+from panelflutter_cli.rom.build import build_modal_model
 
 
 def lam_at_1(count, yaw):

@@ -12,7 +12,7 @@ from panelflutter_cli.fe import condense, modes as fmodes
 from panelflutter_cli.fe.assembly import assemble_model
 from panelflutter_cli.fe.laminate import Ply, isotropic_Q, laminate, orthotropic_Q
 from panelflutter_cli.fe.mesh import rect_mesh
-from panelflutter_cli.modal_build import build_from_parts
+from panelflutter_cli.rom.build import build_from_parts
 
 E, NU, RHO, H, A = 72.4e9, 0.3, 2700.0, 1.27e-3, 0.305
 D = E * H**3 / (12 * (1 - NU**2))

@@ -15,7 +15,7 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from panelflutter_cli import config
+from panelflutter_cli import case as config
 from panelflutter_cli.cli.main import cli
 from panelflutter_cli.errors import CaseError, NumericalError
 
@@ -107,7 +107,7 @@ def test_lco_time_divergence_reports_the_time(tiny):
 
 
 def test_harmonic_balance_newton_not_converging_reports_residual(tiny, monkeypatch):
-    from panelflutter_cli import lco_freq
+    from panelflutter_cli.dynamics import lco_freq as lco_freq
 
     real = lco_freq._newton
 
@@ -144,7 +144,7 @@ def test_simulate_riccati_without_solution(tiny):
 
 def test_simulate_closed_loop_divergence_reports_time(tiny, monkeypatch):
     """The closed-loop integrator's divergence guard (closedloop.simulate status) surfaces as exit 1."""
-    from panelflutter_cli import control_stage
+    from panelflutter_cli.stages import control as control_stage
 
     def diverged(*args, **kwargs):
         return types.SimpleNamespace(status="diverged", t_stop=0.0123,

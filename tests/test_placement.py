@@ -12,8 +12,8 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from panelflutter_cli import placement as pl
-from panelflutter_cli.config import load_case
+from panelflutter_cli.placement import layout as pl
+from panelflutter_cli.case import load_case
 from panelflutter_cli.errors import CaseError
 
 from conftest import CONFIGS
@@ -30,7 +30,7 @@ def quick_case():
 
 @pytest.fixture(scope="module")
 def quick_model(quick_case):
-    from panelflutter_cli.modal_build import build_modal_model
+    from panelflutter_cli.rom.build import build_modal_model
 
     return build_modal_model(quick_case)[0]
 
@@ -39,8 +39,8 @@ def quick_model(quick_case):
 def test_gain_norms_match_python_control(quick_model):
     """NFCG / NKFEG against gains from python-control's lqr / lqe on the same design model."""
     control = pytest.importorskip("control")
-    from panelflutter_cli.lqr import measurement_noise
-    from panelflutter_cli.statespace import design_model
+    from panelflutter_cli.control.riccati import measurement_noise
+    from panelflutter_cli.control.statespace import design_model
 
     nf, nk = pl.gain_norms(quick_model, LAM, 30.0, CA)
     ss = design_model(quick_model, LAM, 30.0, CA)

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from panelflutter_cli.rom import ModalModel
-from panelflutter_cli.statespace import design_model, selection_matrix
+from panelflutter_cli.rom.model import ModalModel
+from panelflutter_cli.control.statespace import design_model, selection_matrix
 
 
 def plate_like(n=16, n_patch=6, seed=0, sym_aero=0.0):

@@ -4,8 +4,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from panelflutter_cli.config import load_case
-from panelflutter_cli.static import static_piezo_deflection
+from panelflutter_cli.case import load_case
+from panelflutter_cli.rom.static import static_piezo_deflection
 
 CASE = Path(__file__).resolve().parents[1] / "configs" / "bimorph.yaml"
 X = np.array([0.02, 0.04, 0.06, 0.08, 0.10])

@@ -8,9 +8,9 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from panelflutter_cli import sweep
+from panelflutter_cli.stages import sweep as sweep
 from panelflutter_cli.cli.main import cli
-from panelflutter_cli.config import load_case
+from panelflutter_cli.case import load_case
 
 # 6x6 mesh, 4 modes, short horizon and a coarse search: the whole sweep is a few seconds.
 TINY = {

@@ -8,7 +8,7 @@ from typing import Sequence
 from panelflutter_cli.case.schema import Case
 
 # Here rather than with the cache (cache.py) because it reads only a Case; a store/ package holding
-# the cache keys may take it over later (panelflutter_cli.config re-exports it either way).
+# the cache keys may take it over later (panelflutter_cli.case re-exports it either way).
 
 
 def case_to_dict(case: Case) -> dict:

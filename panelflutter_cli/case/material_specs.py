@@ -7,7 +7,7 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import Discriminator, Field, Tag, ValidationInfo, field_validator
 
 from panelflutter_cli.case.fields import TAG_PREFIX, PosReal, Real, _Model
-from panelflutter_cli.materials import BUILTIN_MATERIALS, Isotropic, Orthotropic, material_kind
+from panelflutter_cli.fe.materials import BUILTIN_MATERIALS, Isotropic, Orthotropic, material_kind
 
 
 class IsotropicSpec(_Model):

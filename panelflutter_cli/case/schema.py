@@ -8,7 +8,7 @@ from pydantic import AfterValidator, BeforeValidator, Discriminator, Field, Tag,
 
 from panelflutter_cli.case.fields import TAG_PREFIX, Int, Name, NonNegReal, PosReal, Real, YawDeg, _Model
 from panelflutter_cli.case.material_specs import MaterialSpec
-from panelflutter_cli.materials import Material
+from panelflutter_cli.fe.materials import Material
 
 
 EdgeKind = Literal["clamped", "simply-supported", "free"]

@@ -7,7 +7,7 @@ import numpy as np
 
 from panelflutter_cli.cli.main import cli
 from panelflutter_cli.cli.options import Run, case_options
-from panelflutter_cli.pipeline import load_or_build_modal
+from panelflutter_cli.stages.modal import load_or_build_modal
 
 
 def modal_summary(model, path, cached: bool, wall_s: float) -> dict:

@@ -7,8 +7,8 @@ import numpy as np
 
 from panelflutter_cli.cli.main import cli
 from panelflutter_cli.cli.options import Run, case_options
-from panelflutter_cli.lco_stage import load_or_run_lco
-from panelflutter_cli.pipeline import load_or_build_modal
+from panelflutter_cli.stages.lco import load_or_run_lco
+from panelflutter_cli.stages.modal import load_or_build_modal
 
 
 def _curve(r: dict, valid: float | None = None) -> dict:

@@ -107,7 +107,7 @@ def handle_errors(func: Callable) -> Callable:
 
     Any other exception is a bug: it is reported as ``internal error`` with exit 1 (the
     traceback only with ``-vv``). Warnings are printed as ``warning: ...`` lines, every
-    :class:`~panelflutter_cli.artifacts.ArtifactWarning` each time it occurs.
+    :class:`~panelflutter_cli.store.artifacts.ArtifactWarning` each time it occurs.
     """
 
     @functools.wraps(func)
@@ -121,7 +121,7 @@ def handle_errors(func: Callable) -> Callable:
                 click.echo(json.dumps({"error": message, "exit_code": code}))
             ctx.exit(code)
 
-        from panelflutter_cli.artifacts import ArtifactWarning
+        from panelflutter_cli.store.artifacts import ArtifactWarning
 
         with warnings.catch_warnings():
             warnings.simplefilter("always", ArtifactWarning)  # a rebuilt artifact is reported every time
@@ -171,8 +171,8 @@ def case_options(func: Callable) -> Callable:
     @functools.wraps(func)
     @handle_errors
     def wrapper(case_path, overrides, json_out, cache_dir, no_cache, **kwargs):
-        from panelflutter_cli.cache import cache_dir as resolve_cache_dir
-        from panelflutter_cli.config import load_case
+        from panelflutter_cli.store.cache import cache_dir as resolve_cache_dir
+        from panelflutter_cli.case import load_case
 
         case = load_case(case_path, list(overrides))
         cdir = None if no_cache else resolve_cache_dir(cache_dir)

@@ -17,16 +17,16 @@ PLACEMENT_SECTIONS = ["placement", "aero", "control", "sensors"]
 
 def placement_key(case) -> str:
     """Artifact key: modal key + the placement, aero, control and sensors sections."""
-    from panelflutter_cli.cache import artifact_key
+    from panelflutter_cli.store.cache import artifact_key
     from panelflutter_cli.case.digest import section_digest
-    from panelflutter_cli.pipeline import modal_key
+    from panelflutter_cli.stages.modal import modal_key
 
     return artifact_key("placement", {"modal": modal_key(case),
                                       "sections": section_digest(case, PLACEMENT_SECTIONS)})
 
 
 def _compute(model, case) -> dict:
-    from panelflutter_cli import placement as pl
+    from panelflutter_cli.placement import layout as pl
 
     res = pl.place(model, case)
     confs = pl.configurations(res, pl.is_self_sensing(case), case.placement.group_cover)
@@ -41,7 +41,7 @@ def _compute(model, case) -> dict:
 
 
 def _save(path, key, out) -> None:
-    from panelflutter_cli.artifacts import write_h5_atomic
+    from panelflutter_cli.store.artifacts import write_h5_atomic
 
     ds = {"yaw_deg": np.asarray(out["yaw_deg"], float), "nfcg": out["nfcg"], "nkfeg": out["nkfeg"],
           "actuator_cells": np.asarray(out["actuator_cells"], int), "sensor_cells": np.asarray(out["sensor_cells"], int),
@@ -51,7 +51,7 @@ def _save(path, key, out) -> None:
 
 
 def _load(path, key):
-    from panelflutter_cli.artifacts import read_h5_verified
+    from panelflutter_cli.store.artifacts import read_h5_verified
 
     got = read_h5_verified(path, key, "placement")
     if got is None:
@@ -70,7 +70,7 @@ def _pngs(case, out, out_dir: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from panelflutter_cli.placement import draw_map
+    from panelflutter_cli.placement.layout import draw_map
 
     nx, ny, a, b = case.mesh.nx, case.mesh.ny, case.panel.a, case.panel.b
     paths = []
@@ -89,7 +89,7 @@ def _pngs(case, out, out_dir: Path) -> list[Path]:
 
 
 def _fragment_file(case, out, path: Path) -> None:
-    from panelflutter_cli.placement import config_fragment, fragment_overrides, sweep_fragment
+    from panelflutter_cli.placement.layout import config_fragment, fragment_overrides, sweep_fragment
 
     confs = out["configurations"]
     g = confs["grouped"]
@@ -113,9 +113,9 @@ def place(run: Run, out_dir: Path) -> None:
     index first, mirror-image rectangles to the lowest corner (j0, then i0, then narrowest), so the
     rectangles and the grouped configuration are the same on every machine.
     """
-    from panelflutter_cli import control_stage as cs
-    from panelflutter_cli.pipeline import load_or_build_modal
-    from panelflutter_cli.placement import placement_case
+    from panelflutter_cli.stages import control as cs
+    from panelflutter_cli.stages.modal import load_or_build_modal
+    from panelflutter_cli.placement.layout import placement_case
 
     t0 = time.perf_counter()
     case = run.case

@@ -7,7 +7,7 @@ import click
 
 from panelflutter_cli.cli.main import cli
 from panelflutter_cli.cli.options import Run, case_options
-from panelflutter_cli.pipeline import load_or_build_modal
+from panelflutter_cli.stages.modal import load_or_build_modal
 
 
 @cli.command("simulate")
@@ -15,7 +15,7 @@ from panelflutter_cli.pipeline import load_or_build_modal
 @case_options
 def simulate(run: Run, find_lambda_max: bool) -> None:
     """Nonlinear closed-loop simulation (keys control.*, simulation.*, sensors.*, piezo.*)."""
-    from panelflutter_cli import control_stage as cs
+    from panelflutter_cli.stages import control as cs
 
     t0 = time.perf_counter()
     case = run.case

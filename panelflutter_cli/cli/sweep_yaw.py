@@ -53,7 +53,7 @@ def available_cpus() -> int:
 def sweep_yaw(run: Run, jobs: int, backend: str | None, scheduler: str | None, force_jobs: bool,
               no_progress: bool) -> None:
     """Yaw sweep (keys sweep.*, plus those of lco, control, simulation); resumable, cached per point."""
-    from panelflutter_cli.sweep import plan, run_sweep
+    from panelflutter_cli.stages.sweep import plan, run_sweep
 
     backend = backend or run.case.sweep.backend
     if backend == "dask" and not (scheduler or run.case.sweep.scheduler):

@@ -75,8 +75,8 @@ def _import_all() -> None:
     """Import the modules whose names the wrappers replace, so that every binding exists before patching."""
     import panelflutter_cli.fe.assembly  # noqa: F401
     import panelflutter_cli.fe.mesh  # noqa: F401
-    import panelflutter_cli.modal_build  # noqa: F401
-    import panelflutter_cli.static  # noqa: F401
+    import panelflutter_cli.rom.build  # noqa: F401
+    import panelflutter_cli.rom.static  # noqa: F401
 
 
 # ---------------------------------------------------------------- BLAS threads
@@ -152,7 +152,7 @@ def matrix_noise(seed: int = SEED) -> Iterator[None]:
         return build_from_parts
 
     with _replaced("panelflutter_cli.fe.assembly", "assemble_model", wrap_assemble), \
-            _replaced("panelflutter_cli.modal_build", "build_from_parts", wrap_build):
+            _replaced("panelflutter_cli.rom.build", "build_from_parts", wrap_build):
         yield
 
 
@@ -262,7 +262,7 @@ def renumbered(numbering: Callable, seed: int = SEED) -> Iterator[None]:
     with contextlib.ExitStack() as stack:
         # not in fe.mesh itself: artifacts.modal_triangles regenerates the canonical mesh from it
         stack.enter_context(_replaced("panelflutter_cli.fe.mesh", "rect_mesh", wrap_mesh, home=False))
-        stack.enter_context(_replaced("panelflutter_cli.modal_build", "build_from_parts", wrap_build))
+        stack.enter_context(_replaced("panelflutter_cli.rom.build", "build_from_parts", wrap_build))
         for name in GRID_READERS:
             if hasattr(fmodes, name):
                 stack.enter_context(_replaced("panelflutter_cli.fe.modes", name, wrap_grid))
@@ -285,14 +285,14 @@ def demo_model(perturbation: str | None, nx: int = 6, count: int = 9):
     """Modal model of the SS square with a piezo patch per cell (``configs/isotropic_square_piezo.yaml``, nx x nx, 9 modes)."""
     from pathlib import Path
 
-    from panelflutter_cli.config import load_case
+    from panelflutter_cli.case import load_case
 
     root = Path(__file__).resolve().parents[2]
     case = load_case(root / "configs" / "isotropic_square_piezo.yaml",
                      [f"mesh.nx={nx}", f"mesh.ny={nx}", f"modes.count={count}", "modes.mn_max=[3,3]"])
     ctx = PERTURBATIONS[perturbation]() if perturbation else contextlib.nullcontext()
     with ctx:
-        import panelflutter_cli.modal_build as mb
+        import panelflutter_cli.rom.build as mb
         model, _ = mb.build_modal_model(case)
     return model
 

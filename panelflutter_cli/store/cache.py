@@ -44,7 +44,7 @@ def cache_dir(option: str | os.PathLike | None = None) -> Path:
 @functools.lru_cache(maxsize=1)
 def source_fingerprint() -> str:
     """sha256 over the relative paths and bytes of every .py file of the package (once per process)."""
-    root = Path(__file__).resolve().parent
+    root = Path(__file__).resolve().parent.parent  # the package (this file is store/cache.py)
     h = hashlib.sha256()
     for f in sorted(p for p in root.rglob("*.py") if "__pycache__" not in p.parts):
         h.update(f.relative_to(root).as_posix().encode() + b"\0")

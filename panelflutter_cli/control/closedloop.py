@@ -10,7 +10,7 @@ Protocol of `simulate`:
   state for ``"lqr"``, the estimate for ``"lqg"`` / ``"lqr-ekf"``;
 * estimators run from t = 0 (they converge on the open-loop LCO before switch-on):
   ``"lqg"``: the fixed-gain continuous Kalman filter, exact ZOH discretisation;
-  ``"lqr-ekf"``: the discrete EKF of `panelflutter_cli.estimation` (information-form
+  ``"lqr-ekf"``: the discrete EKF of `panelflutter_cli.control.ekf` (information-form
   update when there are more sensors than states);
 * gains designed on the linear model at the simulated lambda (paper eqs. 21-33):
   ``Q = blockdiag(K_L, M)``, ``R = r I``, ``Q_e = I`` (scaled frame by default),
@@ -28,14 +28,14 @@ import numpy as np
 from numba import njit, objmode
 from threadpoolctl import threadpool_limits
 
-from .interrupt import POLL_SAMPLES, poll
+from panelflutter_cli.interrupt import POLL_SAMPLES, poll
 
-from .estimation import (DEFAULT_SAMPLE_RATE_HZ, LINEARIZATIONS, build_plant, discretize_filter,
+from panelflutter_cli.control.ekf import (DEFAULT_SAMPLE_RATE_HZ, LINEARIZATIONS, build_plant, discretize_filter,
                          ekf_predict, ekf_update, ekf_update_info, rk4_steps)
-from .errors import NumericalError
-from .lqr import kalman, lqr, measurement_noise
-from .rom import ModalModel
-from .statespace import StateSpace, design_model
+from panelflutter_cli.errors import NumericalError
+from panelflutter_cli.control.riccati import kalman, lqr, measurement_noise
+from panelflutter_cli.rom.model import ModalModel
+from panelflutter_cli.control.statespace import StateSpace, design_model
 
 CONTROLLERS = {"none": 0, "lqr": 1, "lqg": 2, "lqr-ekf": 3}
 
@@ -81,7 +81,7 @@ def design_gains(model: ModalModel, lam: float, yaw_deg: float, ca: float, actua
         same frame: the scaled state (default; ``R_e`` from the scaled C) or the physical
         state ``[q, q']`` (``Q_e,s = T T^T``, ``R_e`` from the physical C).  Mixing the frames
         gives a filter with 1e6-fold mismatched noise levels and an ill-conditioned ARE.
-    re_mode : see `panelflutter_cli.lqr.measurement_noise` (default ``"diag"``).
+    re_mode : see `panelflutter_cli.control.riccati.measurement_noise` (default ``"diag"``).
     re_scale : float
         Tuning factor on ``R_e`` (default 1, the paper's eq. 33); smaller is a faster filter.
     """
@@ -336,7 +336,7 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
     h : float, optional
         Thickness for ``W_max/h`` [m] (default ``model.h``).
     controller : {"none", "lqr", "lqg", "lqr-ekf"}
-    actuators, sensors : see `panelflutter_cli.statespace.design_model`
+    actuators, sensors : see `panelflutter_cli.control.statespace.design_model`
     r : float
         LQR control weight ``R = r I``.
     v_max : float

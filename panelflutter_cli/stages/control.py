@@ -1,7 +1,7 @@
 """Control stage: closed-loop simulation and the lambda_max search of a case, with cached artifacts.
 
 Protocol (stated in every output): the open-loop LCO at lambda is first converged by
-:func:`panelflutter_cli.lco_time.lco_time` (peak-amplitude criterion); the closed-loop run starts
+:func:`panelflutter_cli.dynamics.lco_time.lco_time` (peak-amplitude criterion); the closed-loop run starts
 from that state, runs open loop until ``simulation.control_on`` (the estimator runs from t = 0),
 then applies the controller with |V| <= ``piezo.v_max``; the LCO counts as suppressed when
 W_max/h over the last 10 % of ``simulation.duration`` is below ``simulation.wmax_tol``.
@@ -15,14 +15,14 @@ import numpy as np
 import scipy.linalg  # noqa: F401  (loads scipy's own BLAS before stage_blas limits it)
 from threadpoolctl import threadpool_limits
 
-from .artifacts import read_h5_verified, write_h5_atomic
-from .cache import artifact_key, artifact_path
-from .case.digest import section_digest
-from .closedloop import simulate as _simulate
-from .errors import CaseError, NumericalError
-from .flutter import flutter_boundary
-from .lco_time import lco_time
-from .pipeline import modal_key
+from panelflutter_cli.store.artifacts import read_h5_verified, write_h5_atomic
+from panelflutter_cli.store.cache import artifact_key, artifact_path
+from panelflutter_cli.case.digest import section_digest
+from panelflutter_cli.control.closedloop import simulate as _simulate
+from panelflutter_cli.errors import CaseError, NumericalError
+from panelflutter_cli.dynamics.linear import flutter_boundary
+from panelflutter_cli.dynamics.lco_time import lco_time
+from panelflutter_cli.stages.modal import modal_key
 
 CONTROL_SECTIONS = ["aero", "control", "sensors", "simulation", "piezo"]
 #: BLAS threads of every stage computation that feeds a result (main process and workers alike).
@@ -85,7 +85,7 @@ def check_sample_rate(model, case) -> None:
 
 
 def sim_kwargs(model, case) -> dict:
-    """Keyword arguments of :func:`panelflutter_cli.closedloop.simulate` from the case."""
+    """Keyword arguments of :func:`panelflutter_cli.control.closedloop.simulate` from the case."""
     check_sample_rate(model, case)
     act, sensors = io_plan(model, case)
     c = case.control

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, objmode
 
-from .cubic import CubicForce, cubic_force
-from .interrupt import POLL_STEPS, poll
+from panelflutter_cli.rom.forces import CubicForce, cubic_force
+from panelflutter_cli.interrupt import POLL_STEPS, poll
 
 # no 'nnan'/'ninf': the divergence guard must see NaN and inf
 _FM = {"nsz", "arcp", "contract", "afn", "reassoc"}

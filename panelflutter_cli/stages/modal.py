@@ -6,12 +6,12 @@ import logging
 import time
 from pathlib import Path
 
-from panelflutter_cli.artifacts import load_modal, save_modal
+from panelflutter_cli.store.artifacts import load_modal, save_modal
 from panelflutter_cli.budget import check_build_budget
-from panelflutter_cli.cache import artifact_key, artifact_path
+from panelflutter_cli.store.cache import artifact_key, artifact_path
 from panelflutter_cli.case.digest import case_to_dict, section_digest
 from panelflutter_cli.case.schema import Case
-from panelflutter_cli.rom import ModalModel
+from panelflutter_cli.rom.model import ModalModel
 
 log = logging.getLogger(__name__)
 
@@ -28,8 +28,8 @@ def modal_key(case: Case) -> str:
 
 
 def build_modal(case: Case) -> tuple[ModalModel, dict]:
-    """Call ``panelflutter_cli.modal_build.build_modal_model(case)`` (imported lazily)."""
-    builder = importlib.import_module("panelflutter_cli.modal_build")
+    """Call ``panelflutter_cli.rom.build.build_modal_model(case)`` (imported lazily)."""
+    builder = importlib.import_module("panelflutter_cli.rom.build")
     return builder.build_modal_model(case)
 
 
@@ -40,7 +40,7 @@ def load_or_build_modal(case: Case, cache_dir: Path | None, no_cache: bool = Fal
     ----------
     case : Case
     cache_dir : Path or None
-        Cache directory (from :func:`panelflutter_cli.cache.cache_dir`); None disables the cache.
+        Cache directory (from :func:`panelflutter_cli.store.cache.cache_dir`); None disables the cache.
     no_cache : bool
         Neither read nor write the cache.
 

@@ -1,7 +1,7 @@
 """Compiled nonlinear plant kernels, discrete-time EKF (paper eq. 29) and the discretised fixed-gain filter.
 
 Everything here works in the omega-scaled state ``x_s = [Omega q, q']`` of
-`panelflutter_cli.statespace`.
+`panelflutter_cli.control.statespace`.
 
 EKF (discrete time, at the controller sample period ``dt``; default :data:`DEFAULT_SAMPLE_RATE_HZ`, 10 kHz):
 
@@ -12,7 +12,7 @@ EKF (discrete time, at the controller sample period ``dt``; default :data:`DEFAU
   series of ``expm(A_bar dt)`` (which is the RK4 transition matrix of the
   linearisation), ``A_bar`` evaluated at the estimate at the start of the interval;
 * ``Q_d = Q_e dt``, ``R_d = R_e / dt`` (continuous intensities ``Q_e``, ``R_e``), so that the
-  filter tends to the continuous Kalman filter of `panelflutter_cli.lqr.kalman` as dt -> 0
+  filter tends to the continuous Kalman filter of `panelflutter_cli.control.riccati.kalman` as dt -> 0
   (``K_k / dt -> K_e``).
 
 ``A_bar`` is either the paper's secant form ``A + Delta A_q(x_hat)`` (``"secant"``,
@@ -31,8 +31,8 @@ import numpy as np
 from numba import njit
 from scipy.linalg import expm
 
-from .rom import ModalModel
-from .statespace import StateSpace
+from panelflutter_cli.rom.model import ModalModel
+from panelflutter_cli.control.statespace import StateSpace
 
 DEFAULT_SAMPLE_RATE_HZ = 10_000.0
 LINEARIZATIONS = {"secant": 0, "jacobian": 1}

@@ -4,10 +4,10 @@ Conventions
 -----------
 * Cells and patches are numbered ``c = i + nx * j`` (i along x from the leading edge at
   yaw 0, j along y); a map ``values`` of shape (nx * ny,) is shown as ``values.reshape(ny, nx)``.
-* Gains are those of :func:`panelflutter_cli.closedloop.design_gains` with **every** patch
+* Gains are those of :func:`panelflutter_cli.control.closedloop.design_gains` with **every** patch
   an actuator and a charge sensor (paper: 100 patches, K is 100 x 32, K_e is 32 x 100), in the
   omega-scaled design coordinates ``x_s = [Omega q, q']`` of
-  :mod:`panelflutter_cli.statespace` (both blocks in m/s, so displacement and velocity
+  :mod:`panelflutter_cli.control.statespace` (both blocks in m/s, so displacement and velocity
   feedback weigh alike in the norms).
 * ``NFCG_i = ||row i of K_s||_2`` [V s/m], ``NKFEG_i = ||column i of K_e,s||_2`` [m/(s C)].
 
@@ -47,9 +47,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .closedloop import design_gains
-from .errors import CaseError, NumericalError
-from .lqr import measurement_noise
+from panelflutter_cli.control.closedloop import design_gains
+from panelflutter_cli.errors import CaseError, NumericalError
+from panelflutter_cli.control.riccati import measurement_noise
 
 #: Largest accepted condition number of R_e before the Kalman design is refused.
 RE_COND_MAX = 1e12
@@ -137,7 +137,7 @@ def gain_norms(model, lam: float, yaw_deg: float, ca: float, r: float = 1.0,
     r : float
         LQR control weight ``R = r I``.
     re_mode : {"diag", "reg", "full"}
-        ``R_e`` from ``C C^T`` (see `panelflutter_cli.lqr.measurement_noise`).
+        ``R_e`` from ``C C^T`` (see `panelflutter_cli.control.riccati.measurement_noise`).
 
     Returns
     -------
@@ -386,7 +386,7 @@ def place(model, case, yaws=None) -> list[YawPlacement]:
     """:func:`place_yaw` at each yaw (default ``case.placement.yaw_deg``)."""
     n_cells = case.mesh.nx * case.mesh.ny
     if not 1 <= case.placement.n_elements <= n_cells:
-        from .errors import CaseError
+        from panelflutter_cli.errors import CaseError
         raise CaseError(f"placement.n_elements: {case.placement.n_elements} exceeds the {n_cells} cells of the mesh; "
                         f"allowed 1..{n_cells}")
     check_re(model, case.placement.re_mode)
@@ -436,7 +436,7 @@ def optimal_configurations(case, yaws=(0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0),
     """
     pcase = placement_case(case)
     if model is None:
-        from .pipeline import load_or_build_modal
+        from panelflutter_cli.stages.modal import load_or_build_modal
 
         model, _, _ = load_or_build_modal(pcase, cache_dir, no_cache)
     yaws = [float(y) for y in yaws]

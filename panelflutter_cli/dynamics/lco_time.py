@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from .integrate import ModalODE, integrate_fixed
+from panelflutter_cli.dynamics.integrate import ModalODE, integrate_fixed
 
 DECAY_LEVEL = 1e-6
 

@@ -3,11 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fe import condense
-from .fe.assembly import assemble_model
-from .fe.laminate import laminate
-from .fe.mesh import rect_mesh
-from .modal_build import plies_of_case
+from panelflutter_cli.fe import condense
+from panelflutter_cli.fe.assembly import assemble_model
+from panelflutter_cli.fe.laminate import laminate
+from panelflutter_cli.fe.mesh import rect_mesh
+from panelflutter_cli.rom.build import plies_of_case
 
 
 def static_piezo_deflection(case, volts) -> tuple[np.ndarray, np.ndarray]:

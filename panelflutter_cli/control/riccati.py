@@ -30,7 +30,7 @@ It is 0 for the exact solution, at most 1 for any S, and unchanged (up to round-
 Q and R are scaled together, the states are scaled uniformly (``x -> alpha x``) or rotated
 (``x -> U x``, U orthogonal), or the inputs are scaled (a non-uniform state scaling does change
 it, which is why it is evaluated in the omega-scaled coordinates of
-`panelflutter_cli.statespace`); the former ``||.||_F / ||Q||_F`` grew
+`panelflutter_cli.control.statespace`); the former ``||.||_F / ||Q||_F`` grew
 with ``||S A|| / ||Q||`` (1e9 for weakly sensed models), so round-off looked like failure.
 The Lyapunov check uses the same form, ``||F^T X + X F + W||_F / (||F^T X||_F + ||X F||_F + ||W||_F)``.
 
@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 
-from .errors import NumericalError
+from panelflutter_cli.errors import NumericalError
 
 EPS = float(np.finfo(float).eps)
 
@@ -303,7 +303,7 @@ def pbh_report(A, B=None, C=None, mode_labels=None, tol: float = PBH_TOL) -> PBH
     mode_labels : None, sequence of length N/2 or N
         Labels of the modes: (m, n) integer pairs (``ModalModel.mn``; 0 or negative = unlabelled)
         or strings.  Length ``N/2``: the second-order layout of
-        `panelflutter_cli.statespace.design_model` (states r and N/2 + r are mode r's
+        `panelflutter_cli.control.statespace.design_model` (states r and N/2 + r are mode r's
         ``omega_r q_r`` and ``q_r'``); length N: one label per state.  None: "state k".
     tol : float
         Margin at or below which a test fails (default `PBH_TOL`).

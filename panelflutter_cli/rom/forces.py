@@ -1,6 +1,6 @@
 """Fast quadratic + cubic modal force on distinct monomials (numba kernels).
 
-The nonlinear modal force of the ROM (the modal equations of :mod:`panelflutter_cli.rom`)::
+The nonlinear modal force of the ROM (the modal equations of :mod:`panelflutter_cli.rom.model`)::
 
     f2_r = sum_st  Kq[r,s,t]    q_s q_t
     f3_r = sum_stu Kqq[r,s,t,u] q_s q_t q_u
@@ -234,7 +234,7 @@ class CubicForce:
 
     @classmethod
     def from_model(cls, model) -> "CubicForce":
-        """Build from a :class:`~panelflutter_cli.rom.ModalModel`."""
+        """Build from a :class:`~panelflutter_cli.rom.model.ModalModel`."""
         return cls.from_tensors(model.Kq, model.Kqq)
 
     @property

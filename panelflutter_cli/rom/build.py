@@ -5,11 +5,11 @@ import time
 
 import numpy as np
 
-from .fe import condense, modes as fmodes, nonlinear
-from .fe.assembly import assemble_model
-from .fe.laminate import Ply, laminate
-from .fe.mesh import rect_mesh
-from .rom import ModalModel
+from panelflutter_cli.fe import condense, modes as fmodes, nonlinear
+from panelflutter_cli.fe.assembly import assemble_model
+from panelflutter_cli.fe.laminate import Ply, laminate
+from panelflutter_cli.fe.mesh import rect_mesh
+from panelflutter_cli.rom.model import ModalModel
 
 
 def build_from_parts(plies: list[Ply], a: float, b: float, nx: int, ny: int, boundary,
@@ -18,7 +18,7 @@ def build_from_parts(plies: list[Ply], a: float, b: float, nx: int, ny: int, bou
                      nonlinear_terms: bool = True, c_b: float | None = None) -> tuple[ModalModel, dict]:
     """Assemble the MIN3 model, solve the modes, project every matrix onto them.
 
-    The projected matrices are those of the modal equations of :mod:`panelflutter_cli.rom`.
+    The projected matrices are those of the modal equations of :mod:`panelflutter_cli.rom.model`.
 
     Returns
     -------
@@ -92,7 +92,7 @@ def plies_of_case(case) -> list[Ply]:
 
 
 def build_modal_model(case) -> tuple[ModalModel, dict]:
-    """Build the modal model of a validated :class:`panelflutter_cli.config.Case`."""
+    """Build the modal model of a validated :class:`panelflutter_cli.case.Case`."""
     patches = {p.name: np.asarray(p.cells, dtype=np.int64) for p in case.patches()}
     mn_max = tuple(case.modes.mn_max) if case.modes.mn_max is not None else None
     return build_from_parts(plies_of_case(case), case.panel.a, case.panel.b, case.mesh.nx, case.mesh.ny,

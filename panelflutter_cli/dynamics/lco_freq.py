@@ -17,9 +17,9 @@ import warnings
 import numpy as np
 import scipy.linalg as sla
 
-from .flutter import flutter_boundary
-from .rom import ModalModel
-from .validity import amplitude_limit
+from panelflutter_cli.dynamics.linear import flutter_boundary
+from panelflutter_cli.rom.model import ModalModel
+from panelflutter_cli.dynamics.validity import amplitude_limit
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ class LCOPoint:
     note : str
         Why a point is missing (``converged=False``): ``"branch ended"`` (the continuation could
         not go on, e.g. at an internal resonance) or ``"beyond the von Karman range"`` (the branch
-        reached :func:`panelflutter_cli.validity.amplitude_limit` first); empty otherwise.
+        reached :func:`panelflutter_cli.dynamics.validity.amplitude_limit` first); empty otherwise.
     """
 
     lam: float
@@ -197,7 +197,7 @@ def _point(hb, Xc, w, lam, err, it, ok) -> LCOPoint:
 def _initial(hb: _HB, amplitude: float):
     fl = flutter_boundary(hb.model, hb.yaw_deg, hb.ca)
     if not np.isfinite(fl.lambda_cr):
-        from .errors import NumericalError
+        from panelflutter_cli.errors import NumericalError
         raise NumericalError(f"stage lco (lum-ntf): no linear flutter boundary below lambda = 5000 at yaw "
                              f"{hb.yaw_deg:g} deg: no LCO to trace")
     n = hb.model.n
@@ -312,7 +312,7 @@ def lco_curve(model: ModalModel, yaw_deg: float, ca: float, amplitudes, harmonic
 
 def raise_nonconvergence(amp, lam, err):
     """Harmonic balance failed at its very first (small-amplitude) point."""
-    from .errors import NumericalError
+    from panelflutter_cli.errors import NumericalError
     raise NumericalError(f"stage lco (lum-ntf): harmonic balance did not converge at W/h={amp:g}, "
                          f"lambda={lam:.2f} (residual {err:.2e})")
 

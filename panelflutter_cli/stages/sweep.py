@@ -2,12 +2,12 @@
 
 A sweep is a list of :class:`Task` points: one ``base`` task per yaw (flutter boundary and the
 harmonic-balance LCO curve of the case as given) and one ``lmax`` task per (yaw, configuration)
-(:func:`panelflutter_cli.control_stage.find_lambda_max` with the configuration as ``piezo.patches``).
+(:func:`panelflutter_cli.stages.control.find_lambda_max` with the configuration as ``piezo.patches``).
 Each task writes its own artifact (kind ``sweep_point``, key = the point's case sections + code
 fingerprint), so an interrupted sweep resumes from its finished points; the ``sweep`` artifact
 collects them. Tasks run on joblib (loky processes, or Dask through ``parallel_config``); results
 are sorted by task, and every task (and the modal models built before the workers start) runs with
-:data:`panelflutter_cli.control_stage.STAGE_BLAS_THREADS` BLAS threads, in this process and in the
+:data:`panelflutter_cli.stages.control.STAGE_BLAS_THREADS` BLAS threads, in this process and in the
 workers alike (loky workers otherwise get cpu_count // n_jobs threads and the closed-loop transients
 amplify the last-bit differences), so the numbers do not depend on the number of workers.
 """
@@ -22,13 +22,13 @@ from typing import Callable
 
 import numpy as np
 
-from .artifacts import read_h5_verified, write_h5_atomic
-from .cache import artifact_key, artifact_path, cache_dir as resolve_cache_dir
-from .case.digest import case_to_dict, section_digest
-from .case.schema import Case
-from .case.validate import validate_case
-from .errors import CaseError, NumericalError
-from .pipeline import load_or_build_modal, modal_key
+from panelflutter_cli.store.artifacts import read_h5_verified, write_h5_atomic
+from panelflutter_cli.store.cache import artifact_key, artifact_path, cache_dir as resolve_cache_dir
+from panelflutter_cli.case.digest import case_to_dict, section_digest
+from panelflutter_cli.case.schema import Case
+from panelflutter_cli.case.validate import validate_case
+from panelflutter_cli.errors import CaseError, NumericalError
+from panelflutter_cli.stages.modal import load_or_build_modal, modal_key
 
 POINT_KIND = "sweep_point"
 SWEEP_KIND = "sweep"
@@ -131,7 +131,7 @@ def configurations(case: Case) -> dict[str, list[dict]]:
 
 def with_configurations(case: Case, confs: dict, yaw_deg=None) -> Case:
     """The case with ``sweep.configurations`` set (name -> list of {name, cells}, or a dict with a
-    ``"patches"`` entry as :func:`panelflutter_cli.placement.optimal_configurations` returns it)
+    ``"patches"`` entry as :func:`panelflutter_cli.placement.layout.optimal_configurations` returns it)
     and, if given, ``sweep.yaw_deg``."""
     d = case_to_dict(case)
     d["sweep"]["configurations"] = {n: [{"name": p["name"], "cells": list(p["cells"])}
@@ -184,8 +184,8 @@ def plan(case: Case) -> list[Task]:
 
 # ---------------------------------------------------------------------------------- one task
 def _compute_base(model, case_pt: Case) -> tuple[dict, dict]:
-    from .flutter import flutter_boundary
-    from .lco_freq import lco_at_lambdas, lco_curve
+    from panelflutter_cli.dynamics.linear import flutter_boundary
+    from panelflutter_cli.dynamics.lco_freq import lco_at_lambdas, lco_curve
 
     yaw, ca, lc = case_pt.aero.yaw_deg, case_pt.aero.ca, case_pt.lco
     fl = flutter_boundary(model, yaw, ca)
@@ -206,7 +206,7 @@ def _compute_base(model, case_pt: Case) -> tuple[dict, dict]:
 
 
 def _compute_lmax(model, case_pt: Case) -> tuple[dict, dict]:
-    from .control_stage import find_lambda_max
+    from panelflutter_cli.stages.control import find_lambda_max
 
     try:
         out = find_lambda_max(model, case_pt)
@@ -227,10 +227,10 @@ def _compute_lmax(model, case_pt: Case) -> tuple[dict, dict]:
 def compute_point(task: Task, cache_dir: str | None) -> tuple[dict, dict]:
     """Compute one task (no point cache): ``(summary, datasets)``. Tests replace this to count calls.
 
-    Runs with the fixed stage BLAS thread count (:func:`panelflutter_cli.control_stage.stage_blas`),
+    Runs with the fixed stage BLAS thread count (:func:`panelflutter_cli.stages.control.stage_blas`),
     whether in this process (``jobs=1``) or in a worker.
     """
-    from .control_stage import stage_blas
+    from panelflutter_cli.stages.control import stage_blas
 
     case_pt = validate_case(task.case, source=f"sweep task {task.index}")
     with stage_blas():
@@ -278,9 +278,9 @@ def run_task(task: Task, cache_dir: str | None) -> dict:
 # ---------------------------------------------------------------------------------- execution
 def warm_numba(case: Case, cache_dir) -> None:
     """Compile (or load) the numba kernels once in the parent so workers only reload them."""
-    from .closedloop import simulate
-    from .control_stage import sim_kwargs
-    from .lco_time import lco_time
+    from panelflutter_cli.control.closedloop import simulate
+    from panelflutter_cli.stages.control import sim_kwargs
+    from panelflutter_cli.dynamics.lco_time import lco_time
 
     model, _, _ = load_or_build_modal(case, cache_dir)
     lco_time(model, 0.0, case.aero.yaw_deg, case.aero.ca, t_max=1e-3)
@@ -385,7 +385,7 @@ def run_sweep(case: Case, cache_dir=None, no_cache: bool = False, jobs: int = 2,
 def _prepare(todo: list[Task], cdir, parallel: bool) -> None:
     """Build each needed modal model once (cached, with the stage BLAS thread count, as a worker
     would) and warm numba before workers start."""
-    from .control_stage import stage_blas
+    from panelflutter_cli.stages.control import stage_blas
 
     if cdir is None:
         return

@@ -14,9 +14,9 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from panelflutter_cli.cache import SCHEMA_VERSION
+from panelflutter_cli.store.cache import SCHEMA_VERSION
 from panelflutter_cli.errors import CacheDirError
-from panelflutter_cli.rom import ModalModel
+from panelflutter_cli.rom.model import ModalModel
 from panelflutter_cli.versions import package_versions
 
 log = logging.getLogger(__name__)

@@ -6,15 +6,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .artifacts import read_h5_verified, write_h5_atomic
-from .cache import artifact_key, artifact_path
-from .case.digest import section_digest
-from .errors import CaseError, NumericalError
-from .flutter import flutter_boundary
-from .lco_freq import lco_at_lambdas, lco_curve
-from .lco_time import lco_time
-from .pipeline import modal_key
-from .validity import SLOPE_LIMIT, SLOPE_VALID, amplitude_limit, valid_amplitude
+from panelflutter_cli.store.artifacts import read_h5_verified, write_h5_atomic
+from panelflutter_cli.store.cache import artifact_key, artifact_path
+from panelflutter_cli.case.digest import section_digest
+from panelflutter_cli.errors import CaseError, NumericalError
+from panelflutter_cli.dynamics.linear import flutter_boundary
+from panelflutter_cli.dynamics.lco_freq import lco_at_lambdas, lco_curve
+from panelflutter_cli.dynamics.lco_time import lco_time
+from panelflutter_cli.stages.modal import modal_key
+from panelflutter_cli.dynamics.validity import SLOPE_LIMIT, SLOPE_VALID, amplitude_limit, valid_amplitude
 
 KIND = "lco"
 
@@ -25,7 +25,7 @@ def lco_key(case) -> str:
 
 
 def _check_amplitudes(model, case) -> None:
-    """Refuse ``lco.amplitudes`` beyond the von Karman range (:mod:`panelflutter_cli.validity`)."""
+    """Refuse ``lco.amplitudes`` beyond the von Karman range (:mod:`panelflutter_cli.dynamics.validity`)."""
     amps = case.lco.amplitudes or ()
     limit = amplitude_limit(model.h, model.a, model.b)
     bad = [a for a in amps if a > limit]

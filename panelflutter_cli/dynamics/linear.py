@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .rom import ModalModel
+from panelflutter_cli.rom.model import ModalModel
 
 
 @dataclass(frozen=True)
