@@ -40,7 +40,7 @@ def test_constraint_masks(boundary):
     y0 = np.isin(np.arange(mesh.n_nodes), np.r_[mesh.edge_nodes("y0"), mesh.edge_nodes("yb")])
     if boundary == "clamped":
         assert np.array_equal(fb[1::3], edge) and np.array_equal(fb[2::3], edge)
-    else:  # NOTES 3: psi_x = 0 on x = const, psi_y = 0 on y = const, the other rotation free
+    else:  # simple support: psi_x = 0 on x = const, psi_y = 0 on y = const, the other rotation free
         assert np.array_equal(fb[1::3], x0)
         assert np.array_equal(fb[2::3], y0)
     assert fb.sum() == (3 if boundary == "clamped" else 1) * edge.sum() + (0 if boundary == "clamped" else x0.sum() + y0.sum())

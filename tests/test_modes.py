@@ -332,8 +332,8 @@ def test_orthotropic_zero_degree_plate(ortho_series):
     """0-deg graphite/epoxy (D11/D22 = 19) vs the orthotropic Kirchhoff formula and FSDT Navier.
 
     Observed at 12x12 vs Kirchhoff: (1,1) +0.33 %, (2,1) -0.71 %, but (1,2) +2.0 %, (1,3) +3.5 %,
-    (2,2) +1.4 %, (2,3) +4.7 %: the modes bending across the fibres converge from above; the brief's
-    "within 1 % at 12x12" holds for (1,1) and (2,1) only. All converge at rate ~2.05 (12 -> 24).
+    (2,2) +1.4 %, (2,3) +4.7 %: the modes bending across the fibres converge from above; a
+    "within 1 % at 12x12" bound holds for (1,1) and (2,1) only. All converge at rate ~2.05 (12 -> 24).
     """
     a, b, lam, res = ortho_series
     for mn in [(1, 1), (2, 1)]:

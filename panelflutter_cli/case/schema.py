@@ -246,8 +246,9 @@ class Sweep(_Model):
 
 
 @dataclasses.dataclass(frozen=True)
-class Ply:
-    """A resolved ply of the stack.
+class ResolvedLayer:
+    """A layer of the case's stack with its material and position (the FE ply it becomes is
+    :class:`panelflutter_cli.fe.laminate.Ply`, made by :func:`panelflutter_cli.rom.build.plies_of_case`).
 
     Attributes
     ----------
@@ -302,7 +303,7 @@ class Case(_Model):
         """Frozen dataclass of the material called ``name``."""
         return self.materials[name].to_material()
 
-    def plies(self) -> tuple[Ply, ...]:
+    def plies(self) -> tuple[ResolvedLayer, ...]:
         """The stack bottom to top with z from the mid-plane and resolved voltage signs."""
         z = -0.5 * self.panel.h
         out = []
@@ -312,7 +313,7 @@ class Case(_Model):
             sign = 0
             if mat.is_piezo:
                 sign = layer.voltage_sign or (-1 if 0.5 * (z0 + z1) < 0.0 else 1)
-            out.append(Ply(mat, layer.material, layer.thickness, layer.angle_deg, z0, z1, sign))
+            out.append(ResolvedLayer(mat, layer.material, layer.thickness, layer.angle_deg, z0, z1, sign))
             z = z1
         return tuple(out)
 

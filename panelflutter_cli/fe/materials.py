@@ -8,8 +8,22 @@ import numpy as np
 from panelflutter_cli.fe.laminate import isotropic_Q, orthotropic_Q
 
 
+class _PiezoLaw:
+    """The piezoelectric constants both material laws share (fields ``d31``, ``d32`` of the subclass)."""
+
+    @property
+    def d(self) -> np.ndarray:
+        """Piezoelectric constants ``(d31, d32, 0)``, shape (3,) [m/V]."""
+        return np.array([self.d31, self.d32, 0.0])
+
+    @property
+    def is_piezo(self) -> bool:
+        """True when d31 or d32 is nonzero."""
+        return self.d31 != 0.0 or self.d32 != 0.0
+
+
 @dataclass(frozen=True)
-class Isotropic:
+class Isotropic(_PiezoLaw):
     """Isotropic (optionally piezoelectric) material.
 
     Attributes
@@ -46,19 +60,9 @@ class Isotropic:
         """Transverse shear stiffness ``G I``, shape (2, 2) [Pa], order (yz, xz) (:func:`isotropic_Q`)."""
         return isotropic_Q(self.E, self.nu)[1]
 
-    @property
-    def d(self) -> np.ndarray:
-        """Piezoelectric constants ``(d31, d32, 0)``, shape (3,) [m/V]."""
-        return np.array([self.d31, self.d32, 0.0])
-
-    @property
-    def is_piezo(self) -> bool:
-        """True when d31 or d32 is nonzero."""
-        return self.d31 != 0.0 or self.d32 != 0.0
-
 
 @dataclass(frozen=True)
-class Orthotropic:
+class Orthotropic(_PiezoLaw):
     """Orthotropic (optionally piezoelectric) material in its principal axes (1 = fibre).
 
     Attributes
@@ -95,16 +99,6 @@ class Orthotropic:
     def Qs(self) -> np.ndarray:
         """Transverse shear stiffness ``[[G23, 0], [0, G13]]``, shape (2, 2) [Pa], order (yz, xz)."""
         return orthotropic_Q(self.E1, self.E2, self.G12, self.G13, self.G23, self.nu12)[1]
-
-    @property
-    def d(self) -> np.ndarray:
-        """Piezoelectric constants ``(d31, d32, 0)``, shape (3,) [m/V]."""
-        return np.array([self.d31, self.d32, 0.0])
-
-    @property
-    def is_piezo(self) -> bool:
-        """True when d31 or d32 is nonzero."""
-        return self.d31 != 0.0 or self.d32 != 0.0
 
 
 Material = Isotropic | Orthotropic

@@ -14,7 +14,7 @@ Nothing here imports the finite-element code: numpy and scipy only.
   kept; it measures how far the FE's FSDT limit lies from the Kirchhoff reference
   (:func:`tests.reference.ritz_plate.galerkin_flutter_ss`).
 
-Nondimensionalisation (NOTES section 1): ``lambda = 2 q a^3 / (beta D)``, ``tau = omega0 t`` with
+Nondimensionalisation (that of :meth:`panelflutter_cli.rom.model.ModalModel.linear_matrices`): ``lambda = 2 q a^3 / (beta D)``, ``tau = omega0 t`` with
 ``omega0 = sqrt(D / (rho h a^4))``, aerodynamic damping ``g_a = sqrt(c_a lambda)``. The equations are
 
     M c'' + g_a M c' + (K + lambda (cos(yaw) Ax + sin(yaw) Ay)) c = 0,

@@ -180,7 +180,7 @@ def duffing_gamma(a, b, h, E, nu, n_terms=24, edges="immovable"):
     n_terms : int
         Ritz terms per direction (see :func:`membrane_quartic_coefficient`).
     edges : {"immovable", "normal_immovable"}
-        In-plane edge condition (NOTES section 3 is ``"immovable"``).
+        In-plane edge condition (the FE model's simply supported edges are ``"immovable"``).
 
     Returns
     -------
