@@ -5,15 +5,12 @@ import json
 import os
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-
-import numpy as np  # noqa: E402
-
-from panelflutter_cli.store.cache import cache_dir as _resolve_cache_dir  # noqa: E402
-from panelflutter_cli.case import load_case  # noqa: E402
-from panelflutter_cli.stages.modal import load_or_build_modal  # noqa: E402
+from panelflutter_cli.store.cache import cache_dir as _resolve_cache_dir
+from panelflutter_cli.case import load_case
+from panelflutter_cli.plots.common import save_figure
+from panelflutter_cli.stages.modal import load_or_build_modal
 
 STUDIES = Path(__file__).resolve().parent
 REPO = STUDIES.parent
@@ -79,12 +76,7 @@ def save_json(name: str, obj) -> Path:
 
 def save_png(fig, name: str) -> Path:
     """Save a matplotlib figure as ``studies/out/<name>.png`` and close it."""
-    import matplotlib.pyplot as plt
-
-    path = out_dir() / f"{name}.png"
-    fig.savefig(path, dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    return save_figure(fig, out_dir() / f"{name}.png", dpi=120)
 
 
 def print_summary(rows) -> None:

@@ -18,6 +18,7 @@ except ImportError:  # run as a script from studies/
 
 from panelflutter_cli.dynamics.lco_freq import lco_curve
 from panelflutter_cli.dynamics.lco_time import lco_time
+from panelflutter_cli.plots.lco import lco_validation
 
 NAME = "fig01_lco_validation"
 #: Reference value from the paper's text (section IV.C): 16-mode isotropic panel, c_a = 0.01.
@@ -90,18 +91,7 @@ def _at(panel: dict, amp: float) -> float:
 
 def plot(res: dict) -> None:
     """Two panels: HB curve (line) and time-integration points (markers)."""
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, key, title in zip(axes, ("a_isotropic", "b_composite"), ("a) isotropic", "b) [0/45/-45/90]s")):
-        p = res[key]
-        lam = np.r_[p["lambda_cr"], p["lambda_hb"]]
-        ax.plot(lam, np.r_[0.0, p["wmax_hb"]], "-", label=f"harmonic balance (H={p['harmonics']})")
-        ax.plot(p["lambda_time"], p["wmax_time"], "o", mfc="none", label="time integration")
-        ax.set(xlabel=r"$\lambda$", ylabel=r"$W_{max}/h$", title=f"{title}, {p['n_modes']} modes, $c_a$={p['ca']:g}")
-        ax.grid(alpha=0.3)
-        ax.legend()
-    common.save_png(fig, NAME)
+    common.save_png(lco_validation(res), NAME)
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ except ImportError:
     import common
 
 from panelflutter_cli.dynamics.lco_freq import lco_curve
+from panelflutter_cli.plots.lco import modal_convergence
 
 NAME = "fig03_modal_convergence"
 TARGET = 1.0  # W_max/h
@@ -90,28 +91,7 @@ def main(quick: bool = False) -> dict:
 
 def plot(res: dict) -> None:
     """lambda(W/h = 1) vs number of modes, one panel per yaw angle."""
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
-    for ax, yaw in zip(axes, (0, 45)):
-        sets = [(res[f"yaw_{yaw}"], "o-", "(1,1)..(m,m)"), (res[f"yaw_{yaw}_lowest"], "^--", "lowest N modes")]
-        if yaw == 0:
-            x = res["yaw_0_xmodes"]
-            sets.append((x, "s", f"{x['n_modes'][0]} x-modes"))
-        missing = []
-        for d, mk, label in sets:
-            ax.plot(d["n_modes"], d["lambda_at_1"], mk, label=label)
-            missing += [f"{label.split(' ')[0] if 'x-modes' not in label else 'x-modes'} N={n}: up to {w:.2g}"
-                        for n, lam, w in zip(d["n_modes"], d["lambda_at_1"], d["wmax_reached"])
-                        if not np.isfinite(float(lam if lam is not None else np.nan))]
-        if missing:   # sets whose branch ends before W/h = 1 have no point: list them
-            ax.text(0.02, 0.97, "branch ends before W/h = 1:\n" + "\n".join(missing), transform=ax.transAxes,
-                    ha="left", va="top", fontsize=7)
-        ax.set(xlabel="number of modes", title=f"{'ab'[yaw == 45]}) yaw {yaw} deg")
-        ax.grid(alpha=0.3)
-        ax.legend()
-    axes[0].set_ylabel(r"$\lambda$ at $W_{max}/h = 1$")
-    common.save_png(fig, NAME)
+    common.save_png(modal_convergence(res), NAME)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ except ImportError:
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.dynamics.lco_freq import lco_curve
 from panelflutter_cli.dynamics.lco_time import lco_time
+from panelflutter_cli.plots.lco import yaw_lco
 
 NAME = "fig04_yaw_lco"
 #: Paper, section IV.C.2: lambda_cr of the composite rectangle at yaw 0, 45, 90 deg.
@@ -127,24 +128,7 @@ def _at(cv: dict, key: str, amp: float) -> float:
 
 def plot(res: dict) -> None:
     """W/h vs lambda per yaw: H=3 solid, H=1 dashed, time integration markers."""
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
-    for ax, key in zip(axes, ("a_isotropic", "b_composite")):
-        for k, (y, cv) in enumerate(res[key]["curves"].items()):
-            col = f"C{k}"
-            a = np.asarray(cv["amplitudes"])
-            ax.plot(np.r_[cv["lambda_cr"], cv["lambda"]], np.r_[0, a], "-", color=col,
-                    label=f"yaw {y}: H={cv['harmonics']}")
-            ax.plot(np.r_[cv["lambda_cr"], cv["lambda_h1"]], np.r_[0, a], "--", color=col, lw=0.8)
-            ax.plot(cv["time_lambda"], cv["time_wmax"], "o", mfc="none", color=col)
-        ax.plot([], [], "k--", lw=0.8, label="H=1 (LUM/NTF)")
-        ax.plot([], [], "ko", mfc="none", label="time integration")
-        ax.set(xlabel=r"$\lambda$", ylabel=r"$W_{max}/h$",
-               title=f"{key[0]}) {res[key]['case']} ({res[key]['n_modes']} modes)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    common.save_png(fig, NAME)
+    common.save_png(yaw_lco(res), NAME)
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ except ImportError:
     import common
 
 from panelflutter_cli.dynamics.lco_freq import lco_curve
+from panelflutter_cli.plots.modes import flutter_shapes
 
 NAME = "fig05_flutter_shapes"
 YAWS = (0, 15, 30, 45)
@@ -80,28 +81,7 @@ def main(quick: bool = False) -> dict:
 
 def plot(res: dict) -> None:
     """Contour plots of w/h, one per yaw, flow direction arrow."""
-    import matplotlib.pyplot as plt
-
-    shapes = res["shapes"]
-    fig, axes = plt.subplots(1, len(shapes), figsize=(3.6 * len(shapes), 3.4), squeeze=False, layout="constrained")
-    levels, cs = np.linspace(-1.0, 1.0, 21), None
-    for ax, (yaw, s) in zip(axes[0], shapes.items()):
-        W = np.asarray(s["w_over_h"], dtype=float)
-        a = np.deg2rad(float(yaw))
-        ax.annotate("", xy=(0.5 + 0.2 * np.cos(a), 0.5 + 0.2 * np.sin(a)), xytext=(0.5, 0.5),
-                    arrowprops={"arrowstyle": "->", "color": "k"})
-        ax.set(xlabel="x/a", ylabel="y/b", aspect="equal", xlim=(0, 1), ylim=(0, 1))
-        if not s["converged"] or not np.isfinite(W).all():   # no shape to draw: say why
-            ax.set_title(f"yaw {yaw} deg")
-            ax.text(0.5, 0.25, f"harmonic balance not converged\nup to $W_{{max}}/h$ = 1\n"
-                    f"({res['n_modes']} modes)", ha="center", va="center", fontsize=9)
-            continue
-        cs = ax.contourf(s["x"], s["y"], W, levels=levels, cmap="RdBu_r")
-        ax.contour(s["x"], s["y"], W, levels=[0.0], colors="k", linewidths=0.6)
-        ax.set_title(f"yaw {yaw} deg, $\\lambda$={s['lambda']:.0f}")
-    if cs is not None:
-        fig.colorbar(cs, ax=axes[0].tolist(), label="w/h")
-    common.save_png(fig, NAME)
+    common.save_png(flutter_shapes(res), NAME)
 
 
 if __name__ == "__main__":

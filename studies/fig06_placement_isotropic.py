@@ -22,7 +22,8 @@ try:
 except ImportError:
     import common
 
-from panelflutter_cli.placement import layout as pl
+from panelflutter_cli import placement as pl
+from panelflutter_cli.plots.placement import placement_grid
 
 NAME = "fig06_placement_isotropic"
 YAWS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
@@ -94,43 +95,9 @@ def main(quick: bool = False) -> dict:
     return res
 
 
-def plot_grid(res: dict, maps=("nfcg", "nkfeg"), name: str = NAME) -> None:
-    """Heat maps (rows: NFCG, NKFEG; columns: yaws) and the grouped configuration."""
-    import matplotlib.pyplot as plt
-
-    nx, ny, a, b = res["nx"], res["ny"], res["a"], res["b"]
-    yaws = res["yaw_deg"]
-    ncol = len(yaws) + 1
-    fig, axs = plt.subplots(len(maps), ncol, figsize=(2.3 * ncol, 2.4 * len(maps)), squeeze=False,
-                            layout="constrained")
-    rect = {"nfcg": "actuator_rect", "nkfeg": "sensor_rect"}
-    for r, m in enumerate(maps):
-        for k, yaw in enumerate(yaws):
-            im = pl.draw_map(axs[r, k], res[m][k], nx, ny, a, b, res[rect[m]][k], f"{m.upper()}, yaw {yaw:g}")
-        fig.colorbar(im, ax=axs[r, :len(yaws)].tolist(), shrink=0.8, label="norm / max")
-    ax = axs[0, -1]
-    lab = np.full(nx * ny, np.nan)
-    for q, p in enumerate(res["grouped"]["patches"]):
-        lab[list(p["cells"])] = q
-        i, j = np.mean([c % nx for c in p["cells"]]), np.mean([c // nx for c in p["cells"]])
-        ax.text((i + 0.5) * a / nx, (j + 0.5) * b / ny, p["name"], ha="center", va="center", fontsize=7)
-    ax.imshow(lab.reshape(ny, nx), origin="lower", extent=(0, a, 0, b), cmap="Pastel1", interpolation="nearest")
-    ax.set_title("grouped 0-90 deg", fontsize=9)
-    ax.set_aspect("equal")
-    for r in range(1, len(maps)):
-        axs[r, -1].axis("off")
-    for axr in axs:
-        for x in axr:
-            x.tick_params(labelsize=6)
-            x.xaxis.label.set_size(7)
-            x.yaxis.label.set_size(7)
-    common.save_png(fig, name)
-
-
 def plot(res: dict) -> None:
     """Fig. 6 grid."""
-    plot_grid(res)
-
+    common.save_png(placement_grid(res), NAME)
 
 if __name__ == "__main__":
     plot(common.cli_main(main))

@@ -16,6 +16,7 @@ except ImportError:
 
 from panelflutter_cli.stages.control import OpenLoopLCO, run_simulation
 from panelflutter_cli.errors import NumericalError
+from panelflutter_cli.plots.control import lqg_vs_ekf
 
 NAME = "fig07_lqg_vs_ekf"
 LAMBDAS = (1500.0, 900.0)
@@ -68,40 +69,8 @@ def _paper(lam, ctl):
 
 
 def plot(res):
-    import textwrap
-
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(3, len(LAMBDAS), figsize=(11, 8), sharex="col")
-    for j, lam in enumerate(LAMBDAS):
-        failed = [c for c in CONTROLLERS if "t" not in res["runs"][f"{c}@{lam:g}"]]
-        if failed:   # no time history to draw: the reason goes into the panels
-            msg = "\n".join(f"{c}: {res['runs'][f'{c}@{lam:g}']['status']}" for c in failed)
-            note = "\n".join(textwrap.wrap(res["runs"][f"{failed[0]}@{lam:g}"].get("message", ""), 70)[:4])
-            for i in range(3):
-                ax[i, j].text(0.5, 0.5 if len(failed) == len(CONTROLLERS) else 0.1,
-                              msg + (f"\n({note})" if note and i == 0 else ""),
-                              transform=ax[i, j].transAxes, ha="center", va="center", fontsize=7)
-                if len(failed) == len(CONTROLLERS):
-                    ax[i, j].set(xticks=[], yticks=[])
-        for ctl, col in zip(CONTROLLERS, ("C0", "C3")):
-            r = res["runs"][f"{ctl}@{lam:g}"]
-            if "t" not in r:
-                ax[0, j].plot([], [], col, label=f"{ctl}: {r['status']}")
-                continue
-            t = np.asarray(r["t"])
-            ax[0, j].semilogy(t, np.maximum(r["wmax_h"], 1e-8), col, lw=0.8, label=ctl)
-            V = np.asarray(r["voltages"])
-            for k, ls in enumerate(("-", "--")[:V.shape[1]]):
-                ax[1, j].plot(t, V[:, k], col, ls=ls, lw=0.6, label=f"{ctl} {res['patches'][k]}")
-            ax[2, j].semilogy(t, np.maximum(r["est_error"], 1e-12), col, lw=0.8, label=ctl)
-        ax[0, j].set_title(f"lambda = {lam:g}, yaw 0"); ax[0, j].set_ylabel("W_max/h"); ax[0, j].legend(fontsize=7)
-        ax[1, j].set_ylabel("V [V]")
-        if ax[1, j].get_legend_handles_labels()[0]:
-            ax[1, j].legend(fontsize=7)
-        ax[2, j].set_ylabel("||x_hat - x|| (scaled)"); ax[2, j].set_xlabel("t [s]")
-    fig.tight_layout()
-    return common.save_png(fig, NAME)
+    """W_max/h, voltages and estimation error of both controllers at each lambda."""
+    return common.save_png(lqg_vs_ekf(res, LAMBDAS, CONTROLLERS), NAME)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
 The ratio divides by lambda_cr of the same panel *without* piezoelectric layers (aluminium,
 0.05 in, same mesh and modes) at yaw 0, as the paper does (its lambda_cr = 512).
-Configurations come from :func:`panelflutter_cli.placement.layout.optimal_configurations`; every patch
+Configurations come from :func:`panelflutter_cli.placement.optimal_configurations`; every patch
 of a configuration acts and senses (self-sensing). Full run: 10x10 mesh, 16 modes, horizon 1.0 s,
 bisection to ``simulation.search_tol`` = 50; quick run: 6x6 mesh, 4 modes, yaws 0 and 45.
 The summary (and the regression record) gives lambda_max/lambda_cr as its bracket on the x1.3 search
@@ -18,8 +18,9 @@ try:
 except ImportError:  # run as a script from studies/
     import common
 from panelflutter_cli.dynamics.linear import flutter_boundary
-from panelflutter_cli.placement.layout import optimal_configurations
+from panelflutter_cli.placement import optimal_configurations
 from panelflutter_cli.stages.sweep import run_sweep, with_configurations
+from panelflutter_cli.plots.control import lambda_max_ratio
 
 NAME = "fig08_lambda_max_isotropic"
 YAWS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
@@ -107,21 +108,8 @@ def grid_brackets(res, yaws, key: str = "grid_bracket") -> dict:
 
 
 def plot(out: dict) -> None:
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5, 3.6))
-    for k, mk, ms in (("opt0", "o-", 9), ("opt45", "s-", 7), ("grouped", "^-", 5)):   # hollow: coincident points stay visible
-        line, = ax.plot(out["yaw_deg"], out["ratio"][k], mk, ms=ms, mfc="none", label=k)
-        gb = np.asarray(out["ratio_grid_bracket"][k], float)   # x1.3 search-grid bracket
-        ax.vlines(out["yaw_deg"], gb[:, 0], gb[:, 1], color=line.get_color(), lw=3, alpha=0.25)
-        hi = np.asarray(out.get("ratio_highest_suppressed", {}).get(k, []), dtype=float)
-        if hi.size and np.any(np.isfinite(hi) & ~np.isclose(hi, out["ratio"][k])):
-            ax.plot(out["yaw_deg"], hi, "x", color=line.get_color(), label=f"{k}: highest suppressed")
-    ax.set_xlabel("flow yaw angle [deg]")
-    ax.set_ylabel(r"$\lambda_{max}/\lambda_{cr}$")
-    ax.set_title(f"LQR/EKF, isotropic square ($\\lambda_{{cr}}$ = {out['lambda_cr']:.0f})")
-    ax.legend()
-    common.save_png(fig, NAME + ("_quick" if out["quick"] else ""))
+    """lambda_max / lambda_cr against yaw per configuration."""
+    common.save_png(lambda_max_ratio(out), NAME + ("_quick" if out["quick"] else ""))
 
 
 if __name__ == "__main__":

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 try:
     from studies import common
-    from studies.fig06_placement_isotropic import compute, leading_fraction, plot_grid, span
+    from studies.fig06_placement_isotropic import compute, leading_fraction, span
 except ImportError:
     import common
-    from fig06_placement_isotropic import compute, leading_fraction, plot_grid, span
+    from fig06_placement_isotropic import compute, leading_fraction, span
+
+from panelflutter_cli.plots.placement import placement_grid
 
 NAME = "fig09_placement_composite"
 
@@ -42,7 +44,7 @@ def main(quick: bool = False) -> dict:
 
 def plot(res: dict) -> None:
     """Fig. 9 grid (NFCG)."""
-    plot_grid(res, maps=("nfcg",), name=NAME)
+    common.save_png(placement_grid(res, maps=("nfcg",)), NAME)
 
 
 if __name__ == "__main__":

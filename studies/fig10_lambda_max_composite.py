@@ -1,6 +1,6 @@
 """Fig. 10: lambda_max vs yaw (LQR/EKF, PZT5A actuators, three displacement sensors) of the composite panel.
 
-Actuator configurations from :func:`panelflutter_cli.placement.layout.optimal_configurations` of
+Actuator configurations from :func:`panelflutter_cli.placement.optimal_configurations` of
 ``composite_rect_piezo.yaml``; sensors at (3a/4, b/2), (3a/4, 3b/4), (a/2, 3b/4) (the case's).
 ``lambda_cr_open`` is the flutter boundary of ``composite_rect.yaml`` (no piezo) on the same mesh
 and modes. Full run: 10x10 mesh, 16 modes, horizon 1.0 s, ``search_tol`` 50; quick: 6x6, 4 modes, 2 yaws.
@@ -14,8 +14,9 @@ try:
 except ImportError:  # run as a script from studies/
     import common
 from panelflutter_cli.dynamics.linear import flutter_boundary
-from panelflutter_cli.placement.layout import optimal_configurations
+from panelflutter_cli.placement import optimal_configurations
 from panelflutter_cli.stages.sweep import run_sweep, with_configurations
+from panelflutter_cli.plots.control import lambda_max_composite
 
 try:
     from studies.fig08_lambda_max_isotropic import grid_brackets
@@ -73,19 +74,8 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
 
 
 def plot(out: dict) -> None:
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5, 3.6))
-    for k, mk, ms in (("opt0", "o-", 9), ("opt45", "s-", 7), ("grouped", "^-", 5)):   # hollow: coincident points stay visible
-        line, = ax.plot(out["yaw_deg"], out["lambda_max"][k], mk, ms=ms, mfc="none", label=k)
-        gb = np.asarray(out["lambda_max_grid_bracket"][k], float)   # x1.3 search-grid bracket
-        ax.vlines(out["yaw_deg"], gb[:, 0], gb[:, 1], color=line.get_color(), lw=3, alpha=0.25)
-    ax.plot(out["yaw_deg"], out["lambda_cr_open"], "k--", label="open loop, no piezo")
-    ax.set_xlabel("flow yaw angle [deg]")
-    ax.set_ylabel(r"$\lambda_{max}$")
-    ax.set_title("LQR/EKF, [0/45/-45/90]s composite")
-    ax.legend()
-    common.save_png(fig, NAME + ("_quick" if out["quick"] else ""))
+    """lambda_max against yaw per configuration, with the open-loop lambda_cr."""
+    common.save_png(lambda_max_composite(out), NAME + ("_quick" if out["quick"] else ""))
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ except ImportError:  # run as a script from studies/
 from panelflutter_cli.stages.control import OpenLoopLCO, find_lambda_max, io_plan
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.control.statespace import design_model
+from panelflutter_cli.plots.control import lambda_max_search
 
 NAME = "lambda_max_isotropic"
 
@@ -133,24 +134,8 @@ def main(quick: bool = False) -> dict:
 
 
 def plot(res):
-    import matplotlib.pyplot as plt
-
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
-    for ctl, mk, ms in (("lqg", "o", 9), ("lqr-ekf", "s", 5)):
-        h = res["lambda_max"][ctl]["history"]
-        lam = [e["lam"] for e in h]
-        a1.semilogy(lam, [max(e["wmax_after"], 1e-8) if np.isfinite(e["wmax_after"]) else 10.0 for e in h],
-                    mk, ms=ms, mfc="none", label=f"{ctl}: lambda_max = {res['lambda_max'][ctl]['lambda_max']:.0f}")
-    a1.axhline(1e-3, color="k", lw=0.8, ls=":", label="suppressed below W/h = 1e-3")
-    a1.axvline(res["lambda_cr_n_even"], color="r", lw=0.8, label="n-even family flutter")
-    a1.set_xlabel("lambda"); a1.set_ylabel("W_max/h after control (design failed = 10)"); a1.legend(fontsize=8)
-    a1.set_title("lambda_max search, LE/TE patches, yaw 0", fontsize=10)
-    v = res["lambda_cr_variants"]
-    a2.barh(list(v), list(v.values())); a2.axvline(449, color="k", ls=":", label="paper 449")
-    a2.axvline(512, color="g", ls=":", label="paper 512"); a2.set_xlabel("lambda_cr"); a2.legend(fontsize=8)
-    a2.set_title("lambda_cr variants (yaw 0)", fontsize=10)
-    fig.tight_layout()
-    return common.save_png(fig, NAME)
+    """The lambda_max search of both controllers and the lambda_cr variants."""
+    return common.save_png(lambda_max_search(res), NAME)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from panelflutter_cli.placement import layout as pl
+from panelflutter_cli import placement as pl
 from panelflutter_cli.case import load_case
 from panelflutter_cli.errors import CaseError
 
@@ -292,6 +292,49 @@ def test_fragment_is_valid_yaml_and_accepted_as_overrides():
     assert case.control.actuators == ("0LE", "0TE") and case.piezo.v_max == 152.0
     sweep = yaml.safe_load(pl.sweep_fragment({"opt0": conf}))
     assert sweep["sweep"]["configurations"]["opt0"][1]["name"] == "0TE"
+
+
+def _merged_case(tmp_path, fragment_text):
+    """configs/isotropic_square_piezo.yaml with the fragment's sections merged in, loaded as a case."""
+    data = yaml.safe_load((CONFIGS / "isotropic_square_piezo.yaml").read_text())
+    for section, keys in yaml.safe_load(fragment_text).items():
+        data.setdefault(section, {}).update(keys)
+    path = tmp_path / "merged.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return load_case(path)
+
+
+@pytest.mark.parametrize("self_sensing", [True, False])
+def test_fragment_file_loads_through_the_case_loader(tmp_path, self_sensing):
+    """The whole fragment file merged into a case gives the configuration's patches, actuators,
+    sensors and sweep configurations, as do its --set items (the header comments)."""
+    by = {0: {"actuator": _rect(0, 2, 2, 6), "sensor": _rect(8, 2, 2, 6) if self_sensing else None},
+          90: {"actuator": _rect(2, 0, 6, 2), "sensor": _rect(2, 8, 6, 2) if self_sensing else None}}
+    confs = {"opt0": pl.group({0: by[0]}, cover=1.0), "grouped": pl.group(by)}
+    text = pl.case_fragment("isotropic_square_piezo", 800.0, [0.0, 90.0], 12, confs)
+    g = confs["grouped"]
+    sets = [m.group(1) for m in re.finditer(r"^#   --set '(.*)'$", text, re.M)]
+    assert sets == pl.fragment_overrides(g)
+    merged = _merged_case(tmp_path, text)
+    via_set = load_case(CONFIGS / "isotropic_square_piezo.yaml", sets)
+    for case in (merged, via_set):
+        assert [(p.name, list(p.cells)) for p in case.patches()] == [(p["name"], p["cells"]) for p in g["patches"]]
+        assert list(case.control.actuators) == g["actuators"]
+        assert case.piezo.v_max == 152.0
+        if self_sensing:
+            assert case.sensors.kind == "charge" and list(case.sensors.patches) == g["sensors"]
+        else:
+            assert g["sensors"] is None and case.sensors.patches is None
+    assert {k: [(p.name, list(p.cells)) for p in v] for k, v in merged.sweep.configurations.items()} == \
+        {k: [(p["name"], p["cells"]) for p in c["patches"]] for k, c in confs.items()}
+
+
+def test_fragment_keys_are_plain_data():
+    """numpy integer cells come out as YAML integers, names as strings ("0LE" is not a number)."""
+    conf = {"patches": [{"name": "0LE", "cells": np.array([3, 4])}], "actuators": ["0LE"], "sensors": None}
+    assert yaml.safe_load(pl.config_fragment(conf)) == {"piezo": {"patches": [{"name": "0LE", "cells": [3, 4]}]},
+                                                         "control": {"actuators": ["0LE"]}}
+    assert pl.fragment_overrides(conf) == ["piezo.patches=[{name: 0LE, cells: [3, 4]}]", "control.actuators=[0LE]"]
 
 
 def test_optimal_configurations_quick(quick_model, quick_case):

@@ -26,7 +26,7 @@ def placement_key(case) -> str:
 
 
 def _compute(model, case) -> dict:
-    from panelflutter_cli.placement import layout as pl
+    from panelflutter_cli import placement as pl
 
     res = pl.place(model, case)
     confs = pl.configurations(res, pl.is_self_sensing(case), case.placement.group_cover)
@@ -65,41 +65,17 @@ def _load(path, key):
 
 
 def _pngs(case, out, out_dir: Path) -> list[Path]:
-    import matplotlib
+    from panelflutter_cli.plots.placement import placement_maps
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from panelflutter_cli.placement.layout import draw_map
-
-    nx, ny, a, b = case.mesh.nx, case.mesh.ny, case.panel.a, case.panel.b
-    paths = []
-    for k, yaw in enumerate(out["yaw_deg"]):
-        fig, axs = plt.subplots(1, 2, figsize=(8, 3.6))
-        draw_map(axs[0], out["nfcg"][k], nx, ny, a, b, out["actuator_rect"][k],
-                 f"NFCG/max, yaw {yaw:g} deg: actuators")
-        im = draw_map(axs[1], out["nkfeg"][k], nx, ny, a, b, out["sensor_rect"][k],
-                      f"NKFEG/max, yaw {yaw:g} deg: sensors")
-        fig.colorbar(im, ax=list(axs), shrink=0.8)
-        p = out_dir / f"{case.name}-placement-yaw{yaw:g}.png"
-        fig.savefig(p, dpi=110, bbox_inches="tight")
-        plt.close(fig)
-        paths.append(p)
-    return paths
+    return placement_maps(case.name, out["yaw_deg"], out["nfcg"], out["nkfeg"], out["actuator_rect"],
+                          out["sensor_rect"], case.mesh.nx, case.mesh.ny, case.panel.a, case.panel.b, out_dir)
 
 
 def _fragment_file(case, out, path: Path) -> None:
-    from panelflutter_cli.placement.layout import config_fragment, fragment_overrides, sweep_fragment
+    from panelflutter_cli.placement import case_fragment
 
-    confs = out["configurations"]
-    g = confs["grouped"]
-    head = [f"# flutter place {case.name}: placement at lambda = {case.placement.lam:g}, "
-            f"yaw {', '.join(f'{y:g}' for y in out['yaw_deg'])} deg, {case.placement.n_elements} cells per rectangle.",
-            "# Merge these keys into the case (piezo.v_max and other keys stay), or pass the grouped",
-            "# configuration as --set items:"]
-    head += [f"#   --set '{o}'" for o in fragment_overrides(g)]
-    text = "\n".join(head) + "\n" + config_fragment(g) + sweep_fragment(confs)
-    path.write_text(text)
+    path.write_text(case_fragment(case.name, case.placement.lam, out["yaw_deg"], case.placement.n_elements,
+                                  out["configurations"]))
 
 
 @cli.command("place")
@@ -115,7 +91,7 @@ def place(run: Run, out_dir: Path) -> None:
     """
     from panelflutter_cli.stages import control as cs
     from panelflutter_cli.stages.modal import load_or_build_modal
-    from panelflutter_cli.placement.layout import placement_case
+    from panelflutter_cli.placement import placement_case
 
     t0 = time.perf_counter()
     case = run.case

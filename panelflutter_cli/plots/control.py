@@ -1,0 +1,160 @@
+"""Closed-loop histories and lambda_max (paper Figs. 7, 8, 10 and the LE/TE lambda_max search)."""
+from __future__ import annotations
+
+import textwrap
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+#: Marker style and size per placement configuration; hollow markers of decreasing size keep
+#: coincident points visible.
+CONFIG_STYLE = (("opt0", "o-", 9), ("opt45", "s-", 7), ("grouped", "^-", 5))
+
+
+def lqg_vs_ekf(res: dict, lambdas, controllers):
+    """Fig. 7: W_max/h, patch voltages and estimation error against time; one column per lambda.
+
+    Parameters
+    ----------
+    res : dict
+        ``patches`` (names) and ``runs`` (``"<controller>@<lambda:g>"`` -> ``status`` and, for
+        runs that have a time history, ``t`` [s], ``wmax_h``, ``voltages`` (n_t, n_patch) [V],
+        ``est_error``; a failed design carries ``message``; ``studies/fig07_lqg_vs_ekf.py``).
+    lambdas : sequence of float
+    controllers : sequence of str
+        Two controllers, drawn in C0 and C3.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, ax = plt.subplots(3, len(lambdas), figsize=(11, 8), sharex="col")
+    for j, lam in enumerate(lambdas):
+        failed = [c for c in controllers if "t" not in res["runs"][f"{c}@{lam:g}"]]
+        if failed:   # no time history to draw: the reason goes into the panels
+            msg = "\n".join(f"{c}: {res['runs'][f'{c}@{lam:g}']['status']}" for c in failed)
+            note = "\n".join(textwrap.wrap(res["runs"][f"{failed[0]}@{lam:g}"].get("message", ""), 70)[:4])
+            for i in range(3):
+                ax[i, j].text(0.5, 0.5 if len(failed) == len(controllers) else 0.1,
+                              msg + (f"\n({note})" if note and i == 0 else ""),
+                              transform=ax[i, j].transAxes, ha="center", va="center", fontsize=7)
+                if len(failed) == len(controllers):
+                    ax[i, j].set(xticks=[], yticks=[])
+        for ctl, col in zip(controllers, ("C0", "C3")):
+            r = res["runs"][f"{ctl}@{lam:g}"]
+            if "t" not in r:
+                ax[0, j].plot([], [], col, label=f"{ctl}: {r['status']}")
+                continue
+            t = np.asarray(r["t"])
+            ax[0, j].semilogy(t, np.maximum(r["wmax_h"], 1e-8), col, lw=0.8, label=ctl)
+            V = np.asarray(r["voltages"])
+            for k, ls in enumerate(("-", "--")[:V.shape[1]]):
+                ax[1, j].plot(t, V[:, k], col, ls=ls, lw=0.6, label=f"{ctl} {res['patches'][k]}")
+            ax[2, j].semilogy(t, np.maximum(r["est_error"], 1e-12), col, lw=0.8, label=ctl)
+        ax[0, j].set_title(f"lambda = {lam:g}, yaw 0")
+        ax[0, j].set_ylabel("W_max/h")
+        ax[0, j].legend(fontsize=7)
+        ax[1, j].set_ylabel("V [V]")
+        if ax[1, j].get_legend_handles_labels()[0]:
+            ax[1, j].legend(fontsize=7)
+        ax[2, j].set_ylabel("||x_hat - x|| (scaled)")
+        ax[2, j].set_xlabel("t [s]")
+    fig.tight_layout()
+    return fig
+
+
+def _configuration_line(ax, yaws, values, bracket, marker: str, size: float, label: str):
+    """One configuration's lambda_max against yaw (hollow markers) with its x1.3 search-grid
+    bracket ``[last suppressed, first failing]`` (shape (n_yaw, 2)) as a translucent bar."""
+    line, = ax.plot(yaws, values, marker, ms=size, mfc="none", label=label)
+    gb = np.asarray(bracket, float)
+    ax.vlines(yaws, gb[:, 0], gb[:, 1], color=line.get_color(), lw=3, alpha=0.25)
+    return line
+
+
+def lambda_max_ratio(out: dict):
+    """Fig. 8: lambda_max / lambda_cr against yaw per configuration (isotropic square, LQR/EKF).
+
+    Parameters
+    ----------
+    out : dict
+        ``yaw_deg``, ``lambda_cr``, per configuration ``ratio`` (bisection values),
+        ``ratio_grid_bracket`` (n_yaw, 2) and optionally ``ratio_highest_suppressed``
+        (``studies/fig08_lambda_max_isotropic.py``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    for k, mk, ms in CONFIG_STYLE:
+        line = _configuration_line(ax, out["yaw_deg"], out["ratio"][k], out["ratio_grid_bracket"][k], mk, ms, k)
+        hi = np.asarray(out.get("ratio_highest_suppressed", {}).get(k, []), dtype=float)
+        if hi.size and np.any(np.isfinite(hi) & ~np.isclose(hi, out["ratio"][k])):
+            ax.plot(out["yaw_deg"], hi, "x", color=line.get_color(), label=f"{k}: highest suppressed")
+    ax.set_xlabel("flow yaw angle [deg]")
+    ax.set_ylabel(r"$\lambda_{max}/\lambda_{cr}$")
+    ax.set_title(f"LQR/EKF, isotropic square ($\\lambda_{{cr}}$ = {out['lambda_cr']:.0f})")
+    ax.legend()
+    return fig
+
+
+def lambda_max_composite(out: dict):
+    """Fig. 10: lambda_max against yaw per configuration and the open-loop lambda_cr (composite).
+
+    Parameters
+    ----------
+    out : dict
+        ``yaw_deg``, ``lambda_cr_open`` (per yaw), per configuration ``lambda_max`` and
+        ``lambda_max_grid_bracket`` (n_yaw, 2) (``studies/fig10_lambda_max_composite.py``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    for k, mk, ms in CONFIG_STYLE:
+        _configuration_line(ax, out["yaw_deg"], out["lambda_max"][k], out["lambda_max_grid_bracket"][k], mk, ms, k)
+    ax.plot(out["yaw_deg"], out["lambda_cr_open"], "k--", label="open loop, no piezo")
+    ax.set_xlabel("flow yaw angle [deg]")
+    ax.set_ylabel(r"$\lambda_{max}$")
+    ax.set_title("LQR/EKF, [0/45/-45/90]s composite")
+    ax.legend()
+    return fig
+
+
+def lambda_max_search(res: dict):
+    """The LE/TE lambda_max search (W_max/h after control per tried lambda) and lambda_cr variants.
+
+    Parameters
+    ----------
+    res : dict
+        ``lambda_max`` (controller -> ``history`` of ``{"lam", "wmax_after"}`` and
+        ``lambda_max``), ``lambda_cr_n_even`` and ``lambda_cr_variants`` (name -> lambda_cr)
+        (``studies/lambda_max_isotropic.py``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    for ctl, mk, ms in (("lqg", "o", 9), ("lqr-ekf", "s", 5)):
+        h = res["lambda_max"][ctl]["history"]
+        lam = [e["lam"] for e in h]
+        a1.semilogy(lam, [max(e["wmax_after"], 1e-8) if np.isfinite(e["wmax_after"]) else 10.0 for e in h],
+                    mk, ms=ms, mfc="none", label=f"{ctl}: lambda_max = {res['lambda_max'][ctl]['lambda_max']:.0f}")
+    a1.axhline(1e-3, color="k", lw=0.8, ls=":", label="suppressed below W/h = 1e-3")
+    a1.axvline(res["lambda_cr_n_even"], color="r", lw=0.8, label="n-even family flutter")
+    a1.set_xlabel("lambda")
+    a1.set_ylabel("W_max/h after control (design failed = 10)")
+    a1.legend(fontsize=8)
+    a1.set_title("lambda_max search, LE/TE patches, yaw 0", fontsize=10)
+    v = res["lambda_cr_variants"]
+    a2.barh(list(v), list(v.values()))
+    a2.axvline(449, color="k", ls=":", label="paper 449")
+    a2.axvline(512, color="g", ls=":", label="paper 512")
+    a2.set_xlabel("lambda_cr")
+    a2.legend(fontsize=8)
+    a2.set_title("lambda_cr variants (yaw 0)", fontsize=10)
+    fig.tight_layout()
+    return fig
