@@ -12,8 +12,9 @@ from panelflutter_cli.control.closedloop import design_gains
 from panelflutter_cli.case import load_case
 from panelflutter_cli.errors import NumericalError
 from panelflutter_cli.dynamics.linear import flutter_boundary
-from panelflutter_cli.control.riccati import (EPS, PBH_TOL, kalman, kleinman_step, lqr, lyapunov_residual,
-                                  measurement_noise, pbh_report, residual_tol, riccati_residual)
+from panelflutter_cli.control.pbh import PBH_TOL, pbh_report
+from panelflutter_cli.control.riccati import (EPS, kalman, kleinman_step, lqr, lyapunov_residual, measurement_noise,
+                                              residual_tol, riccati_residual)
 from panelflutter_cli.stages.modal import load_or_build_modal
 from panelflutter_cli.control.statespace import design_model
 
