@@ -72,6 +72,14 @@ def _configuration_line(ax, yaws, values, bracket, marker: str, size: float, lab
     return line
 
 
+def _yaw_axes(ax, ylabel: str, title: str) -> None:
+    """Labels, title and legend of a lambda_max-against-yaw axes."""
+    ax.set_xlabel("flow yaw angle [deg]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend()
+
+
 def lambda_max_ratio(out: dict):
     """Fig. 8: lambda_max / lambda_cr against yaw per configuration (isotropic square, LQR/EKF).
 
@@ -92,10 +100,8 @@ def lambda_max_ratio(out: dict):
         hi = np.asarray(out.get("ratio_highest_suppressed", {}).get(k, []), dtype=float)
         if hi.size and np.any(np.isfinite(hi) & ~np.isclose(hi, out["ratio"][k])):
             ax.plot(out["yaw_deg"], hi, "x", color=line.get_color(), label=f"{k}: highest suppressed")
-    ax.set_xlabel("flow yaw angle [deg]")
-    ax.set_ylabel(r"$\lambda_{max}/\lambda_{cr}$")
-    ax.set_title(f"LQR/EKF, isotropic square ($\\lambda_{{cr}}$ = {out['lambda_cr']:.0f})")
-    ax.legend()
+    _yaw_axes(ax, r"$\lambda_{max}/\lambda_{cr}$",
+              f"LQR/EKF, isotropic square ($\\lambda_{{cr}}$ = {out['lambda_cr']:.0f})")
     return fig
 
 
@@ -116,10 +122,7 @@ def lambda_max_composite(out: dict):
     for k, mk, ms in CONFIG_STYLE:
         _configuration_line(ax, out["yaw_deg"], out["lambda_max"][k], out["lambda_max_grid_bracket"][k], mk, ms, k)
     ax.plot(out["yaw_deg"], out["lambda_cr_open"], "k--", label="open loop, no piezo")
-    ax.set_xlabel("flow yaw angle [deg]")
-    ax.set_ylabel(r"$\lambda_{max}$")
-    ax.set_title("LQR/EKF, [0/45/-45/90]s composite")
-    ax.legend()
+    _yaw_axes(ax, r"$\lambda_{max}$", "LQR/EKF, [0/45/-45/90]s composite")
     return fig
 
 
