@@ -158,15 +158,8 @@ def best_rectangle(values, nx: int, ny: int, n: int, rtol: float = TIE_RTOL) -> 
 
     Every factorisation ``w x h = n`` that fits the ``nx x ny`` mesh and every position is tried.
     Sums within ``rtol * |best|`` of the best are ties, resolved by lowest ``j0``, then lowest
-    ``i0``, then lowest ``w`` (:func:`best_rectangle_candidates`, module docstring).
-
-    Parameters
-    ----------
-    values : array_like, shape (nx * ny,)
-        Map, cell ``i + nx j``.
-    nx, ny, n : int
-    rtol : float
-        Tie tolerance relative to the best sum (default :data:`TIE_RTOL`).
+    ``i0``, then lowest ``w`` (:func:`best_rectangle_candidates`, module docstring). The
+    parameters are those of :func:`best_rectangle_candidates`.
 
     Returns
     -------
