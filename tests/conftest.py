@@ -1,8 +1,6 @@
 """Shared fixtures: hypothesis CI profile, random ModalModel, fake modal builder, case writer."""
 from __future__ import annotations
 
-import sys
-import types
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +10,7 @@ from hypothesis import settings
 
 from panelflutter_cli.rom.model import ModalModel
 
-# A numba compile exceeds hypothesis' default 200 ms deadline (ECOSYSTEM.md).
+# A numba compile exceeds hypothesis' default 200 ms deadline.
 settings.register_profile("ci", deadline=None, derandomize=True, max_examples=50)
 settings.load_profile("ci")
 
@@ -41,18 +39,17 @@ def random_modal_model(n: int = 3, n_patch: int = 2, n_nodes: int = 7, seed: int
 
 @pytest.fixture
 def fake_builder(monkeypatch):
-    """Install a fake ``panelflutter_cli.rom.build``; returns the list of cases it was called with."""
+    """Replace the default modal builder (``panelflutter_cli.stages.modal.build_modal``) by a fake;
+    returns the list of cases it was called with."""
+    from panelflutter_cli.stages import modal
+
     calls = []
 
     def build_modal_model(case):
         calls.append(case)
         return random_modal_model(n=min(case.modes.count, 4), n_patch=len(case.patches())), {"fake": True}
 
-    module = types.ModuleType("panelflutter_cli.rom.build")
-    module.build_modal_model = build_modal_model
-    monkeypatch.setitem(sys.modules, "panelflutter_cli.rom.build", module)
-    import panelflutter_cli.rom
-    monkeypatch.setattr(panelflutter_cli.rom, "build", module, raising=False)
+    monkeypatch.setattr(modal, "build_modal", build_modal_model)
     return calls
 
 

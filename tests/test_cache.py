@@ -10,9 +10,19 @@ import pytest
 
 from conftest import random_modal_model
 from panelflutter_cli.store import cache as cache
-from panelflutter_cli.store.artifacts import (ArtifactWarning, load_meta, load_modal, read_h5_verified,
-                                        save_modal, write_h5_atomic)
+from panelflutter_cli.stages.base import read, store
+from panelflutter_cli.stages.modal import MODAL, ModalResult
+from panelflutter_cli.store.artifacts import ArtifactWarning, load_meta, read_h5_verified, write_h5_atomic
 from panelflutter_cli.errors import CacheDirError
+
+
+def save_modal(path, model, key, meta):
+    store(path, key, MODAL, ModalResult(model, meta))
+
+
+def load_modal(path, key):
+    res = read(MODAL, path, key)
+    return None if res is None else res.model
 
 
 def test_cache_dir_resolution(tmp_path, monkeypatch):

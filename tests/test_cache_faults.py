@@ -29,7 +29,7 @@ from panelflutter_cli.store import cache as cache
 from panelflutter_cli.store.artifacts import STALE_TMP_S, WRITE_DELAY_ENV, read_h5_verified, write_h5_atomic
 from panelflutter_cli.cli.main import cli
 from panelflutter_cli.case import load_case
-from panelflutter_cli.stages.lco import lco_key
+from panelflutter_cli.stages.lco import LCO
 from panelflutter_cli.stages.modal import modal_key
 
 TINY = {
@@ -71,7 +71,7 @@ def clean(tmp_path_factory):
     assert r.exit_code == 0, r.output
     case = load_case(case_path)
     paths = {"modal": cache.artifact_path(root / "cache", "modal", modal_key(case)),
-             "lco": cache.artifact_path(root / "cache", "lco", lco_key(case))}
+             "lco": cache.artifact_path(root / "cache", "lco", LCO.key(case))}
     assert sorted(p.name for p in (root / "cache").iterdir()) == sorted(p.name for p in paths.values())
     return {"case": case_path, "dir": root / "cache", "paths": paths, "json": json.loads(r.stdout)}
 
@@ -161,7 +161,7 @@ def test_damaged_artifact_is_reported_and_rebuilt_equal_to_clean(clean, work, ki
 def test_no_byte_flip_anywhere_is_trusted_wrongly(clean, tmp_path, kind):
     """Flip 4 bytes at 24 offsets spread over the file: each copy is rejected, or reads back identical."""
     ref = clean["paths"][kind]
-    key = modal_key(load_case(clean["case"])) if kind == "modal" else lco_key(load_case(clean["case"]))
+    key = modal_key(load_case(clean["case"])) if kind == "modal" else LCO.key(load_case(clean["case"]))
     want = read_h5_verified(ref, key, kind)
     size = ref.stat().st_size
     outcomes = {"rejected": 0, "identical": 0}

@@ -80,17 +80,17 @@ def test_no_cache_and_human_table(tmp_path, fake_builder):
 
 
 def test_numerical_error_and_interrupt_exit_codes(tmp_path, fake_builder, monkeypatch):
-    import panelflutter_cli.rom.build as mb  # the fake
+    from panelflutter_cli.stages import modal as mb  # holds the fake builder
 
     def fail(case):
         raise NumericalError("eigensolver did not converge")
 
-    monkeypatch.setattr(mb, "build_modal_model", fail)
+    monkeypatch.setattr(mb, "build_modal", fail)
     r = invoke("build-modal", CONFIGS / "isotropic_square.yaml", "--no-cache")
     assert r.exit_code == 1 and "did not converge" in r.output and "Traceback" not in r.output
 
     def interrupt(case):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(mb, "build_modal_model", interrupt)
+    monkeypatch.setattr(mb, "build_modal", interrupt)
     assert invoke("build-modal", CONFIGS / "isotropic_square.yaml", "--no-cache").exit_code == 130

@@ -21,10 +21,11 @@ import pytest
 from click.testing import CliRunner
 from packaging.requirements import Requirement
 
-from panelflutter_cli.store.artifacts import ArtifactWarning, load_modal, read_h5_verified
+from panelflutter_cli.stages.base import read, store
+from panelflutter_cli.store.artifacts import ArtifactWarning, read_h5_verified
 from panelflutter_cli.cli.main import cli
 from panelflutter_cli.case import case_to_dict, load_case
-from panelflutter_cli.stages.modal import modal_key
+from panelflutter_cli.stages.modal import MODAL, ModalResult, modal_key
 from panelflutter_cli.versions import package_versions
 
 if sys.version_info >= (3, 11):
@@ -99,7 +100,7 @@ def test_modal_artifact_has_the_filed_plain_attributes(built):
 def test_modal_artifact_reads_back_and_a_tampered_link_is_rejected(built, tmp_path):
     _, path = built
     key = modal_key(load_case(CASE, SMALL))
-    model = load_modal(path, key)
+    model = read(MODAL, path, key).model
     assert model is not None and model.n == 4
     with h5py.File(path, "r") as f:
         np.testing.assert_array_equal(model.Ax, f["A_x"][()])
@@ -122,14 +123,14 @@ def test_versions_are_informational_not_part_of_the_cache_key(built, tmp_path, m
 
     _, path = built
     key = modal_key(load_case(CASE, SMALL))
-    model = load_modal(path, key)
+    model = read(MODAL, path, key).model
     with h5py.File(path, "r") as f:
         meta = json.loads(f.attrs["meta"])
     other = dict(package_versions(), numpy="0.0.0-other")
     monkeypatch.setattr(art, "package_versions", lambda: other)
     cache = tmp_path / "cache"
     cache.mkdir()
-    art.save_modal(cache / path.name, model, key, meta)
+    store(cache / path.name, key, MODAL, ModalResult(model, meta))
     monkeypatch.undo()
     args = ["build-modal", str(CASE), *[a for s in SMALL for a in ("--set", s)], "--cache-dir", str(cache), "--json"]
     r = CliRunner().invoke(cli, args)

@@ -4,7 +4,7 @@ import json
 import pytest
 from click.testing import CliRunner
 
-from panelflutter_cli.stages import control as control_stage
+from panelflutter_cli.stages import lambda_max as control_stage
 from panelflutter_cli.cli.main import cli
 
 from conftest import CONFIGS

@@ -45,7 +45,7 @@ def case_path(tmp_path_factory):
 def reference(case_path, tmp_path_factory):
     """The sweep computed in this process (jobs = 1) into its own cache."""
     cdir = tmp_path_factory.mktemp("cache_ref")
-    return sweep.run_sweep(load_case(case_path), cdir, jobs=1, bar=False), cdir
+    return sweep.run_sweep(load_case(case_path), cdir, jobs=1), cdir
 
 
 def _same(a, b):
@@ -81,7 +81,7 @@ def test_reference_is_physical(reference):
 
 
 def test_jobs_2_identical_to_jobs_1(reference, case_path, tmp_path):
-    res2 = sweep.run_sweep(load_case(case_path), tmp_path, jobs=2, bar=False)
+    res2 = sweep.run_sweep(load_case(case_path), tmp_path, jobs=2)
     assert res2.n_computed == N_TASKS
     _same(reference[0], res2)
 
@@ -90,7 +90,7 @@ def test_rerun_is_cached_without_recomputation(reference, case_path, monkeypatch
     res, cdir = reference
     calls = []
     monkeypatch.setattr(sweep, "compute_point", lambda *a: calls.append(a) or pytest.fail("recomputed"))
-    again = sweep.run_sweep(load_case(case_path), cdir, jobs=1, bar=False)
+    again = sweep.run_sweep(load_case(case_path), cdir, jobs=1)
     assert calls == [] and again.cached and again.n_computed == 0
     assert again.wall_s < 2.0
     _same(res, again)
@@ -108,12 +108,12 @@ def test_interrupted_sweep_resumes(reference, case_path, tmp_path, monkeypatch):
 
     monkeypatch.setattr(sweep, "compute_point", flaky)
     with pytest.raises(KeyboardInterrupt):
-        sweep.run_sweep(load_case(case_path), tmp_path, jobs=1, bar=False)
+        sweep.run_sweep(load_case(case_path), tmp_path, jobs=1)
     assert len(calls) == 3
     done = list(calls)
     calls.clear()
     monkeypatch.setattr(sweep, "compute_point", lambda t, c: calls.append(t.index) or real(t, c))
-    res = sweep.run_sweep(load_case(case_path), tmp_path, jobs=1, bar=False)
+    res = sweep.run_sweep(load_case(case_path), tmp_path, jobs=1)
     assert sorted(calls) == sorted(set(range(N_TASKS)) - set(done))   # only the unfinished points
     assert res.n_computed == N_TASKS - 3
     _same(reference[0], res)
@@ -124,7 +124,7 @@ def test_dask_local_cluster_equals_loky(reference, case_path, tmp_path):
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
         res = sweep.run_sweep(load_case(case_path), tmp_path, backend="dask",
-                              scheduler=cluster.scheduler_address, bar=False)
+                              scheduler=cluster.scheduler_address)
     assert res.n_computed == N_TASKS
     _same(reference[0], res)
 
@@ -164,16 +164,17 @@ SMALL8 = dict(TINY, mesh={"nx": 8, "ny": 8}, modes={"count": 9, "mn_max": [3, 3]
 
 
 def _points(case, cdir):
-    return [sweep.load_point(t, cdir) for t in sweep.plan(case)]
+    pts = [sweep.load_point(t, cdir) for t in sweep.plan(case)]
+    return [(p.summary(), p.datasets()) for p in pts]
 
 
 def test_jobs_1_and_2_bit_identical_on_8x8_points(tmp_path):
     """Every point of a small sweep (lambda_cr, LCO curve, each evaluated lambda's verdict and W/h after,
     lambda_max and both brackets) is bit-identical for jobs=1 and jobs=2, cached or not."""
     case = sweep.validate_case(SMALL8)
-    r1 = sweep.run_sweep(case, tmp_path / "c1", jobs=1, bar=False)
-    r2 = sweep.run_sweep(case, tmp_path / "c2", jobs=2, bar=False)
-    r2n = sweep.run_sweep(case, None, jobs=2, bar=False)      # --no-cache: the workers build the models
+    r1 = sweep.run_sweep(case, tmp_path / "c1", jobs=1)
+    r2 = sweep.run_sweep(case, tmp_path / "c2", jobs=2)
+    r2n = sweep.run_sweep(case, None, jobs=2)      # --no-cache: the workers build the models
     _same(r1, r2)
     _same(r1, r2n)
     p1, p2 = _points(case, tmp_path / "c1"), _points(case, tmp_path / "c2")

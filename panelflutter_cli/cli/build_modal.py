@@ -7,7 +7,8 @@ import numpy as np
 
 from panelflutter_cli.cli.main import cli
 from panelflutter_cli.cli.options import Run, case_options
-from panelflutter_cli.stages.modal import load_or_build_modal
+from panelflutter_cli.stages.base import load_or_run
+from panelflutter_cli.stages.modal import MODAL
 
 
 def modal_summary(model, path, cached: bool, wall_s: float) -> dict:
@@ -52,6 +53,6 @@ def modal_table(s: dict) -> str:
 def build_modal(run: Run) -> None:
     """Build the modal model of CASE (reused from the cache when its inputs are unchanged)."""
     t0 = time.perf_counter()
-    model, path, cached = load_or_build_modal(run.case, run.cache_dir, run.no_cache)
-    s = modal_summary(model, path, cached, time.perf_counter() - t0)
+    res, path, cached = load_or_run(MODAL, run.case, run.cache_dir, run.no_cache)
+    s = modal_summary(res.model, path, cached, time.perf_counter() - t0)
     run.emit(s, modal_table(s))

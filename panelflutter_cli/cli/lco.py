@@ -7,15 +7,15 @@ import numpy as np
 
 from panelflutter_cli.cli.main import cli
 from panelflutter_cli.cli.options import Run, case_options
-from panelflutter_cli.stages.lco import load_or_run_lco
-from panelflutter_cli.stages.modal import load_or_build_modal
+from panelflutter_cli.stages.base import load_or_run
+from panelflutter_cli.stages.lco import LCO, LcoCurve
 
 
-def _curve(r: dict, valid: float | None = None) -> dict:
-    c = {k: [None if not np.isfinite(v) else float(v) for v in np.asarray(r[k], float)]
-         for k in ("lambda", "wmax_over_h", "frequency_hz")}
-    if "converged" in r:
-        c["converged"] = [bool(x) for x in r["converged"]]
+def _curve(r: LcoCurve, valid: float | None = None) -> dict:
+    c = {k: [None if not np.isfinite(v) else float(v) for v in np.asarray(getattr(r, f), float)]
+         for k, f in (("lambda", "lam"), ("wmax_over_h", "wmax_over_h"), ("frequency_hz", "frequency_hz"))}
+    if r.converged is not None:
+        c["converged"] = [bool(x) for x in r.converged]
     if valid is not None:
         c["beyond_valid_range"] = [v is not None and v > valid for v in c["wmax_over_h"]]
     return c
@@ -27,20 +27,20 @@ def lco(run: Run) -> None:
     """Flutter boundary and LCO amplitude W_max/h against lambda (keys lco.method, lco.lambda, lco.amplitudes)."""
     t0 = time.perf_counter()
     case = run.case
-    model, _, _ = load_or_build_modal(case, run.cache_dir, run.no_cache)
-    res, path, cached = load_or_run_lco(model, case, run.cache_dir, run.no_cache, run.progress)
-    main = "lum-ntf" if "lum-ntf" in res else "time"
+    res, path, cached = load_or_run(LCO, case, run.cache_dir, run.no_cache, run.progress)
+    main = "lum-ntf" if "lum-ntf" in res.curves else "time"
+    valid = res.valid_wmax_over_h
     payload = {"artifact": None if path is None else str(path), "cached": cached,
-               "lambda_cr": res["lambda_cr"], "flutter_frequency_hz": res["flutter_frequency_hz"],
-               "flutter_modes": res["flutter_modes"], "method": res["method"], "valid_wmax_over_h": res.get("valid_wmax_over_h"),
-               "curve": _curve(res[main], res.get("valid_wmax_over_h")),
+               "lambda_cr": res.lambda_cr, "flutter_frequency_hz": res.flutter_frequency_hz,
+               "flutter_modes": res.flutter_modes, "method": res.method, "valid_wmax_over_h": valid,
+               "curve": _curve(res.curves[main], valid),
                "wall_s": time.perf_counter() - t0}
-    if "lambda_cr_note" in res:
-        payload["lambda_cr_note"] = res["lambda_cr_note"]
-    if "time" in res and main != "time":
-        payload["curve_time"] = _curve(res["time"], res.get("valid_wmax_over_h"))
+    if res.lambda_cr_note is not None:
+        payload["lambda_cr_note"] = res.lambda_cr_note
+    if "time" in res.curves and main != "time":
+        payload["curve_time"] = _curve(res.curves["time"], valid)
     lines = [f"yaw = {case.aero.yaw_deg:g} deg, ca = {case.aero.ca:g}",
-             f"lambda_cr = {res['lambda_cr']:.2f}  (flutter {res['flutter_frequency_hz']:.2f} Hz, modes {res['flutter_modes']})",
+             f"lambda_cr = {res.lambda_cr:.2f}  (flutter {res.flutter_frequency_hz:.2f} Hz, modes {res.flutter_modes})",
              f"{'lambda':>10} {'W/h ' + main:>14} {'f [Hz]':>9}" + (f" {'W/h time':>10} {'f time':>9}" if "curve_time" in payload else "")]
     c = payload["curve"]
     f = lambda v, spec: f"{v:{spec}}" if v is not None else f"{'nan':>{spec.split('.')[0]}}"

@@ -1,70 +1,18 @@
 """``flutter place CASE``: NFCG / NKFEG maps, best cells and rectangles per yaw, grouped configuration."""
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import click
-import numpy as np
 
 from panelflutter_cli.cli.main import cli
 from panelflutter_cli.cli.options import Run, case_options, nonempty_path
 from panelflutter_cli.errors import CaseError
-
-PLACEMENT_SECTIONS = ["placement", "aero", "control", "sensors"]
-
-
-def placement_key(case) -> str:
-    """Artifact key: modal key + the placement, aero, control and sensors sections."""
-    from panelflutter_cli.store.cache import artifact_key
-    from panelflutter_cli.case.digest import section_digest
-    from panelflutter_cli.stages.modal import modal_key
-
-    return artifact_key("placement", {"modal": modal_key(case),
-                                      "sections": section_digest(case, PLACEMENT_SECTIONS)})
+from panelflutter_cli.stages.placement import PlacementResult, run_placement
 
 
-def _compute(model, case) -> dict:
-    from panelflutter_cli.placement import layout as pl
-
-    res = pl.place(model, case)
-    confs = pl.configurations(res, pl.is_self_sensing(case), case.placement.group_cover)
-    return {"yaw_deg": [r.yaw_deg for r in res],
-            "nfcg": np.array([r.nfcg for r in res]), "nkfeg": np.array([r.nkfeg for r in res]),
-            "actuator_cells": [list(r.actuator_cells) for r in res],
-            "sensor_cells": [list(r.sensor_cells) for r in res],
-            "actuator_rect": [list(r.actuator_rect) for r in res],
-            "sensor_rect": [list(r.sensor_rect) for r in res],
-            "residuals": [[r.lqr_residual, r.kalman_residual] for r in res],
-            "configurations": confs}
-
-
-def _save(path, key, out) -> None:
-    from panelflutter_cli.store.artifacts import write_h5_atomic
-
-    ds = {"yaw_deg": np.asarray(out["yaw_deg"], float), "nfcg": out["nfcg"], "nkfeg": out["nkfeg"],
-          "actuator_cells": np.asarray(out["actuator_cells"], int), "sensor_cells": np.asarray(out["sensor_cells"], int),
-          "actuator_rect": np.asarray(out["actuator_rect"], int), "sensor_rect": np.asarray(out["sensor_rect"], int)}
-    summ = {k: out[k] for k in ("residuals", "configurations")}
-    write_h5_atomic(path, ds, {"summary": json.dumps(summ)}, key=key, kind="placement")
-
-
-def _load(path, key):
-    from panelflutter_cli.store.artifacts import read_h5_verified
-
-    got = read_h5_verified(path, key, "placement")
-    if got is None:
-        return None
-    ds, attrs = got
-    out = {"yaw_deg": ds["yaw_deg"].tolist(), "nfcg": ds["nfcg"], "nkfeg": ds["nkfeg"]}
-    for k in ("actuator_cells", "sensor_cells", "actuator_rect", "sensor_rect"):
-        out[k] = ds[k].tolist()
-    out.update(json.loads(attrs["summary"]))
-    return out
-
-
-def _pngs(case, out, out_dir: Path) -> list[Path]:
+def _pngs(case, out: PlacementResult, out_dir: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -74,11 +22,11 @@ def _pngs(case, out, out_dir: Path) -> list[Path]:
 
     nx, ny, a, b = case.mesh.nx, case.mesh.ny, case.panel.a, case.panel.b
     paths = []
-    for k, yaw in enumerate(out["yaw_deg"]):
+    for k, yaw in enumerate(out.yaw_deg):
         fig, axs = plt.subplots(1, 2, figsize=(8, 3.6))
-        draw_map(axs[0], out["nfcg"][k], nx, ny, a, b, out["actuator_rect"][k],
+        draw_map(axs[0], out.nfcg[k], nx, ny, a, b, out.actuator_rect[k],
                  f"NFCG/max, yaw {yaw:g} deg: actuators")
-        im = draw_map(axs[1], out["nkfeg"][k], nx, ny, a, b, out["sensor_rect"][k],
+        im = draw_map(axs[1], out.nkfeg[k], nx, ny, a, b, out.sensor_rect[k],
                       f"NKFEG/max, yaw {yaw:g} deg: sensors")
         fig.colorbar(im, ax=list(axs), shrink=0.8)
         p = out_dir / f"{case.name}-placement-yaw{yaw:g}.png"
@@ -88,13 +36,13 @@ def _pngs(case, out, out_dir: Path) -> list[Path]:
     return paths
 
 
-def _fragment_file(case, out, path: Path) -> None:
+def _fragment_file(case, out: PlacementResult, path: Path) -> None:
     from panelflutter_cli.placement.layout import config_fragment, fragment_overrides, sweep_fragment
 
-    confs = out["configurations"]
+    confs = out.configurations
     g = confs["grouped"]
     head = [f"# flutter place {case.name}: placement at lambda = {case.placement.lam:g}, "
-            f"yaw {', '.join(f'{y:g}' for y in out['yaw_deg'])} deg, {case.placement.n_elements} cells per rectangle.",
+            f"yaw {', '.join(f'{y:g}' for y in out.yaw_deg)} deg, {case.placement.n_elements} cells per rectangle.",
             "# Merge these keys into the case (piezo.v_max and other keys stay), or pass the grouped",
             "# configuration as --set items:"]
     head += [f"#   --set '{o}'" for o in fragment_overrides(g)]
@@ -113,26 +61,12 @@ def place(run: Run, out_dir: Path) -> None:
     index first, mirror-image rectangles to the lowest corner (j0, then i0, then narrowest), so the
     rectangles and the grouped configuration are the same on every machine.
     """
-    from panelflutter_cli.stages import control as cs
-    from panelflutter_cli.stages.modal import load_or_build_modal
-    from panelflutter_cli.placement.layout import placement_case
-
     t0 = time.perf_counter()
-    case = run.case
-    if not case.patches():
+    if not run.case.patches():
         raise CaseError(f"{run.case_path}: placement needs piezoelectric patches; set piezo.patches: all-cells")
-    if case.piezo.patches != "all-cells":
+    if run.case.piezo.patches != "all-cells":
         run.progress("note: placement uses one patch per cell (piezo.patches: all-cells), not the case's patches")
-    case = placement_case(case)
-    model, _, _ = load_or_build_modal(case, run.cache_dir, run.no_cache)
-    key = placement_key(case)
-    path = cs.cached_path(run.cache_dir, run.no_cache, "placement", key)
-    out = _load(path, key) if path else None
-    cached = out is not None
-    if out is None:
-        out = _compute(model, case)
-        if path:
-            _save(path, key, out)
+    case, out, path, cached = run_placement(run.case, run.cache_dir, run.no_cache, run.progress)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -140,12 +74,12 @@ def place(run: Run, out_dir: Path) -> None:
     pngs = _pngs(case, out, out_dir)
     frag = out_dir / f"{case.name}-placement.yaml"
     _fragment_file(case, out, frag)
-    confs = out["configurations"]
+    confs = out.configurations
     payload = {"artifact": None if path is None else str(path), "cached": cached,
                "lambda": case.placement.lam, "n_elements": case.placement.n_elements,
-               "yaw_deg": out["yaw_deg"], "nfcg": out["nfcg"], "nkfeg": out["nkfeg"],
-               "actuator_cells": out["actuator_cells"], "sensor_cells": out["sensor_cells"],
-               "actuator_rect": out["actuator_rect"], "sensor_rect": out["sensor_rect"],
+               "yaw_deg": out.yaw_deg, "nfcg": out.nfcg, "nkfeg": out.nkfeg,
+               "actuator_cells": out.actuator_cells, "sensor_cells": out.sensor_cells,
+               "actuator_rect": out.actuator_rect, "sensor_rect": out.sensor_rect,
                "grouped": confs["grouped"], "configurations": confs,
                "png": [str(p) for p in pngs], "fragment": str(frag), "wall_s": time.perf_counter() - t0}
     nx = case.mesh.nx
@@ -158,8 +92,8 @@ def place(run: Run, out_dir: Path) -> None:
         j = [c // nx for c in cells]
         return f"i {min(i)}-{max(i)}, j {min(j)}-{max(j)}"
 
-    for k, yaw in enumerate(out["yaw_deg"]):
-        lines.append(f"{yaw:5g}  {span(out['actuator_rect'][k]):<34} {span(out['sensor_rect'][k]):<34}")
+    for k, yaw in enumerate(out.yaw_deg):
+        lines.append(f"{yaw:5g}  {span(out.actuator_rect[k]):<34} {span(out.sensor_rect[k]):<34}")
     g = confs["grouped"]
     lines.append("grouped: " + ", ".join(f"{p['name']} ({len(p['cells'])} cells, {span(p['cells'])})"
                                          for p in g["patches"]))

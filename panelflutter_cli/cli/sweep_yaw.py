@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 import re
+import sys
 
 import click
 
@@ -39,6 +40,37 @@ def available_cpus() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+class _Bar:
+    """tqdm bar on stderr over the computed points; progress lines go through it while it is shown,
+    so the two do not mix (plain lines when disabled)."""
+
+    def __init__(self, plain, enabled: bool):
+        self.plain, self.enabled, self.pbar = plain, enabled, None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self.pbar is not None:
+            self.pbar.close()
+
+    def update(self, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        if self.pbar is None:
+            from tqdm import tqdm
+
+            self.pbar = tqdm(total=total, file=sys.stderr, desc="sweep-yaw", unit="point")
+        self.pbar.n = done
+        self.pbar.refresh()
+
+    def line(self, message: str) -> None:
+        if self.pbar is not None:
+            self.pbar.write(message, file=sys.stderr)
+        else:
+            self.plain(message)
+
+
 @cli.command("sweep-yaw")
 @click.option("--jobs", type=click.IntRange(min=1), default=2, show_default=True,
               help="Worker processes of the loky backend.")
@@ -66,8 +98,9 @@ def sweep_yaw(run: Run, jobs: int, backend: str | None, scheduler: str | None, f
         if jobs > cap:
             run.progress(f"sweep: --jobs {jobs} capped at {cap} (sweep points and CPUs; --force-jobs to override)")
             jobs = cap
-    res = run_sweep(run.case, run.cache_dir, run.no_cache, jobs=jobs, backend=backend, scheduler=scheduler,
-                    progress=run.progress, bar=not no_progress)
+    with _Bar(run.progress, enabled=not no_progress) as bar:
+        res = run_sweep(run.case, run.cache_dir, run.no_cache, jobs=jobs, backend=backend, scheduler=scheduler,
+                        progress=bar.line, on_point=bar.update)
     state = "read from the cache" if res.cached else f"{res.n_computed} of {len(res.points)} points computed"
     text = table(res) + f"\nartifact {res.artifact} ({state}, {res.wall_s:.1f} s)"
     run.emit(res.to_json(), text)

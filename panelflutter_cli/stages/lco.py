@@ -1,27 +1,20 @@
-"""LCO stage: flutter boundary plus LCO curves of a case (frequency and/or time domain), cached."""
+"""LCO stage: flutter boundary plus LCO curves of a case (frequency and/or time domain), kind ``lco``."""
 from __future__ import annotations
 
+import dataclasses
 import json
-from pathlib import Path
 
 import numpy as np
 
-from panelflutter_cli.store.artifacts import read_h5_verified, write_h5_atomic
-from panelflutter_cli.store.cache import artifact_key, artifact_path
-from panelflutter_cli.case.digest import section_digest
 from panelflutter_cli.errors import CaseError, NumericalError
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.dynamics.lco_freq import lco_at_lambdas, lco_curve
 from panelflutter_cli.dynamics.lco_time import lco_time
-from panelflutter_cli.stages.modal import modal_key
 from panelflutter_cli.dynamics.validity import SLOPE_LIMIT, SLOPE_VALID, amplitude_limit, valid_amplitude
+from panelflutter_cli.stages.base import Stage, StageRun
+from panelflutter_cli.stages.modal import MODAL, ModalResult
 
-KIND = "lco"
-
-
-def lco_key(case) -> str:
-    """Key of the LCO artifact: the modal key plus the aero and lco sections."""
-    return artifact_key(KIND, {"modal": modal_key(case), "sections": section_digest(case, ["aero", "lco"])})
+METHODS = ("lum-ntf", "time")
 
 
 def _check_amplitudes(model, case) -> None:
@@ -35,15 +28,19 @@ def _check_amplitudes(model, case) -> None:
                         f"results beyond W_max/h = {valid_amplitude(model.h, model.a, model.b):.3g} are flagged)")
 
 
+def harmonic_balance(model, case, progress=None):
+    """The harmonic-balance LCO points of the case: at ``lco.lambda`` if given, else along the
+    amplitude grid. Returns ``(points, flutter)`` of :mod:`panelflutter_cli.dynamics.lco_freq`."""
+    lc, yaw, ca = case.lco, case.aero.yaw_deg, case.aero.ca
+    if lc.lam is not None:
+        return lco_at_lambdas(model, yaw, ca, lc.lam, lc.harmonics, progress)
+    return lco_curve(model, yaw, ca, lc.amplitude_grid, lc.harmonics, progress)
+
+
 def _freq(model, case, progress):
-    lc = case.lco
-    yaw, ca = case.aero.yaw_deg, case.aero.ca
     _check_amplitudes(model, case)
     cb = (lambda k, n, p: progress(f"lum-ntf {k}/{n}: lambda={p.lam:.1f} W/h={p.wmax_over_h:.3f}")) if progress else None
-    if lc.lam is not None:
-        pts, fl = lco_at_lambdas(model, yaw, ca, lc.lam, lc.harmonics, cb)
-    else:
-        pts, fl = lco_curve(model, yaw, ca, lc.amplitude_grid, lc.harmonics, cb)
+    pts, fl = harmonic_balance(model, case, cb)
     valid = valid_amplitude(model.h, model.a, model.b)
     beyond = [p.wmax_over_h for p in pts if p.converged and p.wmax_over_h > valid]
     if beyond and progress:
@@ -66,32 +63,136 @@ def _freq(model, case, progress):
     return pts, fl
 
 
-def run_lco(model, case, progress=None) -> dict:
-    """Compute the LCO results of ``case`` on ``model``.
+@dataclasses.dataclass(frozen=True)
+class LcoCurve:
+    """LCO amplitude against lambda by one method.
 
-    Returns
-    -------
-    dict with ``lambda_cr``, ``flutter_frequency_hz``, ``flutter_modes``, ``method`` and, per method
-    (``lum-ntf`` and/or ``time``), ``lambda``, ``wmax_over_h``, ``frequency_hz``, ``Q`` (k, n) complex,
-    plus for time: ``status``, ``peak_t``/``peak_amp`` convergence records and ``t_final``.
+    Attributes
+    ----------
+    lam, wmax_over_h, frequency_hz : ndarray, shape (k,)
+        lambda, W_max/h and the LCO frequency [Hz] (NaN where not converged).
+    Q : ndarray, complex, shape (k, n)
+        First-harmonic modal amplitudes [m].
+    converged, residual : ndarray, shape (k,), or None
+        Harmonic balance only.
+    status : tuple of str, or None
+        Time integration only: per lambda.
+    t_final : ndarray, shape (k,), or None
+        Time integration only: simulated time [s].
+    peak_t, peak_amp : tuple of ndarray, or None
+        Time integration only: the peak-amplitude convergence record per lambda.
     """
+
+    lam: np.ndarray
+    wmax_over_h: np.ndarray
+    frequency_hz: np.ndarray
+    Q: np.ndarray
+    converged: np.ndarray | None = None
+    residual: np.ndarray | None = None
+    status: tuple | None = None
+    t_final: np.ndarray | None = None
+    peak_t: tuple | None = None
+    peak_amp: tuple | None = None
+
+    def to_h5(self, p: str) -> dict:
+        """Flat datasets ``<p>_<name>``; the ragged records with offsets."""
+        ds = {f"{p}_lambda": np.asarray(self.lam, float), f"{p}_wmax_over_h": np.asarray(self.wmax_over_h, float),
+              f"{p}_frequency_hz": np.asarray(self.frequency_hz, float)}
+        for name in ("t_final", "residual", "converged"):
+            if getattr(self, name) is not None:
+                ds[f"{p}_{name}"] = np.asarray(getattr(self, name), float)
+        ds[f"{p}_Q_real"], ds[f"{p}_Q_imag"] = np.real(self.Q), np.imag(self.Q)
+        if self.peak_t is not None:
+            lens = np.array([len(x) for x in self.peak_t], np.int64)
+            ds[f"{p}_record_offsets"] = np.concatenate([[0], np.cumsum(lens)])
+            ds[f"{p}_record_t"] = np.concatenate(self.peak_t) if lens.sum() else np.zeros(0)
+            ds[f"{p}_record_wmax_over_h"] = np.concatenate(self.peak_amp) if lens.sum() else np.zeros(0)
+        return ds
+
+    @classmethod
+    def from_h5(cls, ds: dict, p: str, status=None) -> "LcoCurve":
+        kw = {}
+        if f"{p}_converged" in ds:
+            kw["converged"] = ds[f"{p}_converged"].astype(bool)
+        for name in ("residual", "t_final"):
+            if f"{p}_{name}" in ds:
+                kw[name] = ds[f"{p}_{name}"]
+        if f"{p}_record_offsets" in ds:
+            off = ds[f"{p}_record_offsets"]
+            kw["peak_t"] = tuple(ds[f"{p}_record_t"][off[i]:off[i + 1]] for i in range(len(off) - 1))
+            kw["peak_amp"] = tuple(ds[f"{p}_record_wmax_over_h"][off[i]:off[i + 1]] for i in range(len(off) - 1))
+            kw["status"] = tuple(status or ())
+        return cls(ds[f"{p}_lambda"], ds[f"{p}_wmax_over_h"], ds[f"{p}_frequency_hz"],
+                   ds[f"{p}_Q_real"] + 1j * ds[f"{p}_Q_imag"], **kw)
+
+
+@dataclasses.dataclass(frozen=True)
+class LcoResult:
+    """Flutter boundary and LCO curves of a case.
+
+    Attributes
+    ----------
+    lambda_cr, flutter_frequency_hz : float
+        Linear flutter boundary and its frequency [Hz] (lambda_cr infinite when there is none).
+    flutter_modes : list of [m, n]
+    method : {"lum-ntf", "time", "both"}
+    valid_wmax_over_h : float
+        Largest W_max/h of the moderate-rotation range.
+    curves : dict of str -> LcoCurve
+        Per method (``lum-ntf`` and/or ``time``).
+    yaw_deg, ca : float
+        Flight condition (stored as the artifact's ``meta``).
+    lambda_cr_note : str or None
+        Why there is no flutter boundary.
+    """
+
+    lambda_cr: float
+    flutter_frequency_hz: float
+    flutter_modes: list
+    method: str
+    valid_wmax_over_h: float
+    curves: dict
+    yaw_deg: float
+    ca: float
+    lambda_cr_note: str | None = None
+
+    def to_h5(self):
+        ds = {}
+        for m, c in self.curves.items():
+            ds.update(c.to_h5(m.replace("-", "_")))
+        summary = {"lambda_cr": self.lambda_cr, "flutter_frequency_hz": self.flutter_frequency_hz,
+                   "flutter_modes": self.flutter_modes, "method": self.method,
+                   "valid_wmax_over_h": self.valid_wmax_over_h}
+        if self.lambda_cr_note is not None:
+            summary["lambda_cr_note"] = self.lambda_cr_note
+        if "time" in self.curves:
+            summary["time_status"] = list(self.curves["time"].status)
+        meta = {"yaw_deg": self.yaw_deg, "ca": self.ca}
+        return ds, {"summary": json.dumps(summary), "meta": json.dumps(meta, default=str)}, None
+
+    @classmethod
+    def from_h5(cls, ds, attrs) -> "LcoResult":
+        s, meta = json.loads(attrs["summary"]), json.loads(attrs["meta"])
+        curves = {m: LcoCurve.from_h5(ds, m.replace("-", "_"), s.get("time_status"))
+                  for m in METHODS if f"{m.replace('-', '_')}_lambda" in ds}
+        return cls(s["lambda_cr"], s["flutter_frequency_hz"], s["flutter_modes"], s["method"],
+                   s["valid_wmax_over_h"], curves, meta["yaw_deg"], meta["ca"], s.get("lambda_cr_note"))
+
+
+def run_lco(model, case, progress=None) -> LcoResult:
+    """Compute the LCO results of ``case`` on ``model`` (methods of ``lco.method``)."""
     yaw, ca = case.aero.yaw_deg, case.aero.ca
     method = case.lco.method
     fl = flutter_boundary(model, yaw, ca)
-    out = {"lambda_cr": fl.lambda_cr, "flutter_frequency_hz": fl.frequency_hz,
-           "flutter_modes": [list(x) for x in fl.mn], "method": method,
-           "valid_wmax_over_h": valid_amplitude(model.h, model.a, model.b)}
-    if not np.isfinite(fl.lambda_cr):
-        out["lambda_cr_note"] = fl.note
+    curves = {}
     lams = None
     if method in ("lum-ntf", "both"):
         pts, _ = _freq(model, case, progress)
-        out["lum-ntf"] = {"lambda": np.array([p.lam for p in pts]),
-                          "wmax_over_h": np.array([p.wmax_over_h for p in pts]),
-                          "frequency_hz": np.array([p.frequency_hz for p in pts]),
-                          "Q": np.array([p.Q for p in pts]), "residual": np.array([p.residual for p in pts]),
-                          "converged": np.array([p.converged for p in pts])}
-        lams = out["lum-ntf"]["lambda"][out["lum-ntf"]["converged"]]
+        c = LcoCurve(np.array([p.lam for p in pts]), np.array([p.wmax_over_h for p in pts]),
+                     np.array([p.frequency_hz for p in pts]), np.array([p.Q for p in pts]),
+                     converged=np.array([p.converged for p in pts]), residual=np.array([p.residual for p in pts]))
+        curves["lum-ntf"] = c
+        lams = c.lam[c.converged]
     if method in ("time", "both"):
         if lams is None:
             if case.lco.lam is not None:
@@ -106,73 +207,20 @@ def run_lco(model, case, progress=None) -> dict:
             rows.append(r)
             if progress:
                 progress(f"time {k + 1}/{len(lams)}: lambda={L:.1f} W/h={r.amplitude:.4f} ({r.status}, t={r.t_final:.2f} s)")
-        out["time"] = {"lambda": np.asarray(lams, float), "wmax_over_h": np.array([r.amplitude for r in rows]),
-                       "frequency_hz": np.array([r.frequency / (2 * np.pi) if r.amplitude > 0 else np.nan for r in rows]),
-                       "Q": np.array([r.Q for r in rows]), "status": [r.status for r in rows],
-                       "t_final": np.array([r.t_final for r in rows]),
-                       "peak_t": [r.peak_t for r in rows], "peak_amp": [r.peak_amp for r in rows]}
-    return out
+        curves["time"] = LcoCurve(
+            np.asarray(lams, float), np.array([r.amplitude for r in rows]),
+            np.array([r.frequency / (2 * np.pi) if r.amplitude > 0 else np.nan for r in rows]),
+            np.array([r.Q for r in rows]), status=tuple(r.status for r in rows),
+            t_final=np.array([r.t_final for r in rows]), peak_t=tuple(r.peak_t for r in rows),
+            peak_amp=tuple(r.peak_amp for r in rows))
+    return LcoResult(fl.lambda_cr, fl.frequency_hz, [list(x) for x in fl.mn], method,
+                     valid_amplitude(model.h, model.a, model.b), curves, yaw, ca,
+                     None if np.isfinite(fl.lambda_cr) else fl.note)
 
 
-def save_lco(path: Path, key: str, res: dict, meta: dict) -> None:
-    """Write the LCO artifact (flat datasets ``<method>_<name>``, ragged records with offsets)."""
-    ds = {}
-    for m in ("lum-ntf", "time"):
-        if m not in res:
-            continue
-        p = m.replace("-", "_")
-        r = res[m]
-        for name in ("lambda", "wmax_over_h", "frequency_hz", "t_final", "residual", "converged"):
-            if name in r:
-                ds[f"{p}_{name}"] = np.asarray(r[name], float)
-        ds[f"{p}_Q_real"], ds[f"{p}_Q_imag"] = np.real(r["Q"]), np.imag(r["Q"])
-        if "peak_t" in r:
-            lens = np.array([len(x) for x in r["peak_t"]], np.int64)
-            ds[f"{p}_record_offsets"] = np.concatenate([[0], np.cumsum(lens)])
-            ds[f"{p}_record_t"] = np.concatenate(r["peak_t"]) if lens.sum() else np.zeros(0)
-            ds[f"{p}_record_wmax_over_h"] = np.concatenate(r["peak_amp"]) if lens.sum() else np.zeros(0)
-    summary = {k: res[k] for k in ("lambda_cr", "flutter_frequency_hz", "flutter_modes", "method",
-                                   "valid_wmax_over_h", "lambda_cr_note") if k in res}
-    if "time" in res:
-        summary["time_status"] = res["time"]["status"]
-    write_h5_atomic(path, ds, {"summary": json.dumps(summary), "meta": json.dumps(meta, default=str)},
-                    key=key, kind=KIND)
+def _compute(run: StageRun, modal: ModalResult) -> LcoResult:
+    return run_lco(modal.model, run.case, run.progress)
 
 
-def load_lco(path: Path, key: str) -> dict | None:
-    """Read a verified LCO artifact back into the dict form of :func:`run_lco` (None if absent/invalid)."""
-    got = read_h5_verified(path, key, KIND)
-    if got is None:
-        return None
-    ds, attrs = got
-    res = json.loads(attrs["summary"])
-    for m in ("lum-ntf", "time"):
-        p = m.replace("-", "_")
-        if f"{p}_lambda" not in ds:
-            continue
-        r = {n: ds[f"{p}_{n}"] for n in ("lambda", "wmax_over_h", "frequency_hz")}
-        if f"{p}_converged" in ds:
-            r["converged"] = ds[f"{p}_converged"].astype(bool)
-        r["Q"] = ds[f"{p}_Q_real"] + 1j * ds[f"{p}_Q_imag"]
-        if m == "time":
-            r["status"] = res.get("time_status", [])
-            off = ds[f"{p}_record_offsets"]
-            r["peak_t"] = [ds[f"{p}_record_t"][off[i]:off[i + 1]] for i in range(len(off) - 1)]
-            r["peak_amp"] = [ds[f"{p}_record_wmax_over_h"][off[i]:off[i + 1]] for i in range(len(off) - 1)]
-        res[m] = r
-    return res
-
-
-def load_or_run_lco(model, case, cache_dir, no_cache=False, progress=None):
-    """Cached :func:`run_lco`: returns ``(result, path, cached)``."""
-    use = cache_dir is not None and not no_cache
-    key = lco_key(case)
-    path = artifact_path(cache_dir, KIND, key) if use else None
-    if use:
-        res = load_lco(path, key)
-        if res is not None:
-            return res, path, True
-    res = run_lco(model, case, progress)
-    if use:
-        save_lco(path, key, res, {"yaw_deg": case.aero.yaw_deg, "ca": case.aero.ca})
-    return res, path, False
+#: The modal key plus the aero and lco sections.
+LCO = Stage("lco", ("aero", "lco"), _compute, LcoResult, MODAL)

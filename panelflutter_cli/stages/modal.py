@@ -1,79 +1,165 @@
-"""Stage glue shared by the subcommands: cached construction of the modal model."""
+"""Modal stage: the cached nonlinear modal model of a case (artifact kind ``modal``)."""
 from __future__ import annotations
 
-import importlib
+import dataclasses
+import json
 import logging
 import time
-from pathlib import Path
 
-from panelflutter_cli.store.artifacts import load_modal, save_modal
+import numpy as np
+
 from panelflutter_cli.budget import check_build_budget
-from panelflutter_cli.store.cache import artifact_key, artifact_path
-from panelflutter_cli.case.digest import case_to_dict, section_digest
+from panelflutter_cli.case.digest import case_to_dict
 from panelflutter_cli.case.schema import Case
+from panelflutter_cli.fe.mesh import rect_mesh
+from panelflutter_cli.fe.modes import check_request
 from panelflutter_cli.rom.model import ModalModel
+from panelflutter_cli.stages.base import Stage, StageRun, load_or_run
 
 log = logging.getLogger(__name__)
 
 #: Builds estimated above this many bytes (about a 30 x 30 mesh) announce themselves on stderr.
 LOUD_BUILD_BYTES = 0.3e9
+#: Names other tools read from the modal artifact (checked by tests/test_contracts.py) that differ
+#: from the ModalModel field names:
+#: HDF5 soft links ``alias -> field``. ``frequencies_hz`` and ``triangles`` are real datasets.
+MODAL_ALIASES = {"mode_mn": "mn", "shapes": "w_modes", "A_x": "Ax", "A_y": "Ay",
+                 "B_piezo": "Bv", "C_sensor": "Cq"}
+#: Scalar ModalModel fields also stored as plain attributes (besides ``field:<name>``).
+MODAL_PLAIN_ATTRS = ("a", "b", "h", "D110", "rho_h")
 
-#: Case sections the modal model depends on (aero and the analyses do not change it).
-MODAL_SECTIONS = ("panel", "materials", "mesh", "modes", "damping", "piezo")
+
+def modal_triangles(model: ModalModel) -> np.ndarray | None:
+    """Triangle connectivity of the mesh of ``model``, shape (n_elem, 3), or None if unknown.
+
+    The connectivity is not a :class:`ModalModel` field. Every model is built on
+    ``panelflutter_cli.fe.mesh.rect_mesh(a, b, nx, ny)``; that mesh is regenerated from the node grid
+    and used only if its nodes equal ``model.nodes`` (to 1e-12 of the panel size).
+    """
+    nodes = np.asarray(model.nodes, float)
+    nx, ny = np.unique(nodes[:, 0]).size - 1, np.unique(nodes[:, 1]).size - 1
+    if nx < 1 or ny < 1:
+        return None
+    mesh = rect_mesh(model.a, model.b, nx, ny)
+    if mesh.nodes.shape != nodes.shape or not np.allclose(mesh.nodes, nodes, rtol=0.0,
+                                                          atol=1e-12 * max(model.a, model.b)):
+        log.warning("modal artifact: nodes are not a %d x %d rect_mesh grid; no `triangles` stored", nx, ny)
+        return None
+    return mesh.tris
 
 
-def modal_key(case: Case) -> str:
-    """Content key of the modal artifact of ``case``."""
-    return artifact_key("modal", {"sections": section_digest(case, list(MODAL_SECTIONS))})
+@dataclasses.dataclass(frozen=True)
+class ModalResult:
+    """The modal model and the metadata stored with it.
+
+    Attributes
+    ----------
+    model : ModalModel
+    meta : dict
+        ``case`` (the validated case as a mapping) and ``build_info`` (the builder's report without
+        timings: the same case gives the same file bytes).
+    """
+
+    model: ModalModel
+    meta: dict
+
+    def to_h5(self):
+        """Every dataclass field of the model (arrays as datasets, scalars and tuples as attrs).
+
+        Also the names other tools read (checked by tests/test_contracts.py): datasets
+        ``frequencies_hz`` (``omega / 2 pi``, Hz) and ``triangles`` (see :func:`modal_triangles`),
+        the soft links of :data:`MODAL_ALIASES`, plain attributes ``a, b, h, D110, rho_h`` (beside
+        ``field:<name>``), ``omega_0`` [rad/s] and ``case`` (``meta["case"]`` as JSON, when given).
+        """
+        model, meta = self.model, self.meta
+        datasets, attrs, layout = {}, {}, {}
+        for f in dataclasses.fields(model):
+            v = getattr(model, f.name)
+            if isinstance(v, np.ndarray):
+                datasets[f.name] = v
+                layout[f.name] = "array"
+            elif isinstance(v, (tuple, list)):
+                attrs[f"field:{f.name}"] = json.dumps(list(v))
+                layout[f.name] = "json"
+            elif isinstance(v, (int, float, np.number)):
+                attrs[f"field:{f.name}"] = float(v)
+                layout[f.name] = "scalar"
+            else:
+                raise TypeError(f"modal artifact: cannot store field {f.name} of type {type(v).__name__}")
+        attrs["layout"] = json.dumps(layout)
+        attrs["meta"] = json.dumps(meta or {}, default=str)
+        datasets["frequencies_hz"] = np.asarray(model.omega, float) / (2.0 * np.pi)
+        tris = modal_triangles(model)
+        if tris is not None:
+            datasets["triangles"] = tris
+        for name in MODAL_PLAIN_ATTRS:
+            attrs[name] = float(getattr(model, name))
+        attrs["omega_0"] = float(model.omega0)
+        if meta and "case" in meta:
+            attrs["case"] = json.dumps(meta["case"], default=str)
+        return datasets, attrs, MODAL_ALIASES
+
+    @classmethod
+    def from_h5(cls, datasets: dict, attrs: dict) -> "ModalResult | None":
+        """The stored model (None if the file does not hold a ModalModel of this version)."""
+        try:
+            layout = json.loads(attrs["layout"])
+            kwargs = {}
+            for f in dataclasses.fields(ModalModel):
+                how = layout.get(f.name)
+                if how is None:
+                    if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                        raise KeyError(f"field {f.name!r} not stored")
+                    continue
+                if how == "array":
+                    kwargs[f.name] = datasets[f.name]
+                elif how == "json":
+                    kwargs[f.name] = tuple(json.loads(attrs[f"field:{f.name}"]))
+                else:
+                    kwargs[f.name] = float(attrs[f"field:{f.name}"])
+            return cls(ModalModel(**kwargs), json.loads(attrs.get("meta", "{}")))
+        except (KeyError, ValueError, TypeError):
+            return None
 
 
 def build_modal(case: Case) -> tuple[ModalModel, dict]:
-    """Call ``panelflutter_cli.rom.build.build_modal_model(case)`` (imported lazily)."""
-    builder = importlib.import_module("panelflutter_cli.rom.build")
-    return builder.build_modal_model(case)
+    """The default modal builder: :func:`panelflutter_cli.rom.build.build_modal_model`.
 
-
-def load_or_build_modal(case: Case, cache_dir: Path | None, no_cache: bool = False):
-    """Reuse the cached modal model of ``case`` or build and store it.
-
-    Parameters
-    ----------
-    case : Case
-    cache_dir : Path or None
-        Cache directory (from :func:`panelflutter_cli.store.cache.cache_dir`); None disables the cache.
-    no_cache : bool
-        Neither read nor write the cache.
-
-    Returns
-    -------
-    model : ModalModel
-    path : Path or None
-        The artifact (None when the cache is not used).
-    cached : bool
-        True if the model was read from the cache.
+    Tests replace this module attribute (or pass ``builder=`` to :func:`load_or_run`) with a fake.
     """
-    use_cache = cache_dir is not None and not no_cache
-    key = modal_key(case)
-    path = artifact_path(cache_dir, "modal", key) if use_cache else None
-    if use_cache:
-        model = load_modal(path, key)
-        if model is not None:
-            log.info("modal model read from %s", path)
-            return model, path, True
-    mn_max = tuple(case.modes.mn_max) if case.modes.mn_max is not None else None   # modes the mesh resolves:
-    importlib.import_module("panelflutter_cli.fe.modes").check_request(
-        case.mesh.nx, case.mesh.ny, case.panel.boundary, case.modes.count, mn_max, case.modes.n_solve)
+    from panelflutter_cli.rom.build import build_modal_model
+
+    return build_modal_model(case)
+
+
+def _compute(run: StageRun, upstream) -> ModalResult:
+    case = run.case
+    mn_max = tuple(case.modes.mn_max) if case.modes.mn_max is not None else None   # modes the mesh resolves
+    check_request(case.mesh.nx, case.mesh.ny, case.panel.boundary, case.modes.count, mn_max, case.modes.n_solve)
     need = check_build_budget(case.mesh.nx, case.mesh.ny, case.modes.count)
     if need > LOUD_BUILD_BYTES:
         log.warning("building the modal model of a %d x %d mesh (about %.1f GB, this can take minutes)",
                     case.mesh.nx, case.mesh.ny, need / 1e9)
     t0 = time.perf_counter()
-    model, info = build_modal(case)
-    wall = time.perf_counter() - t0
+    model, info = (run.options.get("builder") or build_modal)(case)
     # Timings go to the log, not into the artifact: the same case must give the same file bytes.
     timings = {k: v for k, v in info.items() if k.endswith("_s")}
-    log.info("modal model built in %.2f s %s", wall, timings)
-    if use_cache:
-        stable = {k: v for k, v in info.items() if k not in timings}
-        save_modal(path, model, key, {"case": case_to_dict(case), "build_info": stable})
-    return model, path, False
+    log.info("modal model built in %.2f s %s", time.perf_counter() - t0, timings)
+    stable = {k: v for k, v in info.items() if k not in timings}
+    return ModalResult(model, {"case": case_to_dict(case), "build_info": stable})
+
+
+#: Case sections the modal model depends on (aero and the analyses do not change it).
+MODAL = Stage("modal", ("panel", "materials", "mesh", "modes", "damping", "piezo"), _compute, ModalResult)
+
+
+def modal_key(case: Case) -> str:
+    """Content key of the modal artifact of ``case``."""
+    return MODAL.key(case)
+
+
+def load_or_build_modal(case: Case, cache_dir, no_cache: bool = False, builder=None):
+    """The modal stage through :func:`panelflutter_cli.stages.base.load_or_run`:
+    ``(model, path, cached)``; ``builder`` replaces :func:`build_modal`."""
+    res, path, cached = load_or_run(MODAL, case, cache_dir, no_cache, builder=builder)
+    return res.model, path, cached

@@ -1,7 +1,6 @@
-"""HDF5 artifacts: atomic, checksummed writes, verified reads, and ModalModel (de)serialisation."""
+"""HDF5 artifacts: atomic, checksummed writes and verified reads (what a file holds is the stages' business)."""
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import logging
@@ -16,7 +15,6 @@ import numpy as np
 
 from panelflutter_cli.store.cache import SCHEMA_VERSION
 from panelflutter_cli.errors import CacheDirError
-from panelflutter_cli.rom.model import ModalModel
 from panelflutter_cli.versions import package_versions
 
 log = logging.getLogger(__name__)
@@ -25,13 +23,6 @@ log = logging.getLogger(__name__)
 #: like every attribute but is not part of any cache key, so an artifact written by other package
 #: versions is still reused. ``links`` (JSON alias -> dataset) is written only with soft links.
 RESERVED_ATTRS = ("key", "kind", "schema_version", "checksum", "versions", "links")
-#: Names other tools read from the modal artifact (checked by tests/test_contracts.py) that differ
-#: from the ModalModel field names:
-#: HDF5 soft links ``alias -> field``. ``frequencies_hz`` and ``triangles`` are real datasets.
-MODAL_ALIASES = {"mode_mn": "mn", "shapes": "w_modes", "A_x": "Ax", "A_y": "Ay",
-                 "B_piezo": "Bv", "C_sensor": "Cq"}
-#: Scalar ModalModel fields also stored as plain attributes (besides ``field:<name>``).
-MODAL_PLAIN_ATTRS = ("a", "b", "h", "D110", "rho_h")
 #: Test hook: seconds to sleep inside :func:`write_h5_atomic` with the temporary file open and
 #: half-finished (used to SIGKILL a writer mid-write in tests/test_cache_faults.py).
 WRITE_DELAY_ENV = "FLUTTER_TEST_WRITE_DELAY"
@@ -217,92 +208,6 @@ def _plain(v):
     if isinstance(v, np.generic):
         return v.item()
     return v
-
-
-def modal_triangles(model: ModalModel) -> np.ndarray | None:
-    """Triangle connectivity of the mesh of ``model``, shape (n_elem, 3), or None if unknown.
-
-    The connectivity is not a :class:`ModalModel` field. Every model is built on
-    ``panelflutter_cli.fe.mesh.rect_mesh(a, b, nx, ny)``; that mesh is regenerated from the node grid
-    and used only if its nodes equal ``model.nodes`` (to 1e-12 of the panel size).
-    """
-    from panelflutter_cli.fe.mesh import rect_mesh
-
-    nodes = np.asarray(model.nodes, float)
-    nx, ny = np.unique(nodes[:, 0]).size - 1, np.unique(nodes[:, 1]).size - 1
-    if nx < 1 or ny < 1:
-        return None
-    mesh = rect_mesh(model.a, model.b, nx, ny)
-    if mesh.nodes.shape != nodes.shape or not np.allclose(mesh.nodes, nodes, rtol=0.0,
-                                                          atol=1e-12 * max(model.a, model.b)):
-        log.warning("modal artifact: nodes are not a %d x %d rect_mesh grid; no `triangles` stored", nx, ny)
-        return None
-    return mesh.tris
-
-
-def save_modal(path, model: ModalModel, key: str, meta: dict | None = None) -> Path:
-    """Store every dataclass field of ``model`` (arrays as datasets, scalars and tuples as attrs).
-
-    Also stores the names other tools read (checked by tests/test_contracts.py): datasets
-    ``frequencies_hz`` (``omega / 2 pi``, Hz) and
-    ``triangles`` (see :func:`modal_triangles`), the soft links of :data:`MODAL_ALIASES`, plain
-    attributes ``a, b, h, D110, rho_h`` (beside ``field:<name>``), ``omega_0`` [rad/s] and ``case``
-    (the validated case as JSON, ``meta["case"]``, when given). :func:`load_modal` reads only the
-    fields.
-    """
-    datasets, attrs, layout = {}, {}, {}
-    for f in dataclasses.fields(model):
-        v = getattr(model, f.name)
-        if isinstance(v, np.ndarray):
-            datasets[f.name] = v
-            layout[f.name] = "array"
-        elif isinstance(v, (tuple, list)):
-            attrs[f"field:{f.name}"] = json.dumps(list(v))
-            layout[f.name] = "json"
-        elif isinstance(v, (int, float, np.number)):
-            attrs[f"field:{f.name}"] = float(v)
-            layout[f.name] = "scalar"
-        else:
-            raise TypeError(f"save_modal: cannot store field {f.name} of type {type(v).__name__}")
-    attrs["layout"] = json.dumps(layout)
-    attrs["meta"] = json.dumps(meta or {}, default=str)
-    datasets["frequencies_hz"] = np.asarray(model.omega, float) / (2.0 * np.pi)
-    tris = modal_triangles(model)
-    if tris is not None:
-        datasets["triangles"] = tris
-    for name in MODAL_PLAIN_ATTRS:
-        attrs[name] = float(getattr(model, name))
-    attrs["omega_0"] = float(model.omega0)
-    if meta and "case" in meta:
-        attrs["case"] = json.dumps(meta["case"], default=str)
-    return write_h5_atomic(path, datasets, attrs, key=key, kind="modal", links=MODAL_ALIASES)
-
-
-def load_modal(path, key: str) -> ModalModel | None:
-    """Load a model saved by :func:`save_modal`; None (with a warning) if it is not trustworthy."""
-    got = read_h5_verified(path, key, "modal")
-    if got is None:
-        return None
-    datasets, attrs = got
-    try:
-        layout = json.loads(attrs["layout"])
-        kwargs = {}
-        for f in dataclasses.fields(ModalModel):
-            how = layout.get(f.name)
-            if how is None:
-                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-                    raise KeyError(f"field {f.name!r} not stored")
-                continue
-            if how == "array":
-                kwargs[f.name] = datasets[f.name]
-            elif how == "json":
-                kwargs[f.name] = tuple(json.loads(attrs[f"field:{f.name}"]))
-            else:
-                kwargs[f.name] = float(attrs[f"field:{f.name}"])
-        return ModalModel(**kwargs)
-    except (KeyError, ValueError, TypeError) as exc:
-        _reject(Path(path), f"does not hold a ModalModel of this version ({exc})")
-        return None
 
 
 def load_meta(path) -> dict:
