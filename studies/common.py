@@ -13,7 +13,8 @@ import numpy as np  # noqa: E402
 
 from panelflutter_cli.store.cache import cache_dir as _resolve_cache_dir  # noqa: E402
 from panelflutter_cli.case import load_case  # noqa: E402
-from panelflutter_cli.stages.modal import load_or_build_modal  # noqa: E402
+from panelflutter_cli.stages.base import load_or_run  # noqa: E402
+from panelflutter_cli.stages.modal import MODAL  # noqa: E402
 
 STUDIES = Path(__file__).resolve().parent
 REPO = STUDIES.parent
@@ -22,7 +23,7 @@ OUT = STUDIES / "out"
 
 
 def cache_dir() -> Path:
-    """Modal-model cache: ``$FLUTTER_CACHE_DIR`` if set, else ``studies/.cache`` (created)."""
+    """Artifact cache of the studies: ``$FLUTTER_CACHE_DIR`` if set, else ``studies/.cache`` (created)."""
     return _resolve_cache_dir(os.environ.get("FLUTTER_CACHE_DIR") or STUDIES / ".cache")
 
 
@@ -39,8 +40,7 @@ def case(name: str, overrides=()):
 
 def model_of(case_obj):
     """Cached modal model of a case (built on first use)."""
-    model, _, _ = load_or_build_modal(case_obj, cache_dir())
-    return model
+    return load_or_run(MODAL, case_obj, cache_dir())[0].model
 
 
 def mesh_overrides(quick: bool, full: int = 12, coarse: int = 6) -> list[str]:

@@ -23,6 +23,7 @@ except ImportError:
     import common
 
 from panelflutter_cli.placement import layout as pl
+from panelflutter_cli.stages.placement import run_placement
 
 NAME = "fig06_placement_isotropic"
 YAWS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
@@ -36,27 +37,25 @@ def span(cells, nx: int) -> str:
 
 
 def compute(case_name: str, quick: bool) -> dict:
-    """Placement maps, cells, rectangles and configurations of one case."""
+    """Placement maps, cells, rectangles and configurations of one case (the cached placement stage)."""
     yaws = [0.0, 45.0, 90.0] if quick else YAWS
-    c = common.case(case_name, QUICK if quick else [])
-    c = pl.placement_case(c)
-    model = common.model_of(c)
+    c = common.case(case_name, (QUICK if quick else []) + [f"placement.yaw_deg={yaws}"])
     t0 = time.perf_counter()
-    res = pl.place(model, c, yaws)
-    confs = pl.configurations(res, pl.is_self_sensing(c), c.placement.group_cover)
+    c, res, _, _ = run_placement(c, common.cache_dir())
+    confs = res.configurations
     nx, ny, n = c.mesh.nx, c.mesh.ny, c.placement.n_elements
 
     def tied(values):
         return [span(pl.rect_cells(*r, nx), nx) for r in pl.best_rectangle_candidates(values, nx, ny, n)]
     return {"quick": quick, "case": case_name, "nx": c.mesh.nx, "ny": c.mesh.ny, "a": c.panel.a, "b": c.panel.b,
-            "lambda": c.placement.lam, "n_elements": c.placement.n_elements, "yaw_deg": yaws,
+            "lambda": c.placement.lam, "n_elements": c.placement.n_elements, "yaw_deg": res.yaw_deg,
             "coordinates": "NFCG/NKFEG in the omega-scaled design coordinates; cell c = i + nx j",
-            "nfcg": [r.nfcg for r in res], "nkfeg": [r.nkfeg for r in res],
-            "actuator_cells": [list(r.actuator_cells) for r in res], "sensor_cells": [list(r.sensor_cells) for r in res],
-            "actuator_rect": [list(r.actuator_rect) for r in res], "sensor_rect": [list(r.sensor_rect) for r in res],
-            "tie_rtol": pl.TIE_RTOL, "actuator_rect_tied": [tied(r.nfcg) for r in res],
-            "sensor_rect_tied": [tied(r.nkfeg) for r in res],
-            "residuals": [[r.lqr_residual, r.kalman_residual] for r in res],
+            "nfcg": list(res.nfcg), "nkfeg": list(res.nkfeg),
+            "actuator_cells": res.actuator_cells, "sensor_cells": res.sensor_cells,
+            "actuator_rect": res.actuator_rect, "sensor_rect": res.sensor_rect,
+            "tie_rtol": pl.TIE_RTOL, "actuator_rect_tied": [tied(v) for v in res.nfcg],
+            "sensor_rect_tied": [tied(v) for v in res.nkfeg],
+            "residuals": res.residuals,
             "configurations": confs, "grouped": confs["grouped"], "wall_s": time.perf_counter() - t0}
 
 

@@ -19,7 +19,8 @@ except ImportError:  # run as a script from studies/
     import common
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.placement.layout import optimal_configurations
-from panelflutter_cli.stages.sweep import run_sweep, with_configurations
+from panelflutter_cli.stages.sweep import run_sweep
+from panelflutter_cli.stages.sweep_plan import with_configurations
 
 NAME = "fig08_lambda_max_isotropic"
 YAWS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
@@ -41,7 +42,7 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     base = common.case("isotropic_square_piezo", ov)
     confs = optimal_configurations(base, yaws, cache_dir=common.cache_dir())
     case = with_configurations(base, confs, yaws)
-    res = run_sweep(case, common.cache_dir(), jobs=jobs, progress=print, bar=False)
+    res = run_sweep(case, common.cache_dir(), jobs=jobs, progress=print)
     plain = common.case("isotropic_square_piezo", ov + [
         "panel.layers=[{material: aluminum, thickness: 1.27e-3}]", "piezo.patches=none", "control.controller=none"])
     lcr_plain = float(flutter_boundary(common.model_of(plain), 0.0, plain.aero.ca).lambda_cr)
@@ -97,7 +98,7 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
 
 def grid_brackets(res, yaws, key: str = "grid_bracket") -> dict:
     """Per configuration, per yaw: ``[last suppressed, first failing]`` lambda of the x1.3 search grid
-    (``grid_bracket`` of :func:`panelflutter_cli.stages.control.find_lambda_max`; ``key="bracket"``:
+    (``grid_bracket`` of :func:`panelflutter_cli.stages.lambda_max.find_lambda_max`; ``key="bracket"``:
     the bisection's bracket; [nan, nan] if the point failed)."""
     out = {c: [[float("nan")] * 2 for _ in yaws] for c in res.lambda_max}
     for pt in res.points:

@@ -15,7 +15,8 @@ except ImportError:  # run as a script from studies/
     import common
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.placement.layout import optimal_configurations
-from panelflutter_cli.stages.sweep import run_sweep, with_configurations
+from panelflutter_cli.stages.sweep import run_sweep
+from panelflutter_cli.stages.sweep_plan import with_configurations
 
 try:
     from studies.fig08_lambda_max_isotropic import grid_brackets
@@ -40,7 +41,7 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     ov = overrides(quick)
     base = common.case("composite_rect_piezo", ov)
     confs = optimal_configurations(base, yaws, cache_dir=common.cache_dir())
-    res = run_sweep(with_configurations(base, confs, yaws), common.cache_dir(), jobs=jobs, progress=print, bar=False)
+    res = run_sweep(with_configurations(base, confs, yaws), common.cache_dir(), jobs=jobs, progress=print)
     open_case = common.case("composite_rect", [o for o in ov if o.startswith(("mesh.", "modes."))])
     m_open = common.model_of(open_case)
     lcr_open = [float(flutter_boundary(m_open, y, open_case.aero.ca).lambda_cr) for y in yaws]

@@ -12,7 +12,10 @@ try:
 except ImportError:  # run as a script from studies/
     import common
 
-from panelflutter_cli.stages.control import OpenLoopLCO, find_lambda_max, io_plan
+from panelflutter_cli.stages.base import load_or_run
+from panelflutter_cli.stages.control import OpenLoopLCO, io_plan
+from panelflutter_cli.stages.lambda_max import LAMBDA_MAX
+from panelflutter_cli.stages.modal import ModalResult
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.control.statespace import design_model
 
@@ -83,7 +86,8 @@ def main(quick: bool = False) -> dict:
     lm = {}
     for ctl in ("lqg", "lqr-ekf"):
         c = common.case("isotropic_piezo_le_te", mesh + modes + [f"control.controller={ctl}"])
-        lm[ctl] = find_lambda_max(m_le, c, progress=print, ol=ol)
+        res, _, _ = load_or_run(LAMBDA_MAX, c, common.cache_dir(), progress=print, upstream=ModalResult(m_le, {}), ol=ol)
+        lm[ctl] = res.to_dict()
     even = np.nonzero(m_le.mn[:, 1] % 2 == 0)[0]
     lam_even = fl(sub_model(m_le, even))
     lam_odd = fl(sub_model(m_le, np.nonzero(m_le.mn[:, 1] % 2 == 1)[0]))

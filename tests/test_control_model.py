@@ -7,7 +7,8 @@ import pytest
 
 from panelflutter_cli.control.closedloop import design_gains, simulate
 from panelflutter_cli.case import load_case
-from panelflutter_cli.stages.control import OpenLoopLCO, find_lambda_max, io_plan, run_simulation
+from panelflutter_cli.stages.control import OpenLoopLCO, io_plan, run_simulation
+from panelflutter_cli.stages.lambda_max import find_lambda_max
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.dynamics.lco_time import lco_time
 from panelflutter_cli.stages.modal import load_or_build_modal
@@ -153,7 +154,7 @@ def test_lambda_max_ratio_full_model(tmp_path):
     model, _, _ = load_or_build_modal(case, tmp_path)
     ol = OpenLoopLCO(model, 0.0, 0.01)
     lm = {c: find_lambda_max(model, load_case(CONFIGS / "isotropic_piezo_le_te.yaml",
-                                              [f"control.controller={c}"]), ol=ol)["lambda_max"]
+                                              [f"control.controller={c}"]), ol=ol).search.lambda_max
           for c in ("lqg", "lqr-ekf")}
     print(lm)
     assert lm["lqr-ekf"] >= 1.5 * lm["lqg"]
