@@ -153,8 +153,8 @@ def load_or_run(stage: Stage, case, cache_dir, no_cache: bool = False, progress=
     params : Mapping, optional
         Stage parameters; they enter the key.
     upstream : optional
-        The upstream stage's result when the caller already holds it (else read or computed here,
-        only if this stage must compute).
+        The upstream stage's result when the caller already holds it (else read or computed here
+        first, so that a damaged upstream artifact is reported and rebuilt as in every run).
     **options
         Passed to ``compute`` in :attr:`StageRun.options`, and to the upstream stage.
 
@@ -162,12 +162,12 @@ def load_or_run(stage: Stage, case, cache_dir, no_cache: bool = False, progress=
     -------
     result, path (Path or None), cached (bool)
     """
+    if stage.upstream is not None and upstream is None:  # verified (or rebuilt) even when this stage is cached
+        upstream, _, _ = load_or_run(stage.upstream, case, cache_dir, no_cache, progress, **options)
     key, path, result = lookup(stage, case, cache_dir, no_cache, params)
     if result is not None:
         log.info("%s read from %s", stage.kind, path)
         return result, path, True
-    if stage.upstream is not None and upstream is None:
-        upstream, _, _ = load_or_run(stage.upstream, case, cache_dir, no_cache, progress, **options)
     use = None if (cache_dir is None or no_cache) else Path(cache_dir)
     result = stage.compute(StageRun(case, dict(params or {}), use, progress, options), upstream)
     store(path, key, stage, result)
