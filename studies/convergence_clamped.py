@@ -15,7 +15,7 @@ Modal selections compared like with like:
 * ``count11``: the lowest 11 modes ((1,1) ... (3,3), with (1,4) and (4,1)); the cut lies in a
   frequency gap (omega_12 / omega_11 = 1.10 clamped, 1.11 SS), so the selection cannot change
   with the mesh, and 8 x 8 resolves every retained mode.
-* ``mn44``: the case files' ``modes.mn_max = [4, 4]`` (16 modes), as in issue 10, on meshes
+* ``mn44``: the case files' ``modes.mn_max = [4, 4]`` (16 modes) on meshes
   >= 12 (8 x 8 does not resolve them all: the mode checks of fe/modes.py reject the request).
 """
 from __future__ import annotations

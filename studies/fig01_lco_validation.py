@@ -23,7 +23,7 @@ NAME = "fig01_lco_validation"
 #: Reference value from the paper's text (section IV.C): 16-mode isotropic panel, c_a = 0.01.
 PAPER = {"lambda_cr_isotropic_16mode_ca001": 512.0}
 
-#: The filed validation cases (issue 2): the same cases as ``isotropic_square`` with
+#: The validation cases: the same cases as ``isotropic_square`` with
 #: ``modes.count=6, modes.mn_max=[6,1], aero.ca=0.1`` and ``composite_square`` (same modal keys).
 #: Quick mesh: the six x-modes need nx >= 12 (2 cells per half-wave, fe/modes.py); n = 1 needs
 #: ny >= 2, ny = 4 keeps 4 cells per y half-wave at a third of the 12x12 cost.

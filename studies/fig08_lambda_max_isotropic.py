@@ -18,7 +18,7 @@ try:
 except ImportError:  # run as a script from studies/
     import common
 from panelflutter_cli.dynamics.linear import flutter_boundary
-from panelflutter_cli.placement.layout import optimal_configurations
+from panelflutter_cli.placement.layout import optimal_configurations, placement_case
 from panelflutter_cli.stages.sweep import run_sweep
 from panelflutter_cli.stages.sweep_plan import with_configurations
 
@@ -40,7 +40,7 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     yaws = [0.0, 45.0] if quick else YAWS
     ov = overrides(quick)
     base = common.case("isotropic_square_piezo", ov)
-    confs = optimal_configurations(base, yaws, cache_dir=common.cache_dir())
+    confs = optimal_configurations(base, yaws, model=common.model_of(placement_case(base)))
     case = with_configurations(base, confs, yaws)
     res = run_sweep(case, common.cache_dir(), jobs=jobs, progress=print)
     plain = common.case("isotropic_square_piezo", ov + [

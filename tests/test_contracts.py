@@ -1,4 +1,4 @@
-"""The names filed in issue 2 (``/work/shared/contracts.json``), kept as aliases of the current names.
+"""The filed names (``/work/shared/contracts.json``), kept as aliases of the current names.
 
 Small case through the CLI: SS aluminium square on a 6x6 mesh, 4 modes (m, n) <= (2, 2). Checks the
 ``build-modal --json`` keys, the modal-artifact datasets (soft links to the ModalModel fields, and
@@ -36,7 +36,7 @@ else:  # pragma: no cover - Python 3.10
 REPO = Path(__file__).resolve().parents[1]
 CASE = REPO / "configs" / "isotropic_square.yaml"
 SMALL = ["mesh.nx=6", "mesh.ny=6", "modes.count=4", "modes.mn_max=[2,2]"]
-#: Filed dataset names (issue 2) -> the ModalModel field they alias (None: a dataset of its own).
+#: Filed dataset names -> the ModalModel field they alias (None: a dataset of its own).
 DATASETS = {"frequencies_hz": None, "mode_mn": "mn", "shapes": "w_modes", "nodes": "nodes",
             "triangles": None, "M": "M", "K": "K", "A_x": "Ax", "A_y": "Ay", "G": "G", "Kq": "Kq",
             "Kqq": "Kqq", "B_piezo": "Bv", "C_sensor": "Cq"}

@@ -126,7 +126,7 @@ def test_random_cases_exit_cleanly(sub, sets, tmp_path_factory):
     assert peak_mb < MEMORY_LIMIT_MB, f"{what}: {peak_mb:.0f} MB traced"
 
 
-#: The examples of issue 11, each with the exit status it must now give.
+#: Hostile inputs, each with the exit status it must give.
 ISSUE_EXAMPLES = [
     ("simulate", ["piezo.patches=none", "control.controller=none"], (0,)),
     ("simulate", ["control.sample_rate_hz=10"], (2,)),

@@ -412,8 +412,7 @@ def is_self_sensing(case) -> bool:
     return case.sensors.kind == "charge"
 
 
-def optimal_configurations(case, yaws=(0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0), *, model=None,
-                           cache_dir=None, no_cache: bool = False) -> dict:
+def optimal_configurations(case, yaws=(0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0), *, model) -> dict:
     """Placement configurations ``opt0``, ``opt45`` and ``grouped`` of a case.
 
     Parameters
@@ -424,8 +423,8 @@ def optimal_configurations(case, yaws=(0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0),
         ``placement.group_cover``, ``aero.ca``, ``control.r``, ``sensors.kind`` are used).
     yaws : sequence of float
         Yaw angles [deg] grouped into ``grouped``; 0 and 45 are added for ``opt0``/``opt45``.
-    model : ModalModel, optional
-        The all-cells modal model (default: built or read from `cache_dir`).
+    model : ModalModel
+        The modal model of :func:`placement_case` of ``case`` (one patch per cell).
 
     Returns
     -------
@@ -435,10 +434,6 @@ def optimal_configurations(case, yaws=(0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0),
         (displacement) sensors.
     """
     pcase = placement_case(case)
-    if model is None:
-        from panelflutter_cli.stages.modal import load_or_build_modal
-
-        model, _, _ = load_or_build_modal(pcase, cache_dir, no_cache)
     yaws = [float(y) for y in yaws]
     need = sorted(set(yaws) | {0.0, 45.0})
     res = {r.yaw_deg: r for r in place(model, pcase, need)}
