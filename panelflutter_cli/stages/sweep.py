@@ -22,9 +22,12 @@ import numpy as np
 from panelflutter_cli.case.digest import case_to_dict
 from panelflutter_cli.case.schema import Case
 from panelflutter_cli.case.validate import validate_case
+from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.errors import CaseError, NumericalError
 from panelflutter_cli.stages.base import Stage, StageRun, load_or_run, lookup, stage_blas
 from panelflutter_cli.stages.control import CONTROL_SECTIONS
+from panelflutter_cli.stages.lambda_max import find_lambda_max
+from panelflutter_cli.stages.lco import LCO, harmonic_balance
 from panelflutter_cli.stages.modal import MODAL, ModalResult
 from panelflutter_cli.stages.sweep_plan import (BasePoint, LMAX_SUMMARY, LmaxPoint, Task, configurations,
                                                 point_case)
@@ -113,9 +116,6 @@ class SweepResult:
 
 # ---------------------------------------------------------------------------------- one task
 def _compute_base(model, case_pt: Case, label: str) -> BasePoint:
-    from panelflutter_cli.dynamics.linear import flutter_boundary
-    from panelflutter_cli.stages.lco import harmonic_balance
-
     fl = flutter_boundary(model, case_pt.aero.yaw_deg, case_pt.aero.ca)
     message = "ok"
     try:
@@ -129,8 +129,6 @@ def _compute_base(model, case_pt: Case, label: str) -> BasePoint:
 
 
 def _compute_lmax(model, case_pt: Case, label: str) -> LmaxPoint:
-    from panelflutter_cli.stages.lambda_max import find_lambda_max
-
     try:
         res = find_lambda_max(model, case_pt)
         out, hist = res.to_dict(), res.search.history
@@ -154,8 +152,9 @@ def _compute_task(run: StageRun, modal: ModalResult):
     return compute_point(run.options["task"], modal)
 
 
-#: The point stages by task kind: the modal key plus the sections each task reads.
-POINT_STAGES = {"base": Stage("sweep_point", ("aero", "lco"), _compute_task, BasePoint, MODAL),
+#: The point stages by task kind: the modal key plus the sections each task reads (those of the lco
+#: stage for ``base``, of the closed-loop stages for ``lmax``).
+POINT_STAGES = {"base": Stage("sweep_point", LCO.sections, _compute_task, BasePoint, MODAL),
                 "lmax": Stage("sweep_point", CONTROL_SECTIONS, _compute_task, LmaxPoint, MODAL)}
 
 
