@@ -146,8 +146,7 @@ def configurations(results: list[YawPlacement], self_sensing: bool, cover: float
     return out
 
 
-def optimal_configurations(case, yaws=DEFAULT_YAWS, *, model=None, cache_dir=None,
-                           no_cache: bool = False) -> dict:
+def optimal_configurations(case, yaws=DEFAULT_YAWS, *, model) -> dict:
     """Placement configurations ``opt0``, ``opt45`` and ``grouped`` of a case.
 
     Parameters
@@ -158,11 +157,8 @@ def optimal_configurations(case, yaws=DEFAULT_YAWS, *, model=None, cache_dir=Non
         ``placement.group_cover``, ``aero.ca``, ``control.r``, ``sensors.kind`` are used).
     yaws : sequence of float
         Yaw angles [deg] grouped into ``grouped``; 0 and 45 are added for ``opt0``/``opt45``.
-    model : ModalModel, optional
-        The all-cells modal model (default: built or read from `cache_dir` by
-        :func:`panelflutter_cli.stages.modal.load_or_build_modal`).
-    cache_dir, no_cache
-        Cache of that modal model.
+    model : ModalModel
+        The modal model of :func:`placement_case` of ``case`` (one patch per cell).
 
     Returns
     -------
@@ -170,10 +166,6 @@ def optimal_configurations(case, yaws=DEFAULT_YAWS, *, model=None, cache_dir=Non
         ``{"opt0" | "opt45" | "grouped": configuration}`` (module docstring).
     """
     pcase = placement_case(case)
-    if model is None:
-        from panelflutter_cli.stages.modal import load_or_build_modal
-
-        model, _, _ = load_or_build_modal(pcase, cache_dir, no_cache)
     yaws = [float(y) for y in yaws]
     results = place(model, pcase, sorted(set(yaws) | {0.0, 45.0}))
     return configurations(results, is_self_sensing(case), case.placement.group_cover, grouped_yaws=yaws)
