@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 
-from panelflutter_cli.placement import layout as pl
+from panelflutter_cli import placement as pl
 from panelflutter_cli.stages.base import Stage, StageRun, load_or_run
 from panelflutter_cli.stages.modal import MODAL, ModalResult
 
