@@ -7,6 +7,8 @@ interpreter runs the pending signal handler, whose KeyboardInterrupt propagates 
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 #: Steps of a compiled integration loop between two polls (a few ms of work).
 POLL_STEPS = 4096
 #: Controller samples of the closed-loop kernel between two polls (each sample runs an estimator).
@@ -40,3 +42,48 @@ def mark_interrupted(ignore_signals: bool = False) -> None:
 def interrupted() -> bool:
     """True once :func:`mark_interrupted` was called in this process."""
     return _INTERRUPTED[0]
+
+
+#: Seconds between two checks of the Ctrl-C watcher thread of :func:`ctrl_c_to_this_process_only`.
+WATCH_S = 0.05
+
+
+@contextmanager
+def ctrl_c_to_this_process_only():
+    """Worker processes started inside the block never receive Ctrl-C; this process still does.
+
+    A terminal's Ctrl-C (and ``kill -INT -PGID``) reaches every process of the foreground group,
+    worker processes too, and a worker still importing (or idle) prints a KeyboardInterrupt
+    traceback. Inside the block SIGINT is blocked in this (the main) thread: processes started from
+    it inherit the blocked mask through fork and exec and never see SIGINT (this process stops them
+    on its way out). The signal still reaches this process: the kernel hands it to a thread that
+    does not block it (a helper thread kept for that), whose C-level handler marks it, and the main
+    thread raises KeyboardInterrupt at its next bytecode as for any SIGINT. SIGTERM is untouched: it
+    ends a worker silently. Outside the main thread, or without ``pthread_sigmask``, a no-op.
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    from multiprocessing import resource_tracker
+
+    # The standard library's resource tracker, started by the first pool, UNBLOCKs SIGINT in the
+    # thread that starts it (Python 3.11); started before the block, it leaves the block alone.
+    resource_tracker.ensure_running()
+    stop = threading.Event()
+
+    def receive() -> None:  # the thread the kernel can deliver SIGINT to while the main thread blocks it
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        stop.wait()
+
+    old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    receiver = threading.Thread(target=receive, name="sigint-receiver", daemon=True)
+    receiver.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        receiver.join()
+        signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)  # a SIGINT still pending is delivered now

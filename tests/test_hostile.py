@@ -251,3 +251,74 @@ def test_interrupt_swallowed_by_a_finaliser_is_redelivered(monkeypatch):
         assert got == [signal.SIGINT]
     finally:
         signal.signal(signal.SIGINT, old)
+
+
+def test_interrupt_during_start_up_import_is_an_interrupt(monkeypatch, capsys):
+    """A KeyboardInterrupt landing in a C extension's module initialisation surfaces as
+    ``ImportError: initialization failed`` (seen with scipy's HiGHS module under SIGTERM): still exit 130."""
+    from panelflutter_cli.cli import entry
+
+    class Failing:
+        def find_spec(self, name, path=None, target=None):
+            if name == "panelflutter_cli.cli.main":
+                try:
+                    raise KeyboardInterrupt
+                except KeyboardInterrupt as ki:
+                    raise ImportError("initialization failed") from ki
+            return None
+
+    monkeypatch.delitem(sys.modules, "panelflutter_cli.cli.main")
+    monkeypatch.setattr(sys, "meta_path", [Failing()] + sys.meta_path)
+    from panelflutter_cli import interrupt
+    monkeypatch.setattr(interrupt, "mark_interrupted", lambda ignore_signals=False: None)
+    monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)  # main() installs its own
+    old_term = signal.getsignal(signal.SIGTERM)
+    assert entry.main(["lco", "x.yaml", "--json"]) == entry.EXIT_INTERRUPTED
+    out = capsys.readouterr()
+    assert "Traceback" not in out.err and json.loads(out.out.strip()) == {"error": "interrupted", "exit_code": 130}
+    try:  # a plain ImportError stays an error
+        class Plain(Failing):
+            def find_spec(self, name, path=None, target=None):
+                if name == "panelflutter_cli.cli.main":
+                    raise ImportError("no module")
+        sys.meta_path[0] = Plain()
+        with pytest.raises(ImportError):
+            entry.main(["lco", "x.yaml"])
+    finally:
+        sys.meta_path.pop(0)
+        signal.signal(signal.SIGTERM, old_term)
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads signal masks from /proc")
+def test_worker_processes_never_see_ctrl_c_but_this_process_does():
+    """Processes started inside ``ctrl_c_to_this_process_only`` have SIGINT blocked (a terminal's
+    Ctrl-C reaches the whole group; a worker would print a traceback); a SIGINT to the group
+    still raises KeyboardInterrupt here."""
+    from panelflutter_cli.interrupt import ctrl_c_to_this_process_only
+
+    code = ("import time\n"
+            "print([l.split()[1] for l in open('/proc/self/status') if l.startswith('SigBlk')][0], flush=True)\n"
+            "time.sleep(30)\n")
+    child = None
+    got = None
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with ctrl_c_to_this_process_only():
+            child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+            blocked = int(child.stdout.readline(), 16)
+            assert blocked & (1 << (signal.SIGINT - 1)), f"{blocked:x}"
+            os.kill(child.pid, signal.SIGINT)  # as a terminal's Ctrl-C reaches it: blocked, it sleeps on
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                for _ in range(200):
+                    time.sleep(0.01)
+            except KeyboardInterrupt:
+                got = "interrupt"
+        assert got == "interrupt"
+        time.sleep(0.2)
+        assert child.poll() is None  # SIGINT never reached the child: still sleeping
+    finally:
+        signal.signal(signal.SIGINT, old)
+        if child is not None:
+            child.kill()
+            child.wait()

@@ -234,6 +234,8 @@ def _dispatch(tasks: list[Task], cache_dir, jobs: int, backend: str, scheduler):
     """Yield run_task results as they finish (unordered)."""
     from joblib import Parallel, delayed, parallel_config
 
+    from panelflutter_cli.interrupt import ctrl_c_to_this_process_only
+
     cd = None if cache_dir is None else str(cache_dir)
     calls = (delayed(run_task)(t, cd) for t in tasks)
     if backend == "dask":
@@ -250,7 +252,8 @@ def _dispatch(tasks: list[Task], cache_dir, jobs: int, backend: str, scheduler):
         with client, parallel_config(backend="dask"):
             yield from Parallel(n_jobs=-1, return_as="generator_unordered")(calls)
     elif backend == "loky":
-        yield from Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(calls)
+        with ctrl_c_to_this_process_only():  # workers print no traceback on Ctrl-C; this process stops them
+            yield from Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(calls)
     else:
         raise CaseError(f"sweep: unknown backend {backend!r}; allowed: loky, dask")
 
