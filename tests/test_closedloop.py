@@ -2,8 +2,7 @@
 import numpy as np
 import pytest
 
-from panelflutter_cli.control.closedloop import (design_gains, lambda_max, lqg_closed_loop_matrix,
-                                         simulate)
+from panelflutter_cli.control.closedloop import design_gains, lqg_closed_loop_matrix, simulate
 from panelflutter_cli.rom.model import ModalModel
 
 LAM = 95.0   # above the damped flutter point (~91) of hopf_model
@@ -110,19 +109,3 @@ def test_divergence_guard():
     assert res.status == "diverged" and not res.suppressed
     assert res.t_stop < 2.0 and "diverged at t" in res.message
     assert np.abs(res.x_stop[:2]).max() > 100 * m.h
-
-
-def test_lambda_max_bisection():
-    m = hopf_model()
-    kw = dict(controller="lqr", t_settle=1.0, control_on=0.05, duration=0.4, lam_tol=1.0,
-              r=1e-6, v_max=100.0)
-    res = lambda_max(m, 0.0, 0.01, 92.0, 120.0, **kw)
-    assert res.monotone_ok
-    lo, hi = res.bracket
-    assert hi - lo <= 1.0 and res.lambda_max == lo
-    assert 92.0 < res.lambda_max < 110.0
-    by_lam = {h["lam"]: h["suppressed"] for h in res.history}
-    assert by_lam[lo] and not by_lam[hi]
-    assert "criterion" in res.protocol and res.protocol["t_settle_s"] == 1.0
-    bad = lambda_max(m, 0.0, 0.01, 115.0, 120.0, **kw)
-    assert not bad.monotone_ok and "monotonicity" in bad.message

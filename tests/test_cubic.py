@@ -1,4 +1,4 @@
-"""Tests of the distinct-monomial cubic force against full tensor contractions."""
+"""Tests of the distinct-monomial cubic force against full tensor contractions (tests/reference)."""
 from itertools import permutations
 from math import comb
 
@@ -6,6 +6,9 @@ import numpy as np
 import pytest
 
 from panelflutter_cli.rom.forces import CubicForce
+from tests.reference.tensor_forces import force as full_force
+from tests.reference.tensor_forces import jacobian as full_jac
+from tests.reference.tensor_forces import secant as full_secant
 
 
 def random_tensors(n, seed=0, scale2=1e6, scale3=1e9):
@@ -15,17 +18,6 @@ def random_tensors(n, seed=0, scale2=1e6, scale3=1e9):
     R = scale3 * rng.standard_normal((n, n, n, n))
     Kqq = sum(R.transpose((0,) + tuple(1 + p for p in perm)) for perm in permutations(range(3))) / 6
     return Kq, Kqq
-
-
-def full_force(Kq, Kqq, q):
-    return np.einsum("rst,s,t->r", Kq, q, q) + np.einsum("rstu,s,t,u->r", Kqq, q, q, q)
-
-
-def full_jac(Kq, Kqq, q):
-    J2 = np.einsum("rst,t->rs", Kq, q) + np.einsum("rts,t->rs", Kq, q)
-    J3 = np.einsum("rstu,t,u->rs", Kqq, q, q) + np.einsum("rtsu,t,u->rs", Kqq, q, q) \
-        + np.einsum("rtus,t,u->rs", Kqq, q, q)
-    return J2 + J3
 
 
 @pytest.mark.parametrize("n", [1, 3, 16])
@@ -84,7 +76,7 @@ def test_secant_matches_paper_form(n):
     cf = CubicForce.from_tensors(Kq, Kqq)
     q = 1e-3 * np.random.default_rng(n).standard_normal(n)
     S = cf.secant(q)
-    Sref = np.einsum("rst,t->rs", Kq, q) + np.einsum("rstu,t,u->rs", Kqq, q, q)
+    Sref = full_secant(Kq, Kqq, q)
     assert np.abs(S - Sref).max() <= 1e-12 * np.abs(Sref).max()
     f = full_force(Kq, Kqq, q)
     assert np.abs(S @ q - f).max() <= 1e-12 * np.abs(S).max() * np.abs(q).max() * n
@@ -99,6 +91,51 @@ def test_scaled_is_matrix_times_force():
     cs = cf.scaled(A)
     np.testing.assert_allclose(cs.force(q), A @ cf.force(q), rtol=1e-11, atol=1e-12 * np.abs(A @ cf.force(q)).max())
     np.testing.assert_allclose(cs.secant(q), A @ cf.secant(q), rtol=1e-10, atol=1e-12 * np.abs(A @ cf.secant(q)).max())
+
+
+def test_multiplicities_of_the_distinct_monomials():
+    """With all-ones tensors each coefficient counts the orderings of its monomial: they sum to n^2 and n^3."""
+    n = 5
+    cf = CubicForce.from_tensors(np.ones((n, n, n)), np.ones((n, n, n, n)))
+    assert cf.C2.sum(axis=1)[0] == n**2 and cf.C3.sum(axis=1)[0] == n**3
+
+
+def test_block_sparse_kernel_drops_round_off_only():
+    """Parity-structured tensors plus 1e-15-relative noise: the kernel skips the noise, the result
+    stays within round-off of the full contraction and the secant still reproduces the force."""
+    n = 6
+    Kq, Kqq = random_tensors(n, seed=21)
+    par = np.arange(n) % 2
+    # f_r couples only modes whose parities add up to that of r (as for the simply supported plate)
+    mask2 = (par[:, None, None] + par[None, :, None] + par[None, None, :]) % 2 == 0
+    mask3 = (par[:, None, None, None] + par[None, :, None, None] + par[None, None, :, None]
+             + par[None, None, None, :]) % 2 == 0
+    rng = np.random.default_rng(22)
+    Kq = np.where(mask2, Kq, 1e-15 * np.abs(Kq).max() * rng.standard_normal(Kq.shape))
+    Kqq = np.where(mask3, Kqq, 0.0)
+    cf = CubicForce.from_tensors(Kq, Kqq)
+    kept = cf.kernel.g2.vals.size + cf.kernel.g3.vals.size
+    assert kept < 0.6 * (cf.C2.size + cf.C3.size)
+    q = 1e-3 * rng.standard_normal(n)
+    f = full_force(Kq, Kqq, q)
+    assert np.abs(cf.force(q) - f).max() <= 1e-12 * np.abs(f).max()
+    J = full_jac(Kq, Kqq, q)
+    assert np.abs(cf.jacobian(q) - J).max() <= 1e-12 * np.abs(J).max()
+    assert np.abs(cf.secant(q) @ q - f).max() <= 1e-12 * np.abs(f).max()
+    dense = CubicForce.from_tensors(Kq, Kqq, drop_rtol=0.0)
+    assert dense.kernel.g2.vals.size == np.count_nonzero(dense.C2)
+
+
+@pytest.mark.parametrize("n", [1, 4])
+def test_samples_match_single_state_kernels(n):
+    Kq, Kqq = random_tensors(n, seed=31 + n)
+    cf = CubicForce.from_tensors(Kq, Kqq)
+    Q = 1e-3 * np.random.default_rng(n).standard_normal((7, n))
+    F = cf.force_samples(Q)
+    J = cf.jacobian_samples(Q)
+    for j in range(Q.shape[0]):
+        np.testing.assert_allclose(F[j], full_force(Kq, Kqq, Q[j]), rtol=1e-11, atol=1e-12 * np.abs(F).max())
+        np.testing.assert_allclose(J[j], full_jac(Kq, Kqq, Q[j]), rtol=1e-11, atol=1e-12 * np.abs(J).max())
 
 
 def test_bad_shapes_raise():

@@ -1,14 +1,16 @@
-"""Compiled plant kernels and the discrete EKF: against the model's einsum forces, closed forms and the continuous filter."""
+"""Compiled plant kernels and the discrete EKF: against full-tensor forces (tests/reference), closed forms and the continuous filter."""
 import itertools
 
 import numpy as np
 import pytest
 
-from panelflutter_cli.control.ekf import (build_plant, compact_terms, ekf_filter, ekf_update,
-                                         linearized_A, plant_rhs, rk4_steps, taylor4_transition)
+from panelflutter_cli.control.ekf import build_plant, ekf_filter, ekf_update, taylor4_transition
 from panelflutter_cli.control.riccati import kalman, measurement_noise
-from panelflutter_cli.rom.model import ModalModel
 from panelflutter_cli.control.statespace import design_model
+from panelflutter_cli.dynamics.integrate import rk4_steps
+from panelflutter_cli.dynamics.plant import Linearization, input_acceleration, linearized_A, rhs, scratch
+from panelflutter_cli.rom.model import ModalModel
+from tests.reference import tensor_forces as ref_nl
 
 
 def random_model(n=4, seed=0, nonlinear=True):
@@ -31,38 +33,30 @@ def test_compact_force_and_linearisations_match_einsum():
     m = random_model()
     n = m.n
     ss = design_model(m, 20.0, 30.0, 0.01)
-    pl = build_plant(m, ss).as_tuple()
+    pl = build_plant(m, ss)
     rng = np.random.default_rng(3)
     q, v, u = 1e-3 * rng.normal(size=n), rng.normal(size=n), rng.normal(size=2)
     xs = np.concatenate([m.omega * q, v])
     out = np.empty(2 * n)
-    plant_rhs(xs, u, pl, out)
+    b = np.empty(n)
+    input_acceleration(pl, u, b)
+    rhs(xs, b, pl, out, scratch(pl))
     M, C, Kt = m.linear_matrices(20.0, 30.0, 0.01)
-    acc = np.linalg.solve(M, m.Bv @ u - C @ v - Kt @ q - m.f_nl(q))
+    acc = np.linalg.solve(M, m.Bv @ u - C @ v - Kt @ q - ref_nl.force(m.Kq, m.Kqq, q))
     np.testing.assert_allclose(out[n:], acc, rtol=1e-12, atol=1e-12 * np.abs(acc).max())
     np.testing.assert_allclose(out[:n], m.omega * v, rtol=1e-15)
     # Jacobian: d(accel)/d(x1) = -M^-1 (Kt + J(q)) / omega
-    Aj = linearized_A(xs, pl, 1)
-    ref = -np.linalg.solve(M, Kt + m.jac_nl(q)) / m.omega[None, :]
+    Aj = linearized_A(xs, pl, Linearization.JACOBIAN)
+    ref = -np.linalg.solve(M, Kt + ref_nl.jacobian(m.Kq, m.Kqq, q)) / m.omega[None, :]
     np.testing.assert_allclose(Aj[n:, :n], ref, rtol=1e-11, atol=1e-12 * np.abs(ref).max())
     # secant: S(q) q = f2 + f3, S = sym Kq(., ., q) + Kqq(., ., q, q)
-    As = linearized_A(xs, pl, 0)
-    Ssec = 0.5 * (np.einsum("rst,t->rs", m.Kq, q) + np.einsum("rts,t->rs", m.Kq, q)) \
-        + np.einsum("rstu,t,u->rs", m.Kqq, q, q)
-    ref = -np.linalg.solve(M, Kt + Ssec) / m.omega[None, :]
+    As = linearized_A(xs, pl, Linearization.SECANT)
+    ref = -np.linalg.solve(M, Kt + ref_nl.secant(m.Kq, m.Kqq, q)) / m.omega[None, :]
     np.testing.assert_allclose(As[n:, :n], ref, rtol=1e-11, atol=1e-12 * np.abs(ref).max())
-    np.testing.assert_allclose(As[n:, :n] @ xs[:n], -np.linalg.solve(M, Kt @ q + m.f_nl(q)),
+    np.testing.assert_allclose(As[n:, :n] @ xs[:n], -np.linalg.solve(M, Kt @ q + ref_nl.force(m.Kq, m.Kqq, q)),
                                rtol=1e-11)
     # both reduce to the design A at q = 0
-    np.testing.assert_allclose(linearized_A(np.zeros(2 * n), pl, 0), ss.A, rtol=1e-13, atol=1e-13)
-
-
-def test_compact_terms_count():
-    n = 5
-    i2, j2, C2, i3, j3, k3, C3 = compact_terms(np.ones((n, n, n)), np.ones((n, n, n, n)))
-    assert C2.shape == (n, n * (n + 1) // 2) and C3.shape == (n, n * (n + 1) * (n + 2) // 6)
-    # sum of multiplicities of the distinct monomials = n^2 and n^3 terms of the full sums
-    assert C2.sum(axis=1)[0] == n**2 and C3.sum(axis=1)[0] == n**3
+    np.testing.assert_allclose(linearized_A(np.zeros(2 * n), pl, Linearization.SECANT), ss.A, rtol=1e-13, atol=1e-13)
 
 
 def test_taylor4_transition_of_rotation():
@@ -119,7 +113,7 @@ def test_ekf_on_linear_plant_equals_discrete_kalman_filter():
     for _ in range(ns):                 # true trajectory (u = 0) and noisy charges
         xs.append(x)
         ys.append(ss.C @ x + 1e-7 * rng.normal(size=2))
-        x = rk4_steps(x, np.zeros(2), dt, 1, pl.as_tuple())
+        x = rk4_steps(x, np.zeros(2), dt, 1, pl)
     ys = np.array(ys)
     X, _, _ = ekf_filter(pl, ss.C, Qe, Re, dt, np.zeros((ns, 2)), ys, np.zeros(4), np.eye(4),
                          linearization="jacobian")

@@ -1,4 +1,4 @@
-"""Closed-loop nonlinear flutter simulation (LQR, LQG, LQR/EKF) with voltage saturation, and lambda_max.
+"""Closed-loop nonlinear flutter simulation (LQR, LQG, LQR/EKF) with voltage saturation.
 
 Protocol of `simulate`:
 
@@ -23,97 +23,93 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, objmode
 from threadpoolctl import threadpool_limits
 
-from panelflutter_cli.interrupt import POLL_SAMPLES, poll
-
+from panelflutter_cli.control.design import ControllerDesign, design_gains, lqg_closed_loop_matrix
 from panelflutter_cli.control.ekf import (DEFAULT_SAMPLE_RATE_HZ, LINEARIZATIONS, build_plant, discretize_filter,
-                         ekf_predict, ekf_update, ekf_update_info, rk4_steps)
-from panelflutter_cli.errors import NumericalError
-from panelflutter_cli.control.riccati import kalman, lqr, measurement_noise
+                                          ekf_predict, ekf_update, ekf_update_info)
+from panelflutter_cli.control.statespace import design_model
+from panelflutter_cli.dynamics.integrate import rk4_steps
+from panelflutter_cli.dynamics.linear import lco_period
+from panelflutter_cli.dynamics.plant import input_acceleration
+from panelflutter_cli.interrupt import POLL_SAMPLES, poll
 from panelflutter_cli.rom.model import ModalModel
-from panelflutter_cli.control.statespace import StateSpace, design_model
 
-CONTROLLERS = {"none": 0, "lqr": 1, "lqg": 2, "lqr-ekf": 3}
+__all__ = ["CONTROLLERS", "Controller", "ControllerDesign", "SimResult", "decay_rate", "design_gains",
+           "lqg_closed_loop_matrix", "simulate", "substeps"]
 
 
-@dataclass(frozen=True)
-class ControllerDesign:
-    """Gains of the linear design (scaled coordinates; see `StateSpace` for conversions).
+class Controller(IntEnum):
+    """Controller of the closed loop (the value the compiled loop dispatches on)."""
+
+    NONE = 0
+    LQR = 1
+    LQG = 2
+    LQR_EKF = 3
+
+
+CONTROLLERS = {"none": Controller.NONE, "lqr": Controller.LQR, "lqg": Controller.LQG,
+               "lqr-ekf": Controller.LQR_EKF}
+
+
+class LoopArgs(NamedTuple):
+    """Everything the compiled loop reads besides the plant and the evolving state.
 
     Attributes
     ----------
-    ss : StateSpace
+    ctrl : int
+        A :class:`Controller` value.
+    ns, nsub, k_on, rec : int
+        Samples, RK4 substeps per sample, first controlled sample, samples per record.
+    dt : float
+        Sample period [s].
     K : ndarray, shape (m, 2n)
-        LQR gain, ``u = -K x_s`` [V s/m].
-    Ke : ndarray, shape (2n, p)
-        Continuous Kalman filter gain (filter convention).
-    Qe, Re : ndarray
-        Noise intensities used (scaled frame / sensor units).
-    lqr_residual, kalman_residual : float
-        Relative Riccati residuals.
+        LQR gain (scaled state) [V s/m].
+    vmax : float
+        Voltage limit [V].
+    C : ndarray, shape (p, 2n)
+        Scaled output matrix.
+    Qd, Rd : ndarray, shapes (2n, 2n), (p, p)
+        Discrete EKF noise covariances.
+    mode : int
+        EKF linearisation (:class:`~panelflutter_cli.dynamics.plant.Linearization`).
+    info : bool
+        Information-form EKF update (more sensors than states).
+    CtRi, CtRiC : ndarray, shapes (2n, p), (2n, 2n)
+        ``C^T R_d^-1`` and ``C^T R_d^-1 C`` of the information-form update.
+    F, Gu, Gy : ndarray, shapes (2n, 2n), (2n, m), (2n, p)
+        ZOH-discretised fixed-gain filter of the LQG.
+    Wh : ndarray, shape (n_nodes, n)
+        ``w_modes / h`` [1/m].
+    qlim : float
+        Divergence bound on ``max|q|`` [m].
     """
 
-    ss: StateSpace
+    ctrl: int
+    ns: int
+    nsub: int
+    k_on: int
+    rec: int
+    dt: float
     K: np.ndarray
-    Ke: np.ndarray
-    Qe: np.ndarray
-    Re: np.ndarray
-    lqr_residual: float
-    kalman_residual: float
-
-
-def design_gains(model: ModalModel, lam: float, yaw_deg: float, ca: float, actuators=None,
-                 sensors="charge", r: float = 1.0, noise_frame: str = "scaled",
-                 re_mode: str = "diag", re_scale: float = 1.0, with_kalman: bool = True,
-                 with_lqr: bool = True) -> ControllerDesign:
-    """LQR (paper eq. 32) and Kalman (eq. 33) gains at the design point.
-
-    Parameters
-    ----------
-    r : float
-        Control weight, ``R = r I`` [1/V^2 in the energy units of Q].
-    noise_frame : {"scaled", "physical"}
-        Frame in which paper eq. 33 (``Q_e = I``, ``R_e = C C^T``) is applied, both in the
-        same frame: the scaled state (default; ``R_e`` from the scaled C) or the physical
-        state ``[q, q']`` (``Q_e,s = T T^T``, ``R_e`` from the physical C).  Mixing the frames
-        gives a filter with 1e6-fold mismatched noise levels and an ill-conditioned ARE.
-    re_mode : see `panelflutter_cli.control.riccati.measurement_noise` (default ``"diag"``).
-    re_scale : float
-        Tuning factor on ``R_e`` (default 1, the paper's eq. 33); smaller is a faster filter.
-    """
-    ss = design_model(model, lam, yaw_deg, ca, actuators, sensors)
-    N = ss.A.shape[0]
-    if noise_frame not in ("scaled", "physical"):
-        raise ValueError("`noise_frame` must be 'scaled' or 'physical'.")
-    if with_lqr:
-        K, _, res_k = lqr(ss.A, ss.B, ss.Q, r, mode_labels=model.mn)
-    else:
-        K, res_k = np.zeros((ss.B.shape[1], N)), float("nan")
-    if noise_frame == "scaled":
-        Qe, Re = np.eye(N), measurement_noise(ss.C, re_mode)
-    else:
-        Qe, Re = ss.cov_to_scaled(np.eye(N)), measurement_noise(ss.C_phys, re_mode)
-    if not re_scale > 0:
-        raise ValueError("`re_scale` must be positive.")
-    Re = Re * re_scale
-    if with_kalman:
-        Ke, _, res_e = kalman(ss.A, ss.C, Qe, Re, mode_labels=model.mn)
-    else:
-        Ke, res_e = np.zeros((N, ss.C.shape[0])), float("nan")
-    return ControllerDesign(ss=ss, K=K, Ke=Ke, Qe=Qe, Re=Re, lqr_residual=res_k,
-                            kalman_residual=res_e)
-
-
-def lqg_closed_loop_matrix(A, B, C, K, Ke) -> np.ndarray:
-    """Continuous LQG loop ``[x; x_hat]`` on a linear plant, shape (2N, 2N).
-
-    Separation principle: its eigenvalues are ``eig(A - B K) U eig(A - K_e C)``.
-    """
-    return np.block([[A, -B @ K], [Ke @ C, A - B @ K - Ke @ C]])
+    vmax: float
+    C: np.ndarray
+    Qd: np.ndarray
+    Rd: np.ndarray
+    mode: int
+    info: bool
+    CtRi: np.ndarray
+    CtRiC: np.ndarray
+    F: np.ndarray
+    Gu: np.ndarray
+    Gy: np.ndarray
+    Wh: np.ndarray
+    qlim: float
 
 
 @dataclass(frozen=True)
@@ -202,59 +198,60 @@ def _absmax_mv(A, x):
 
 
 @njit(cache=True)
-def _run(x, xh, P, ns, dt, nsub, pl, ctrl, K, vmax, k_on, C, Qd, Rd, mode, F, Gu, Gy,
-         Wh, rec, qlim, info, CtRi, CtRiC):
-    n = pl[0].shape[0]
-    m = K.shape[0]
+def _run(x, xh, P, pl, a):
+    """Sampled loop over ``a.ns`` samples from the plant state x and estimate xh (scaled, (2n,))."""
+    n = pl.om.shape[0]
+    m = a.K.shape[0]
     N = x.shape[0]
-    nr = (ns + rec - 1) // rec
+    nr = (a.ns + a.rec - 1) // a.rec
     Tq = np.zeros((nr, n))
     Tu = np.zeros((nr, m))
     Te = np.zeros(nr)
     Tw = np.zeros(nr)
-    om = pl[0]
     u = np.zeros(m)
-    y = np.zeros(C.shape[0])
+    b = np.zeros(n)
+    y = np.zeros(a.C.shape[0])
     q = np.zeros(n)
     xn = np.zeros(N)
     peak = 0.0
     nsat = 0
     status = 0
     k = 0
-    for k in range(ns):
+    ekf = a.ctrl == Controller.LQR_EKF
+    for k in range(a.ns):
         if k % POLL_SAMPLES == 0:
             with objmode():
                 poll()
-        _mv(C, x, y, False)
-        if ctrl == 3:
-            if info:
-                xh, P, _ = ekf_update_info(xh, P, y, C, CtRi, CtRiC)
+        _mv(a.C, x, y, False)
+        if ekf:
+            if a.info:
+                xh, P, _ = ekf_update_info(xh, P, y, a.C, a.CtRi, a.CtRiC)
             else:
-                xh, P, _ = ekf_update(xh, P, y, C, Rd)
+                xh, P, _ = ekf_update(xh, P, y, a.C, a.Rd)
         u[:] = 0.0
-        if ctrl > 0 and k >= k_on:
-            _mv(K, x if ctrl == 1 else xh, u, False)
+        if a.ctrl != Controller.NONE and k >= a.k_on:
+            _mv(a.K, x if a.ctrl == Controller.LQR else xh, u, False)
             sat = False
             for j in range(m):
                 u[j] = -u[j]
-                if u[j] > vmax:
-                    u[j] = vmax
+                if u[j] > a.vmax:
+                    u[j] = a.vmax
                     sat = True
-                elif u[j] < -vmax:
-                    u[j] = -vmax
+                elif u[j] < -a.vmax:
+                    u[j] = -a.vmax
                     sat = True
                 if abs(u[j]) > peak:
                     peak = abs(u[j])
             if sat:
                 nsat += 1
         for j in range(n):
-            q[j] = x[j] / om[j]
-        wk = _absmax_mv(Wh, q)
-        i = k // rec
-        if k % rec == 0:
+            q[j] = x[j] / pl.om[j]
+        wk = _absmax_mv(a.Wh, q)
+        i = k // a.rec
+        if k % a.rec == 0:
             Tq[i] = q
             Tu[i] = u
-            if ctrl >= 2:
+            if a.ctrl == Controller.LQG or ekf:
                 e2 = 0.0
                 for j in range(N):
                     e2 += (xh[j] - x[j]) ** 2
@@ -262,17 +259,18 @@ def _run(x, xh, P, ns, dt, nsub, pl, ctrl, K, vmax, k_on, C, Qd, Rd, mode, F, Gu
             Tw[i] = wk
         elif wk > Tw[i]:
             Tw[i] = wk
-        x = rk4_steps(x, u, dt / nsub, nsub, pl)
-        if ctrl == 3:
-            xh, P = ekf_predict(xh, P, u, dt, nsub, Qd, pl, mode)
-        elif ctrl == 2:
-            _mv(F, xh, xn, False)
-            _mv(Gu, u, xn, True)
-            _mv(Gy, y, xn, True)
+        input_acceleration(pl, u, b)
+        x = rk4_steps(x, b, a.dt / a.nsub, a.nsub, pl)
+        if ekf:
+            xh, P = ekf_predict(xh, P, u, a.dt, a.nsub, a.Qd, pl, a.mode)
+        elif a.ctrl == Controller.LQG:
+            _mv(a.F, xh, xn, False)
+            _mv(a.Gu, u, xn, True)
+            _mv(a.Gy, y, xn, True)
             xh, xn = xn, xh
         bad = False
         for j in range(N):
-            if not np.isfinite(x[j]) or (j < n and abs(x[j] / om[j]) > qlim):
+            if not np.isfinite(x[j]) or (j < n and abs(x[j] / pl.om[j]) > a.qlim):
                 bad = True
         if bad:
             status = 1
@@ -309,14 +307,6 @@ def substeps(A: np.ndarray, dt: float, max_omega_dt: float = 0.5) -> int:
     """RK4 substeps per sample so that ``(dt/nsub) max|eig(A)| <= max_omega_dt``."""
     rho = float(np.abs(np.linalg.eigvals(A)).max())
     return max(1, int(np.ceil(dt * rho / max_omega_dt)))
-
-
-def lco_period(A: np.ndarray, omega: np.ndarray) -> float:
-    """Period [s] of the least stable eigenvalue of A (fallback: the lowest omega)."""
-    ev = np.linalg.eigvals(A)
-    e = ev[np.argmax(ev.real)]
-    w = abs(e.imag) if abs(e.imag) > 1e-9 * np.abs(ev).max() else float(np.min(omega))
-    return 2.0 * np.pi / w
 
 
 def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float | None = None,
@@ -375,8 +365,9 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
     ctrl = CONTROLLERS[controller]
     if design is None:
         design = design_gains(model, lam if design_lam is None else design_lam, yaw_deg, ca,
-                              actuators, sensors, r, noise_frame, re_mode, re_scale, with_kalman=ctrl >= 2,
-                              with_lqr=ctrl >= 1)
+                              actuators, sensors, r, noise_frame, re_mode, re_scale,
+                              with_kalman=ctrl in (Controller.LQG, Controller.LQR_EKF),
+                              with_lqr=ctrl != Controller.NONE)
     ss = design.ss
     plant_ss = ss if design_lam is None or design_lam == lam else design_model(
         model, lam, yaw_deg, ca, actuators, sensors)
@@ -401,7 +392,7 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
     F = np.eye(N)
     Gu = np.zeros((N, ss.B.shape[1]))
     Gy = np.zeros((N, ss.C.shape[0]))
-    if ctrl == 2:
+    if ctrl == Controller.LQG:
         F, Gu, Gy = discretize_filter(ss.A, ss.B, ss.C, design.Ke, dt)
     P0 = np.eye(N)  # scaled-frame prior of the estimators (estimate starts at 0)
     c = np.ascontiguousarray
@@ -411,16 +402,17 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
     CtRiC = c(0.5 * (CtRi @ ss.C + (CtRi @ ss.C).T))
     # the loop's small (2n x 2n) products lose to BLAS threading overhead: one BLAS thread here
     with threadpool_limits(limits=1, user_api="blas"):
-        Tq, Tu, Te, Tw, peak, nsat, st, kend, xend, _ = _run(
-            c(xs0), np.zeros(N), P0, ns, dt, nsub, pl.as_tuple(), ctrl, c(design.K), float(v_max),
-            k_on, c(ss.C), c(design.Qe * dt), c(Rd), LINEARIZATIONS[linearization],
-            c(F), c(Gu), c(Gy), c(model.w_modes / h), int(record_every), 100.0 * h, info, CtRi, CtRiC)
+        args = LoopArgs(ctrl=int(ctrl), ns=ns, nsub=nsub, k_on=k_on, rec=int(record_every), dt=dt,
+                        K=c(design.K), vmax=float(v_max), C=c(ss.C), Qd=c(design.Qe * dt), Rd=c(Rd),
+                        mode=LINEARIZATIONS[linearization], info=bool(info), CtRi=CtRi, CtRiC=CtRiC,
+                        F=c(F), Gu=c(Gu), Gy=c(Gy), Wh=c(model.w_modes / h), qlim=100.0 * h)
+        Tq, Tu, Te, Tw, peak, nsat, st, kend, xend, _ = _run(c(xs0), np.zeros(N), P0, pl, args)
     nr = (kend + record_every - 1) // record_every
     t = np.arange(nr) * record_every * dt
     Tq, Tu, Te, Tw = Tq[:nr], Tu[:nr], Te[:nr], Tw[:nr]
     t_stop = kend * dt
     status = "ok" if st == 0 else "diverged"
-    period = lco_period(plant_ss.A, plant_ss.omega)
+    period = lco_period(plant_ss.A)
     before = (t < control_on) & (t >= control_on - period - record_every * dt)
     wmax_before = float(Tw[before].max()) if before.any() else float("nan")
     if st == 0:
@@ -446,122 +438,3 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
         saturated_fraction=float(nsat / n_ctrl) if n_ctrl else 0.0,
         wall_s=time.perf_counter() - wall0, protocol=protocol,
         decay_rate=(decay_rate(t, Tw, control_on + 0.5 * (duration - control_on)) if st == 0 else float("nan")))
-
-
-@dataclass(frozen=True)
-class LambdaMaxResult:
-    """Outcome of the lambda_max bisection.
-
-    Attributes
-    ----------
-    lambda_max : float
-        Largest lambda found suppressed (the lower end of the final bracket; nan when
-        the lower end of the initial bracket is not suppressed).
-    bracket : tuple of float
-        Final ``(lam_suppressed, lam_not_suppressed)``.
-    history : list of dict
-        Every evaluation: lam, suppressed, wmax_before, wmax_after, peak_voltage, status.
-    monotone_ok : bool
-        Whether the initial bracket behaved (suppressed at the low end, not at the high end).
-    message : str
-    protocol : dict
-    """
-
-    lambda_max: float
-    bracket: tuple
-    history: list
-    monotone_ok: bool
-    message: str
-    protocol: dict
-
-
-def _failed_result(controller: str, lam: float, message: str) -> SimResult:
-    """A SimResult standing for 'no controller could be designed' (never suppressed)."""
-    e = np.zeros(0)
-    return SimResult(t=e, q=np.zeros((0, 0)), voltages=np.zeros((0, 0)), est_error=e, wmax_h=e,
-                     status="design failed", message=message, t_stop=0.0, x_stop=e, suppressed=False,
-                     wmax_before=float("nan"), wmax_after=float("nan"), peak_voltage=0.0,
-                     saturated_fraction=0.0, wall_s=0.0, protocol={"controller": controller, "lam": float(lam)})
-
-
-def lambda_max(model: ModalModel, yaw_deg: float, ca: float, lam_lo: float, lam_hi: float,
-               controller: str = "lqr-ekf", t_settle: float = 0.3, control_on: float = 0.02,
-               duration: float = 0.2, lam_tol: float = 10.0, max_iter: int = 12,
-               x0_provider=None, **sim_kwargs) -> LambdaMaxResult:
-    """Largest lambda at which the controller suppresses the converged LCO (bisection).
-
-    For each lambda the open-loop LCO is first converged (``x0_provider(lam)`` if given,
-    else an open-loop run of `t_settle` s from ``q_1 = 0.01 h``); the closed-loop run starts
-    from that state, switches the controller on at `control_on` and is judged by
-    ``SimResult.suppressed`` over `duration`.
-
-    Parameters
-    ----------
-    lam_lo, lam_hi : float
-        Initial bracket: expected suppressed at `lam_lo` and not at `lam_hi`.
-    lam_tol : float
-        Stop when the bracket is narrower than this.
-    x0_provider : callable ``lam -> ndarray (2n,)``, optional
-        Converged open-loop LCO state (physical ``[q, q']``).
-    sim_kwargs
-        Passed to `simulate` (actuators, sensors, r, v_max, sample_rate_hz, ...).
-    """
-    if not lam_hi > lam_lo:
-        raise ValueError("`lam_hi` must exceed `lam_lo`.")
-    history = []
-
-    def judge(lam):
-        if x0_provider is not None:
-            try:
-                x0 = np.asarray(x0_provider(lam), dtype=float)
-            except NumericalError as exc:   # no converged open-loop LCO to start from
-                history.append(dict(lam=float(lam), suppressed=False, wmax_before=float("nan"),
-                                    wmax_after=float("nan"), peak_voltage=0.0,
-                                    status=f"open-loop LCO failed: {exc}", wall_s=0.0))
-                return _failed_result(controller, lam, str(exc))
-        else:
-            kw = {k: v for k, v in sim_kwargs.items() if k in ("h", "sample_rate_hz", "max_omega_dt",
-                                                              "actuators", "sensors")}
-            ol = simulate(model, lam, yaw_deg, ca, controller="none", duration=t_settle, **kw)
-            if ol.status != "ok":  # no LCO to suppress: the open-loop response blew up
-                history.append(dict(lam=float(lam), suppressed=False, wmax_before=float("nan"),
-                                    wmax_after=float("inf"), peak_voltage=0.0,
-                                    status="open-loop diverged", wall_s=ol.wall_s))
-                return ol
-            x0 = ol.x_stop
-        try:
-            res = simulate(model, lam, yaw_deg, ca, controller=controller, duration=duration,
-                           control_on=control_on, x0=x0, **sim_kwargs)
-        except NumericalError as exc:   # no stabilising design exists at this lambda
-            history.append(dict(lam=float(lam), suppressed=False, wmax_before=float("nan"),
-                                wmax_after=float("nan"), peak_voltage=0.0,
-                                status=f"design failed: {exc}", wall_s=0.0))
-            return _failed_result(controller, lam, str(exc))
-        history.append(dict(lam=float(lam), suppressed=res.suppressed, wmax_before=res.wmax_before,
-                            wmax_after=res.wmax_after, peak_voltage=res.peak_voltage,
-                            status=res.status, wall_s=res.wall_s))
-        return res
-
-    def ok(res):
-        return res.suppressed and res.protocol.get("controller") == controller
-
-    r_lo = judge(lam_lo)
-    r_hi = judge(lam_hi)
-    protocol = dict(r_lo.protocol, controller=controller, t_settle_s=float(t_settle), lam_tol=float(lam_tol),
-                    x0="x0_provider" if x0_provider is not None else f"open-loop run of {t_settle} s")
-    if not ok(r_lo) or ok(r_hi):
-        msg = ("monotonicity violated at the bracket: "
-               f"suppressed({lam_lo:g}) = {ok(r_lo)}, suppressed({lam_hi:g}) = {ok(r_hi)}")
-        lm = float(lam_hi) if ok(r_hi) else float("nan")
-        return LambdaMaxResult(lm, (float(lam_lo), float(lam_hi)), history, False, msg, protocol)
-    lo, hi = float(lam_lo), float(lam_hi)
-    it = 0
-    while hi - lo > lam_tol and it < max_iter:
-        mid = 0.5 * (lo + hi)
-        if ok(judge(mid)):
-            lo = mid
-        else:
-            hi = mid
-        it += 1
-    msg = f"bisection: {it} steps, bracket width {hi - lo:.4g}"
-    return LambdaMaxResult(lo, (lo, hi), history, True, msg, protocol)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from panelflutter_cli.dynamics.linear import first_order_matrix, mass_normalized
 from panelflutter_cli.rom.model import ModalModel
 
 
@@ -195,16 +196,12 @@ def design_model(model: ModalModel, lam: float, yaw_deg: float, ca: float,
         Cy = np.atleast_2d(np.asarray(sensors, dtype=float))
         if Cy.shape[1] != n:
             raise ValueError(f"`sensors` matrix must have {n} columns, got {Cy.shape[1]}.")
-    Minv = np.linalg.inv(M)
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -Minv @ Kt
-    A[n:, n:] = -Minv @ Cd
-    B = np.vstack([np.zeros((n, Bv.shape[1])), Minv @ Bv])
-    C = np.hstack([Cy, np.zeros((Cy.shape[0], n))])
-    omega = np.asarray(model.omega, dtype=float)
+    omega = np.ascontiguousarray(model.omega, dtype=float)
     if np.any(omega <= 0):
         raise ValueError("model.omega must be positive for the scaling.")
+    Minv, MK, MC = mass_normalized(M, Cd, Kt)
+    B = np.vstack([np.zeros((n, Bv.shape[1])), Minv @ Bv])
+    C = np.hstack([Cy, np.zeros((Cy.shape[0], n))])
     t = np.concatenate([omega, np.ones(n)])
     KL, kind = energy_stiffness(model, Kt)
     Qp = np.zeros((2 * n, 2 * n))
@@ -212,6 +209,6 @@ def design_model(model: ModalModel, lam: float, yaw_deg: float, ca: float,
     Qp[n:, n:] = 0.5 * (M + M.T)
     Qs = Qp / t[:, None] / t[None, :]
     return StateSpace(
-        A=A * t[:, None] / t[None, :], B=B * t[:, None], C=C / t[None, :], omega=omega,
+        A=first_order_matrix(MK, MC, omega), B=B * t[:, None], C=C / t[None, :], omega=omega,
         Q=0.5 * (Qs + Qs.T), Q_kind=kind, C_phys=C, M=M, Cd=Cd, Kt=Kt, Bv=Bv, Cy=Cy,
         lam=float(lam), yaw_deg=float(yaw_deg), ca=float(ca))

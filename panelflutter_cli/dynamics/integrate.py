@@ -1,13 +1,16 @@
-"""Time integration of the nonlinear modal equations (compiled RK4 and Dormand-Prince 5(4)).
+"""Time integration of the nonlinear modal equations: the compiled RK4 and Dormand-Prince 5(4).
 
-First-order form with state ``x = [q, q']`` (shape 2n)::
+The equations are those of :mod:`panelflutter_cli.dynamics.plant` (state ``[om q, q']``,
+constant acceleration ``b``); :class:`ModalODE` is the physical-state case ``om = 1``::
 
-    x' = A x + b - [0; M^-1 (f2(q) + f3(q))],
-    A  = [[0, I], [-M^-1 K_t, -M^-1 C]],   b = [0; M^-1 F]
+    x' = A x + [0; b] - [0; M^-1 (f2(q) + f3(q))],
+    A  = [[0, I], [-M^-1 K_t, -M^-1 C]],   b = M^-1 F
 
-with a constant modal force F [N] (zero by default). Both integrators stop with
-a status, not NaN arrays, when the state leaves ``|q_r| <= q_bound`` or stops
-being finite.
+with a constant modal force F [N] (zero by default). :func:`rk4_step` is the one RK4
+step: the recording integrator :func:`integrate_fixed` and the sampled closed loop /
+EKF (:func:`rk4_steps`, omega-scaled state, ``b = M^-1 Bv u``) both call it. Both
+integrators stop with a status, not NaN arrays, when the state leaves
+``|q_r| <= q_bound`` or stops being finite.
 """
 from __future__ import annotations
 
@@ -16,11 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, objmode
 
-from panelflutter_cli.rom.forces import CubicForce, cubic_force
+from panelflutter_cli.dynamics.linear import first_order_matrix
+from panelflutter_cli.dynamics.plant import Plant, make_plant, rhs, scratch
 from panelflutter_cli.interrupt import POLL_STEPS, poll
-
-# no 'nnan'/'ninf': the divergence guard must see NaN and inf
-_FM = {"nsz", "arcp", "contract", "afn", "reassoc"}
+from panelflutter_cli.rom.forces import FASTMATH, CubicForce
 
 STATUS_MESSAGES = {
     0: "Reached the end time.",
@@ -32,24 +34,23 @@ STATUS_MESSAGES = {
 
 @dataclass(frozen=True)
 class ModalODE:
-    """First-order nonlinear modal system ``x' = A x + b - [0; M^-1 f_nl(q)]``.
+    """First-order nonlinear modal system ``x' = A x + [0; b] - [0; M^-1 f_nl(q)]``, x = [q, q'].
 
     Attributes
     ----------
     A : ndarray, shape (2n, 2n)
         Linear state matrix [1/s, 1/s^2].
-    b : ndarray, shape (2n,)
-        Constant forcing ``[0; M^-1 F]`` [m/s^2 in the last n entries].
-    nl : CubicForce
-        The nonlinear force premultiplied by ``M^-1`` (``CubicForce.scaled``),
-        so that its ``force(q)`` is an acceleration [m/s^2].
+    b : ndarray, shape (n,)
+        Constant acceleration ``M^-1 F`` [m/s^2].
+    plant : Plant
+        The compiled-kernel arrays (physical state, no input).
     omega_max : float
         Largest ``|eig(A)|`` [rad/s]; sets the default RK4 step.
     """
 
     A: np.ndarray
     b: np.ndarray
-    nl: CubicForce
+    plant: Plant
     omega_max: float
 
     @classmethod
@@ -62,16 +63,10 @@ class ModalODE:
                 raise ValueError(f"`{name}` must have shape ({n}, {n}), got {np.shape(X)}.")
         if cubic.n != n:
             raise ValueError(f"`cubic` has {cubic.n} modes, the matrices {n}.")
-        Minv = np.linalg.inv(M)
-        A = np.zeros((2 * n, 2 * n))
-        A[:n, n:] = np.eye(n)
-        A[n:, :n] = -Minv @ np.asarray(Kt, dtype=float)
-        A[n:, n:] = -Minv @ np.asarray(C, dtype=float)
-        b = np.zeros(2 * n)
-        if F is not None:
-            b[n:] = Minv @ np.asarray(F, dtype=float)
-        omega_max = float(np.abs(np.linalg.eigvals(A)).max())
-        return cls(np.ascontiguousarray(A), b, cubic.scaled(Minv), omega_max)
+        pl = make_plant(M, C, Kt, cubic)
+        A = first_order_matrix(pl.MK, pl.MC, pl.om)
+        b = np.zeros(n) if F is None else np.linalg.solve(M, np.asarray(F, dtype=float))
+        return cls(A, b, pl, float(np.abs(np.linalg.eigvals(A)).max()))
 
     @classmethod
     def from_model(cls, model, lam: float, yaw_deg: float, ca: float, cubic=None, F=None):
@@ -85,42 +80,11 @@ class ModalODE:
         """Number of modes."""
         return self.A.shape[0] // 2
 
-    @property
-    def kernel_args(self) -> tuple:
-        """``(A, b, i2, j2, C2, i3, j3, k3, C3)``: what :func:`modal_rhs` takes after x."""
-        return (self.A, self.b) + self.nl.args
-
     def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
         """``x'`` at state x shape (2n,) (numpy/scipy signature; t unused)."""
         out = np.empty(2 * self.n)
-        modal_rhs(np.ascontiguousarray(x, dtype=float), *self.kernel_args, out)
+        rhs(np.ascontiguousarray(x, dtype=float), self.b, self.plant, out, scratch(self.plant))
         return out
-
-    def rhs_numpy(self, t: float, x: np.ndarray) -> np.ndarray:
-        """Pure-numpy ``x'`` (no numba), for cross-checks."""
-        n = self.n
-        q = x[:n]
-        nl = self.nl
-        f = nl.C2 @ (q[nl.i2] * q[nl.j2]) + nl.C3 @ (q[nl.i3] * q[nl.j3] * q[nl.k3])
-        out = self.A @ x + self.b
-        out[n:] -= f
-        return out
-
-
-@njit(cache=True, fastmath=_FM)
-def modal_rhs(x, A, b, i2, j2, C2, i3, j3, k3, C3, out):
-    """Write ``x' = A x + b - [0; f_nl(q)]`` into ``out`` (shapes (2n,)); f_nl already M^-1-scaled."""
-    m = x.shape[0]
-    n = m // 2
-    f = np.empty(n)
-    cubic_force(x[:n], i2, j2, C2, i3, j3, k3, C3, f)
-    for r in range(m):
-        acc = b[r]
-        for s in range(m):
-            acc += A[r, s] * x[s]
-        out[r] = acc
-    for r in range(n):
-        out[n + r] -= f[r]
 
 
 @njit(cache=True)
@@ -135,8 +99,44 @@ def _guard(x, n, q_bound):
     return 0
 
 
-@njit(cache=True, fastmath=_FM)
-def _rk4_loop(x0, t0, dt, nsteps, record_every, q_bound, A, b, i2, j2, C2, i3, j3, k3, C3):
+@njit(cache=True, fastmath=FASTMATH)
+def rk4_step(x, b, h, pl, ks, work, xn):
+    """One classical RK4 step of size h from x into xn (shapes (2n,)), b held.
+
+    ``ks``: scratch array (5, 2n); ``work``: :func:`~panelflutter_cli.dynamics.plant.scratch`.
+    """
+    m = x.shape[0]
+    k1, k2, k3, k4, xt = ks[0], ks[1], ks[2], ks[3], ks[4]
+    rhs(x, b, pl, k1, work)
+    for i in range(m):
+        xt[i] = x[i] + 0.5 * h * k1[i]
+    rhs(xt, b, pl, k2, work)
+    for i in range(m):
+        xt[i] = x[i] + 0.5 * h * k2[i]
+    rhs(xt, b, pl, k3, work)
+    for i in range(m):
+        xt[i] = x[i] + h * k3[i]
+    rhs(xt, b, pl, k4, work)
+    for i in range(m):
+        xn[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(cache=True)
+def rk4_steps(x, b, h, nsteps, pl):
+    """Advance x (2n,) by ``nsteps`` RK4 steps of size h with b held; returns a new array."""
+    m = x.shape[0]
+    ks = np.empty((5, m))
+    work = scratch(pl)
+    xa = x.copy()
+    xb = np.empty(m)
+    for _ in range(nsteps):
+        rk4_step(xa, b, h, pl, ks, work, xb)
+        xa, xb = xb, xa
+    return xa
+
+
+@njit(cache=True)
+def _rk4_loop(x0, t0, dt, nsteps, record_every, q_bound, pl, b):
     m = x0.shape[0]
     n = m // 2
     nrec = nsteps // record_every + 1
@@ -146,11 +146,8 @@ def _rk4_loop(x0, t0, dt, nsteps, record_every, q_bound, A, b, i2, j2, C2, i3, j
     T[0] = t0
     X[0] = x
     irec = 1
-    k1 = np.empty(m)
-    k2 = np.empty(m)
-    k3_ = np.empty(m)
-    k4 = np.empty(m)
-    xs = np.empty(m)
+    ks = np.empty((5, m))
+    work = scratch(pl)
     xn = np.empty(m)
     status = 0
     done = 0
@@ -158,18 +155,7 @@ def _rk4_loop(x0, t0, dt, nsteps, record_every, q_bound, A, b, i2, j2, C2, i3, j
         if k % POLL_STEPS == 0:
             with objmode():
                 poll()
-        modal_rhs(x, A, b, i2, j2, C2, i3, j3, k3, C3, k1)
-        for i in range(m):
-            xs[i] = x[i] + 0.5 * dt * k1[i]
-        modal_rhs(xs, A, b, i2, j2, C2, i3, j3, k3, C3, k2)
-        for i in range(m):
-            xs[i] = x[i] + 0.5 * dt * k2[i]
-        modal_rhs(xs, A, b, i2, j2, C2, i3, j3, k3, C3, k3_)
-        for i in range(m):
-            xs[i] = x[i] + dt * k3_[i]
-        modal_rhs(xs, A, b, i2, j2, C2, i3, j3, k3, C3, k4)
-        for i in range(m):
-            xn[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3_[i] + k4[i])
+        rk4_step(x, b, dt, pl, ks, work, xn)
         status = _guard(xn, n, q_bound)
         if status == 2:
             break  # keep the last finite state
@@ -198,9 +184,9 @@ _B4 = np.array([5179 / 57600, 0, 7571 / 16695, 393 / 640, -92097 / 339200, 187 /
 _E = _B5 - _B4
 
 
-@njit(cache=True, fastmath=_FM)
+@njit(cache=True, fastmath=FASTMATH)
 def _dopri5_loop(x0, t0, t_end, h0, rtol, atol, h_max, max_steps, record_every, q_bound,
-                 AT, E, A, b, i2, j2, C2, i3, j3, k3, C3):
+                 AT, E, pl, b):
     m = x0.shape[0]
     n = m // 2
     cap = max_steps // record_every + 3
@@ -215,7 +201,8 @@ def _dopri5_loop(x0, t0, t_end, h0, rtol, atol, h_max, max_steps, record_every, 
     irec = 1
     t = t0
     h = h0
-    modal_rhs(x, A, b, i2, j2, C2, i3, j3, k3, C3, K[0])
+    work = scratch(pl)
+    rhs(x, b, pl, K[0], work)
     nfev = 1
     naccept = 0
     status = 0
@@ -241,7 +228,7 @@ def _dopri5_loop(x0, t0, t_end, h0, rtol, atol, h_max, max_steps, record_every, 
                 for j in range(s):
                     acc += h * AT[s, j] * K[j, i]
                 xs[i] = acc
-            modal_rhs(xs, A, b, i2, j2, C2, i3, j3, k3, C3, K[s])
+            rhs(xs, b, pl, K[s], work)
         nfev += 6
         # stage 6 state is the 5th-order solution (FSAL)
         xn[:] = xs
@@ -378,7 +365,7 @@ def integrate_fixed(ode: ModalODE, x0, t_end: float, dt: float | None = None,
     nsteps = int(np.ceil((t_end - t0) / dt - 1e-9))
     dt = (t_end - t0) / nsteps
     T, X, xf, tf, done, status = _rk4_loop(x0, float(t0), dt, nsteps, int(record_every),
-                                           float(q_bound), *ode.kernel_args)
+                                           float(q_bound), ode.plant, ode.b)
     if status != 0 and (T.size == 0 or T[-1] != tf):
         T = np.append(T, tf)
         X = np.vstack([X, xf])
@@ -442,7 +429,7 @@ def integrate_adaptive(ode: ModalODE, x0, t_end: float, rtol: float = 1e-8,
         h0 = _initial_step(ode, x0, t_end - t0, rtol, atol)
     T, X, xf, tf, nacc, nfev, status, h = _dopri5_loop(
         x0, float(t0), float(t_end), float(h0), float(rtol), atol, float(h_max),
-        int(max_steps), int(record_every), float(q_bound), _AT, _E, *ode.kernel_args)
+        int(max_steps), int(record_every), float(q_bound), _AT, _E, ode.plant, ode.b)
     return IntegrationResult(status == 0, int(status), STATUS_MESSAGES[int(status)], T, X,
                              int(nacc), int(nfev), float(tf), xf, float(h))
 

@@ -10,14 +10,14 @@ alternating frequency/time sampling (exact for the cubic force with 4H+1 samples
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
 
 from panelflutter_cli.dynamics.linear import flutter_boundary
+from panelflutter_cli.rom.forces import CubicForce
 from panelflutter_cli.rom.model import ModalModel
 from panelflutter_cli.dynamics.validity import amplitude_limit
 
@@ -65,6 +65,7 @@ class _HB:
     yaw_deg: float
     ca: float
     H: int
+    cubic: CubicForce
 
     @property
     def N(self) -> int:
@@ -100,18 +101,11 @@ class _HB:
 
     def nonlinear(self, Xc: np.ndarray):
         """AFT nonlinear force coefficients (2H+1, n) and Jacobian (nk, nk)."""
-        m = self.model
-        n = m.n
         B = self.basis(self.N)
         P = np.linalg.pinv(B)
         q = B @ Xc                                                 # (N, n)
-        qq = np.einsum("js,jt->jst", q, q).reshape(-1, n * n)      # (N, n^2)
-        K3 = m.Kqq.reshape(n, n, n * n)                            # [r, s, (t u)]
-        K2 = m.Kq.reshape(n, n * n)
-        f = qq @ K2.T + np.einsum("rsk,jk,js->jr", K3, qq, q, optimize=True)
-        F = P @ f
-        Kqs = m.Kq + m.Kq.transpose(0, 2, 1)
-        J = np.einsum("rst,jt->jrs", Kqs, q, optimize=True) + 3.0 * (qq @ K3.reshape(n * n, n * n).T).reshape(-1, n, n)
+        F = P @ self.cubic.force_samples(q)
+        J = self.cubic.jacobian_samples(q)                         # (N, n, n)
         Jf = np.einsum("kj,jrs,jl->krls", P, J, B, optimize=True)
         nk = Xc.size
         return F, Jf.reshape(nk, nk)
@@ -296,7 +290,7 @@ def lco_curve(model: ModalModel, yaw_deg: float, ca: float, amplitudes, harmonic
         returned with ``converged=False``, lambda NaN and the last residual.
     flutter : FlutterResult of the linear system
     """
-    hb = _HB(model, float(yaw_deg), float(ca), int(harmonics))
+    hb = _HB(model, float(yaw_deg), float(ca), int(harmonics), CubicForce.from_model(model))
     targets = sorted(float(a) for a in amplitudes)
     br = _Branch(hb, min(1e-3, 0.5 * targets[0]))
     out = []
@@ -335,7 +329,7 @@ def lco_at_lambdas(model: ModalModel, yaw_deg: float, ca: float, lambdas, harmon
     The branch is continued in amplitude until it passes each lambda; the point is then
     solved at fixed lambda from the interpolated neighbours.
     """
-    hb = _HB(model, float(yaw_deg), float(ca), int(harmonics))
+    hb = _HB(model, float(yaw_deg), float(ca), int(harmonics), CubicForce.from_model(model))
     fl = flutter_boundary(model, yaw_deg, ca)
     lams = [float(x) for x in lambdas]
     n = model.n

@@ -21,6 +21,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from panelflutter_cli.dynamics.integrate import ModalODE, integrate_fixed
+from panelflutter_cli.dynamics.linear import lco_period
 
 DECAY_LEVEL = 1e-6
 
@@ -111,16 +112,6 @@ def _initial_state(q0, n: int, h: float) -> np.ndarray:
     if q0.shape == (2 * n,):
         return q0.copy()
     raise ValueError(f"`q0` must have shape ({n},) or ({2 * n},), got {q0.shape}.")
-
-
-def _period_estimate(ode: ModalODE) -> float:
-    """Period [s] of the least stable eigenvalue of the linear part."""
-    ev = np.linalg.eigvals(ode.A)
-    osc = ev[np.abs(ev.imag) > 1e-9 * np.abs(ev).max()]
-    if osc.size == 0:
-        return 2 * np.pi / ode.omega_max
-    lead = osc[np.argmax(osc.real)]
-    return 2 * np.pi / abs(lead.imag)
 
 
 def upward_crossings(t: np.ndarray, y: np.ndarray, hyst: float) -> np.ndarray:
@@ -239,7 +230,7 @@ def lco_time(model, lam: float, yaw_deg: float, ca: float, h: float | None = Non
     w_modes = np.asarray(model.w_modes, dtype=float)
     x = _initial_state(q0, n, h)
     dt = 0.1 / ode.omega_max if dt is None else float(dt)
-    T_est = _period_estimate(ode)
+    T_est = lco_period(ode.A)
     chunk = max(periods_per_chunk * T_est, 50 * dt)
 
     hist_t, hist_q = [np.array([0.0])], [x[None, :n]]

@@ -1,13 +1,17 @@
-"""Linear flutter boundary of the damped modal system.
+"""First-order form of the linear modal equations, its least stable period and the flutter boundary.
 
-lambda_cr is the smallest lambda at which the damped linear modal system has an eigenvalue with a
-positive real part.
+``M q'' + C q' + K q = 0`` with the state ``x = [q, q']`` reads ``x' = A x``,
+``A = [[0, I], [-M^-1 K, -M^-1 C]]``; in the omega-scaled state ``x_s = [Omega q, q']``
+(``Omega = diag(omega)``, used by the controllers) it is ``A_s = T A T^-1`` with
+``T = blockdiag(Omega, I)``. lambda_cr is the smallest lambda at which the damped linear
+modal system has an eigenvalue with a positive real part.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from panelflutter_cli.rom.model import ModalModel
 
@@ -45,16 +49,57 @@ class FlutterResult:
         return bool(np.isfinite(self.lambda_cr))
 
 
+@njit(cache=True)
+def first_order_matrix(MK, MC, om):
+    """First-order matrix of ``q'' + MC q' + MK q = 0`` in the state ``[om * q, q']``.
+
+    Parameters
+    ----------
+    MK, MC : ndarray, shape (n, n)
+        ``M^-1 K`` [1/s^2] and ``M^-1 C`` [1/s].
+    om : ndarray, shape (n,)
+        State scaling [rad/s]; ones give the physical state ``[q, q']``.
+
+    Returns
+    -------
+    ndarray, shape (2n, 2n)
+        ``[[0, diag(om)], [-MK diag(1/om), -MC]]`` (``[[0, I], [-M^-1 K, -M^-1 C]]`` for om = 1).
+    """
+    n = om.shape[0]
+    A = np.zeros((2 * n, 2 * n))
+    for r in range(n):
+        A[r, n + r] = om[r]
+        for s in range(n):
+            A[n + r, s] = -MK[r, s] / om[s]
+            A[n + r, n + s] = -MC[r, s]
+    return A
+
+
+def mass_normalized(M: np.ndarray, C: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(M^-1, M^-1 K, M^-1 C)`` of the modal matrices (each (n, n))."""
+    Minv = np.linalg.inv(np.asarray(M, dtype=float))
+    return Minv, np.ascontiguousarray(Minv @ np.asarray(K, dtype=float)), \
+        np.ascontiguousarray(Minv @ np.asarray(C, dtype=float))
+
+
 def state_matrix(model: ModalModel, lam: float, yaw_deg: float, ca: float) -> np.ndarray:
     """First-order system matrix (2n, 2n) of the linear modal equations, x = [q, q']."""
     M, C, K = model.linear_matrices(lam, yaw_deg, ca)
-    n = model.n
-    Minv = np.linalg.inv(M)
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -Minv @ K
-    A[n:, n:] = -Minv @ C
-    return A
+    _, MK, MC = mass_normalized(M, C, K)
+    return first_order_matrix(MK, MC, np.ones(model.n))
+
+
+def lco_period(A: np.ndarray) -> float:
+    """Period [s] of the least stable oscillatory eigenvalue of A (2n, 2n).
+
+    Eigenvalues with ``|Im| <= 1e-9 max|eig|`` are not oscillatory; without any oscillatory
+    one the period of the largest ``|eig|`` is returned.
+    """
+    ev = np.linalg.eigvals(A)
+    osc = ev[np.abs(ev.imag) > 1e-9 * np.abs(ev).max()]
+    if osc.size == 0:
+        return 2 * np.pi / float(np.abs(ev).max())
+    return 2 * np.pi / abs(osc[np.argmax(osc.real)].imag)
 
 
 def growth_rate(model: ModalModel, lam: float, yaw_deg: float, ca: float) -> tuple[float, complex, np.ndarray]:

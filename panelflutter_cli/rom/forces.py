@@ -1,4 +1,4 @@
-"""Fast quadratic + cubic modal force on distinct monomials (numba kernels).
+"""The quadratic + cubic modal force on distinct monomials: force, exact Jacobian and secant.
 
 The nonlinear modal force of the ROM (the modal equations of :mod:`panelflutter_cli.rom.model`)::
 
@@ -12,16 +12,71 @@ is a homogeneous polynomial; it only depends on the distinct monomials
 of the tensor entries over the *distinct* permutations of its indices, which is
 exact whether or not the tensors are symmetric.
 
-The kernels are plain ``@njit`` functions on arrays so that other compiled
-loops (time integration, estimators) can call them directly.
+The Jacobians are linear in the monomials too: ``vec(d f2/dq) = G2 q`` and
+``vec(d f3/dq) = G3 p(q)`` with ``p_k = q_a q_b`` over the pairs ``a <= b`` (rows
+``r * n + s``). The secant matrix ``S(q) = (1/2) d f2/dq + (1/3) d f3/dq`` satisfies
+``S(q) q = f2 + f3`` (Euler's theorem for homogeneous polynomials); it is the
+contraction ``sym_st Kq[r,s,t] q_t + Kqq[r,s,t,u] q_t q_u`` for Kqq symmetric in
+s, t, u (the ``[K_q] + [K_qq]`` of the paper's secant linearisation).
+
+Compiled kernels read the coefficients block-sparse (:class:`Blocks`): entries with
+``|c| <= drop_rtol * max|c|`` are round-off of the FE tensors (for the simply supported
+isotropic plate 3/4 of them vanish by the parity of the modes and come out at ~1e-14 of
+the largest) and are skipped; monomials acting on the same rows form one dense block, so
+a model without such zeros is one dense group. The vectorised ``*_samples`` methods (many
+states at once, for the harmonic balance) use the dense matrices.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 from itertools import permutations
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+
+#: Relative threshold below which a monomial coefficient is treated as FE round-off.
+DROP_RTOL = 1e-12
+
+#: Reassociation and FMA contraction only (lets the dot products vectorise); NaN/inf semantics
+#: kept so that divergence guards still see a blown-up state.
+FASTMATH = {"reassoc", "contract"}
+
+
+class Blocks(NamedTuple):
+    """Block-sparse matrix acting on a vector of monomials.
+
+    Group ``g`` holds the monomials ``gp[g]:gp[g+1]`` (in the stored order of the
+    index arrays), the output rows ``rows[rp[g]:rp[g+1]]`` and a dense row-major block
+    ``(n_rows_g, n_mono_g)`` at ``vals[vp[g]:vp[g+1]]``.
+    """
+
+    gp: np.ndarray
+    rp: np.ndarray
+    rows: np.ndarray
+    vp: np.ndarray
+    vals: np.ndarray
+
+
+class ForceKernel(NamedTuple):
+    """Arrays the compiled kernels take (all int arrays int64, in grouped order).
+
+    ``f2 = g2 @ (q[i2] q[j2])``, ``f3 = g3 @ (q[i3] q[j3] q[k3])``,
+    ``vec(d f2/dq) = jg2 @ q[jq2]``, ``vec(d f3/dq) = jg3 @ (q[ja3] q[jb3])``.
+    """
+
+    i2: np.ndarray
+    j2: np.ndarray
+    g2: Blocks
+    i3: np.ndarray
+    j3: np.ndarray
+    k3: np.ndarray
+    g3: Blocks
+    jq2: np.ndarray
+    jg2: Blocks
+    ja3: np.ndarray
+    jb3: np.ndarray
+    jg3: Blocks
 
 
 def monomial_indices2(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -67,125 +122,126 @@ def _sum_distinct_perms(T: np.ndarray, idx: tuple[np.ndarray, ...]) -> np.ndarra
     return out
 
 
-@njit(cache=True, fastmath=True)
-def cubic_force(q, i2, j2, C2, i3, j3, k3, C3, out):
-    """Write ``f2(q) + f3(q)`` into ``out``.
+def jacobian_operators(C2, i2, j2, C3, i3, j3, k3):
+    """Linear operators of the force Jacobians: ``vec(d f2/dq) = G2 q``, ``vec(d f3/dq) = G3 p(q)``.
 
     Parameters
     ----------
-    q : ndarray, shape (n,)
-        Modal coordinates [m].
-    i2, j2 : ndarray of int64, shape (n2,)
-        Quadratic monomial index pairs.
-    C2 : ndarray, shape (n, n2), C-contiguous
-        Quadratic monomial coefficients [N/m^2].
-    i3, j3, k3 : ndarray of int64, shape (n3,)
-        Cubic monomial index triples.
-    C3 : ndarray, shape (n, n3), C-contiguous
-        Cubic monomial coefficients [N/m^3].
-    out : ndarray, shape (n,)
-        Output force [N] (overwritten).
+    C2 : ndarray, shape (n, n2), and its monomials i2, j2
+    C3 : ndarray, shape (n, n3), and its monomials i3, j3, k3
+
+    Returns
+    -------
+    G2 : ndarray, shape (n*n, n)
+    G3 : ndarray, shape (n*n, n(n+1)/2)
+        Rows ``r * n + s``; the columns of G3 are the pairs ``(pa, pb)``, ``pa <= pb``.
+    pa, pb : ndarray of int64, shape (n(n+1)/2,)
     """
-    n = q.shape[0]
-    n2 = i2.shape[0]
-    n3 = i3.shape[0]
-    m2 = np.empty(n2)
-    for p in range(n2):
-        m2[p] = q[i2[p]] * q[j2[p]]
-    m3 = np.empty(n3)
-    for p in range(n3):
-        m3[p] = q[i3[p]] * q[j3[p]] * q[k3[p]]
-    for r in range(n):
-        acc = 0.0
-        for p in range(n2):
-            acc += C2[r, p] * m2[p]
-        acc3 = 0.0
-        for p in range(n3):
-            acc3 += C3[r, p] * m3[p]
-        out[r] = acc + acc3
+    n = C2.shape[0]
+    pa, pb = monomial_indices2(n)
+    pair = np.zeros((n, n), dtype=np.int64)
+    pair[pa, pb] = np.arange(pa.size)
+    pair[pb, pa] = np.arange(pa.size)
+    r = np.arange(n)[:, None]
+    G2 = np.zeros((n * n, n))
+    for s_, t_ in ((i2, j2), (j2, i2)):      # d(q_i q_j)/dq_i = q_j and vice versa
+        np.add.at(G2, (r * n + s_[None, :], np.broadcast_to(t_[None, :], C2.shape)), C2)
+    G3 = np.zeros((n * n, pa.size))
+    for s_, t_, u_ in ((i3, j3, k3), (j3, i3, k3), (k3, i3, j3)):
+        np.add.at(G3, (r * n + s_[None, :], np.broadcast_to(pair[t_, u_][None, :], C3.shape)), C3)
+    return G2, G3, pa, pb
 
 
-@njit(cache=True, fastmath=True)
-def _cubic_jac_parts(q, i2, j2, C2, i3, j3, k3, C3, J2, J3):
-    """Write the exact Jacobians d f2/dq into ``J2`` and d f3/dq into ``J3`` (each (n, n))."""
-    n = q.shape[0]
-    J2[:, :] = 0.0
-    J3[:, :] = 0.0
-    for p in range(i2.shape[0]):
-        a = i2[p]
-        b = j2[p]
-        qa = q[a]
-        qb = q[b]
-        for r in range(n):
-            c = C2[r, p]
-            J2[r, a] += c * qb
-            J2[r, b] += c * qa
-    for p in range(i3.shape[0]):
-        a = i3[p]
-        b = j3[p]
-        d = k3[p]
-        qbd = q[b] * q[d]
-        qad = q[a] * q[d]
-        qab = q[a] * q[b]
-        for r in range(n):
-            c = C3[r, p]
-            J3[r, a] += c * qbd
-            J3[r, b] += c * qad
-            J3[r, d] += c * qab
+def block_sparse(Cm: np.ndarray, drop_rtol: float) -> tuple[np.ndarray, Blocks]:
+    """Group the columns (monomials) of ``Cm`` (n_rows, n_mono) by their rows above the threshold.
 
-
-@njit(cache=True, fastmath=True)
-def cubic_jacobian(q, i2, j2, C2, i3, j3, k3, C3, out):
-    """Write the exact Jacobian ``d(f2 + f3)/dq`` into ``out``.
-
-    Parameters
-    ----------
-    q, i2, j2, C2, i3, j3, k3, C3
-        As in :func:`cubic_force`.
-    out : ndarray, shape (n, n)
-        ``out[r, s] = d(f2_r + f3_r)/dq_s`` [N/m] (overwritten).
+    Returns
+    -------
+    order : ndarray of int64, shape (n_kept,)
+        Kept columns, grouped (columns with no entry above the threshold are dropped).
+    blocks : Blocks
     """
-    n = q.shape[0]
-    J3 = np.empty((n, n))
-    _cubic_jac_parts(q, i2, j2, C2, i3, j3, k3, C3, out, J3)
-    for r in range(n):
-        for s in range(n):
-            out[r, s] += J3[r, s]
+    keep = np.abs(Cm) > drop_rtol * max(np.abs(Cm).max(initial=0.0), np.finfo(float).tiny)
+    pats: dict[tuple, list] = {}
+    for p in range(Cm.shape[1]):
+        key = tuple(np.nonzero(keep[:, p])[0])
+        if key:
+            pats.setdefault(key, []).append(p)
+    gp, rp, vp = [0], [0], [0]
+    rows, vals, order = [], [], []
+    for key, cols in pats.items():
+        order += cols
+        rows += list(key)
+        vals.append(Cm[np.ix_(list(key), cols)].ravel())
+        gp.append(len(order))
+        rp.append(len(rows))
+        vp.append(vp[-1] + len(key) * len(cols))
+    i64 = lambda a: np.asarray(a, dtype=np.int64)  # noqa: E731
+    flat = np.ascontiguousarray(np.concatenate(vals)) if vals else np.zeros(0)
+    return i64(order), Blocks(i64(gp), i64(rp), i64(rows), i64(vp), flat)
 
 
-@njit(cache=True, fastmath=True)
-def secant_matrix(q, Kq, i2, j2, C2, i3, j3, k3, C3, out):
-    """Write the paper's secant matrix ``S(q)``, with ``S(q) q = f2(q) + f3(q)``, into ``out``.
+# ----------------------------------------------------------------------------- kernels
 
-    ``S[r, s] = sum_t Kq[r,s,t] q_t + sum_tu Kqq[r,s,t,u] q_t q_u`` (the
-    ``[K_q] + [K_qq]`` of paper eq. 18/22, i.e. ``Delta A_q`` before ``-M^-1``).
-    The quadratic part is contracted from the stored tensor ``Kq`` (its index
-    order matters when Kq is not symmetric); the cubic part is ``(1/3) d f3/dq``
-    from the monomials, which equals the contraction of the symmetrised Kqq
-    (identical to Kqq when Kqq is symmetric in s, t, u, as the ROM requires).
-
-    Parameters
-    ----------
-    q : ndarray, shape (n,)
-        Modal coordinates [m].
-    Kq : ndarray, shape (n, n, n)
-        Quadratic modal stiffness tensor [N/m^2].
-    i2, j2, C2, i3, j3, k3, C3
-        Monomial data as in :func:`cubic_force`.
-    out : ndarray, shape (n, n)
-        Secant matrix [N/m] (overwritten).
-    """
-    n = q.shape[0]
-    J2 = np.empty((n, n))
-    J3 = np.empty((n, n))
-    _cubic_jac_parts(q, i2, j2, C2, i3, j3, k3, C3, J2, J3)
-    for r in range(n):
-        for s in range(n):
+@njit(cache=True, fastmath=FASTMATH)
+def _blocks_matvec(g, mono, out, off, w):
+    """``out[off + r] += w * sum_p C[r, p] mono[p]`` over the blocks ``g``."""
+    for b in range(g.gp.shape[0] - 1):
+        p0, p1 = g.gp[b], g.gp[b + 1]
+        width = p1 - p0
+        mv = mono[p0:p1]
+        for k in range(g.rp[b], g.rp[b + 1]):
+            base = g.vp[b] + (k - g.rp[b]) * width
+            blk = g.vals[base:base + width]
             acc = 0.0
-            for t in range(n):
-                acc += Kq[r, s, t] * q[t]
-            out[r, s] = acc + J3[r, s] / 3.0
+            for p in range(width):
+                acc += blk[p] * mv[p]
+            out[off + g.rows[k]] += w * acc
 
+
+@njit(cache=True, fastmath=FASTMATH)
+def add_force(q, k, out, off, w, m2, m3):
+    """``out[off:off + n] += w * (f2(q) + f3(q))``.
+
+    Parameters
+    ----------
+    q : ndarray, shape (n,)
+        Modal coordinates [m].
+    k : ForceKernel
+    out : ndarray, shape (>= off + n,)
+        Accumulator (updated in place).
+    off : int
+        Offset of the force in ``out``.
+    w : float
+        Weight (-1: subtract).
+    m2, m3 : ndarray, shapes (len(k.i2),), (len(k.i3),)
+        Scratch for the monomials.
+    """
+    for p in range(k.i2.shape[0]):
+        m2[p] = q[k.i2[p]] * q[k.j2[p]]
+    for p in range(k.i3.shape[0]):
+        m3[p] = q[k.i3[p]] * q[k.j3[p]] * q[k.k3[p]]
+    _blocks_matvec(k.g2, m2, out, off, w)
+    _blocks_matvec(k.g3, m3, out, off, w)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def add_jacobian(q, k, out, w2, w3):
+    """``out += w2 vec(d f2/dq) + w3 vec(d f3/dq)``; ``out`` shape (n*n,), rows ``r * n + s``.
+
+    ``w2 = w3 = 1``: the exact Jacobian; ``w2 = 1/2, w3 = 1/3``: the secant matrix.
+    """
+    mq = np.empty(k.jq2.shape[0])
+    for p in range(k.jq2.shape[0]):
+        mq[p] = q[k.jq2[p]]
+    _blocks_matvec(k.jg2, mq, out, 0, w2)
+    mp = np.empty(k.ja3.shape[0])
+    for p in range(k.ja3.shape[0]):
+        mp[p] = q[k.ja3[p]] * q[k.jb3[p]]
+    _blocks_matvec(k.jg3, mp, out, 0, w3)
+
+
+# ----------------------------------------------------------------------------- representation
 
 @dataclass(frozen=True)
 class CubicForce:
@@ -201,8 +257,16 @@ class CubicForce:
         Cubic monomial index triples, ``i3 <= j3 <= k3``; n3 = C(n+2, 3).
     C3 : ndarray, shape (n, n3)
         ``f3 = C3 @ (q[i3] * q[j3] * q[k3])`` [N/m^3].
-    Kq : ndarray, shape (n, n, n)
-        The quadratic tensor as given (kept for the secant matrix) [N/m^2].
+    G2 : ndarray, shape (n*n, n)
+        ``vec(d f2/dq) = G2 q`` [N/m^2].
+    G3 : ndarray, shape (n*n, n(n+1)/2)
+        ``vec(d f3/dq) = G3 (q[pa] * q[pb])`` [N/m^3].
+    pa, pb : ndarray of int64, shape (n(n+1)/2,)
+        Index pairs of the columns of G3.
+    drop_rtol : float
+        Threshold of the block-sparse kernel arrays.
+    kernel : ForceKernel
+        Block-sparse arrays of C2, C3, G2, G3 for the compiled kernels.
     """
 
     i2: np.ndarray
@@ -212,65 +276,88 @@ class CubicForce:
     j3: np.ndarray
     k3: np.ndarray
     C3: np.ndarray
-    Kq: np.ndarray
+    G2: np.ndarray
+    G3: np.ndarray
+    pa: np.ndarray
+    pb: np.ndarray
+    drop_rtol: float
+    kernel: ForceKernel
 
     @classmethod
-    def from_tensors(cls, Kq: np.ndarray, Kqq: np.ndarray) -> "CubicForce":
+    def from_coefficients(cls, C2: np.ndarray, C3: np.ndarray, drop_rtol: float = DROP_RTOL) -> "CubicForce":
+        """Build from the monomial coefficients ``C2`` (n, n2) and ``C3`` (n, n3) in lexicographic order."""
+        n = C2.shape[0]
+        i2, j2 = monomial_indices2(n)
+        i3, j3, k3 = monomial_indices3(n)
+        C2 = np.ascontiguousarray(C2, dtype=float)
+        C3 = np.ascontiguousarray(C3, dtype=float)
+        G2, G3, pa, pb = jacobian_operators(C2, i2, j2, C3, i3, j3, k3)
+        o2, g2 = block_sparse(C2, drop_rtol)
+        o3, g3 = block_sparse(C3, drop_rtol)
+        oj2, jg2 = block_sparse(G2, drop_rtol)
+        oj3, jg3 = block_sparse(G3, drop_rtol)
+        c = np.ascontiguousarray
+        kernel = ForceKernel(c(i2[o2]), c(j2[o2]), g2, c(i3[o3]), c(j3[o3]), c(k3[o3]), g3,
+                             c(oj2), jg2, c(pa[oj3]), c(pb[oj3]), jg3)
+        for a in (C2, C3, G2, G3):
+            a.flags.writeable = False
+        return cls(i2, j2, C2, i3, j3, k3, C3, G2, G3, pa, pb, float(drop_rtol), kernel)
+
+    @classmethod
+    def from_tensors(cls, Kq: np.ndarray, Kqq: np.ndarray, drop_rtol: float = DROP_RTOL) -> "CubicForce":
         """Build from ``Kq`` shape (n, n, n) [N/m^2] and ``Kqq`` shape (n, n, n, n) [N/m^3]."""
-        Kq = np.ascontiguousarray(Kq, dtype=float)
-        Kqq = np.ascontiguousarray(Kqq, dtype=float)
+        Kq = np.asarray(Kq, dtype=float)
+        Kqq = np.asarray(Kqq, dtype=float)
         n = Kq.shape[0]
         if Kq.shape != (n, n, n):
             raise ValueError(f"`Kq` must have shape (n, n, n), got {Kq.shape}.")
         if Kqq.shape != (n, n, n, n):
             raise ValueError(f"`Kqq` must have shape ({n}, {n}, {n}, {n}), got {Kqq.shape}.")
-        idx2 = monomial_indices2(n)
-        idx3 = monomial_indices3(n)
-        C2 = np.ascontiguousarray(_sum_distinct_perms(Kq, idx2))
-        C3 = np.ascontiguousarray(_sum_distinct_perms(Kqq, idx3))
-        for a in (C2, C3, Kq):
-            a.flags.writeable = False
-        return cls(idx2[0], idx2[1], C2, idx3[0], idx3[1], idx3[2], C3, Kq)
+        return cls.from_coefficients(_sum_distinct_perms(Kq, monomial_indices2(n)),
+                                     _sum_distinct_perms(Kqq, monomial_indices3(n)), drop_rtol)
 
     @classmethod
-    def from_model(cls, model) -> "CubicForce":
+    def from_model(cls, model, drop_rtol: float = DROP_RTOL) -> "CubicForce":
         """Build from a :class:`~panelflutter_cli.rom.model.ModalModel`."""
-        return cls.from_tensors(model.Kq, model.Kqq)
+        return cls.from_tensors(model.Kq, model.Kqq, drop_rtol)
 
     @property
     def n(self) -> int:
         """Number of modes."""
         return self.C2.shape[0]
 
-    @property
-    def args(self) -> tuple:
-        """``(i2, j2, C2, i3, j3, k3, C3)``: the arguments the numba kernels take after q."""
-        return (self.i2, self.j2, self.C2, self.i3, self.j3, self.k3, self.C3)
-
     def scaled(self, A: np.ndarray) -> "CubicForce":
-        """Return the force ``A @ (f2 + f3)`` (e.g. ``A = M^-1``); A shape (n, n).
-
-        The secant tensor is scaled too: ``Kq -> einsum('ra,ast->rst', A, Kq)``.
-        """
-        C2 = np.ascontiguousarray(A @ self.C2)
-        C3 = np.ascontiguousarray(A @ self.C3)
-        Kq = np.ascontiguousarray(np.einsum("ra,ast->rst", A, self.Kq))
-        return CubicForce(self.i2, self.j2, C2, self.i3, self.j3, self.k3, C3, Kq)
+        """The force ``A @ (f2 + f3)`` (e.g. ``A = M^-1``), A shape (n, n); same ``drop_rtol``."""
+        return CubicForce.from_coefficients(A @ self.C2, A @ self.C3, self.drop_rtol)
 
     def force(self, q: np.ndarray) -> np.ndarray:
         """``f2(q) + f3(q)``, shape (n,) [N]; q shape (n,) [m]."""
-        out = np.empty(self.n)
-        cubic_force(np.ascontiguousarray(q, dtype=float), *self.args, out)
+        out = np.zeros(self.n)
+        k = self.kernel
+        add_force(np.ascontiguousarray(q, dtype=float), k, out, 0, 1.0,
+                  np.empty(k.i2.shape[0]), np.empty(k.i3.shape[0]))
         return out
+
+    def _jac(self, q: np.ndarray, w2: float, w3: float) -> np.ndarray:
+        out = np.zeros(self.n * self.n)
+        add_jacobian(np.ascontiguousarray(q, dtype=float), self.kernel, out, w2, w3)
+        return out.reshape(self.n, self.n)
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Exact ``d(f2 + f3)/dq``, shape (n, n) [N/m]."""
-        out = np.empty((self.n, self.n))
-        cubic_jacobian(np.ascontiguousarray(q, dtype=float), *self.args, out)
-        return out
+        return self._jac(q, 1.0, 1.0)
 
     def secant(self, q: np.ndarray) -> np.ndarray:
-        """Secant matrix ``S(q)`` with ``S(q) q = f2 + f3`` (see :func:`secant_matrix`), (n, n) [N/m]."""
-        out = np.empty((self.n, self.n))
-        secant_matrix(np.ascontiguousarray(q, dtype=float), self.Kq, *self.args, out)
-        return out
+        """Secant matrix ``S(q) = (1/2) d f2/dq + (1/3) d f3/dq`` with ``S(q) q = f2 + f3``, (n, n) [N/m]."""
+        return self._jac(q, 0.5, 1.0 / 3.0)
+
+    def force_samples(self, Q: np.ndarray) -> np.ndarray:
+        """``f2 + f3`` at many states: Q shape (ns, n) [m] -> (ns, n) [N] (dense coefficients)."""
+        m2 = Q[:, self.i2] * Q[:, self.j2]
+        m3 = Q[:, self.i3] * Q[:, self.j3] * Q[:, self.k3]
+        return m2 @ self.C2.T + m3 @ self.C3.T
+
+    def jacobian_samples(self, Q: np.ndarray) -> np.ndarray:
+        """Exact Jacobians at many states: Q shape (ns, n) -> (ns, n, n) [N/m] (dense coefficients)."""
+        J = Q @ self.G2.T + (Q[:, self.pa] * Q[:, self.pb]) @ self.G3.T
+        return J.reshape(-1, self.n, self.n)

@@ -99,15 +99,3 @@ class ModalModel:
         C = self.Cs + (ga / self.omega0) * self.G
         Kt = self.K + lam * self.aero_stiffness(yaw_deg)
         return self.M, C, Kt
-
-    def f_nl(self, q: np.ndarray) -> np.ndarray:
-        """Nonlinear modal force ``f2(q) + f3(q)`` [N]; q shape (n,) [m]."""
-        f2 = np.einsum("rst,s,t->r", self.Kq, q, q)
-        f3 = np.einsum("rstu,s,t,u->r", self.Kqq, q, q, q)
-        return f2 + f3
-
-    def jac_nl(self, q: np.ndarray) -> np.ndarray:
-        """Jacobian of ``f2 + f3`` with respect to q, shape (n, n) [N/m]."""
-        J2 = np.einsum("rst,t->rs", self.Kq, q) + np.einsum("rts,t->rs", self.Kq, q)
-        J3 = 3.0 * np.einsum("rstu,t,u->rs", self.Kqq, q, q)
-        return J2 + J3

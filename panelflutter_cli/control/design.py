@@ -1,0 +1,89 @@
+"""Linear controller design at a flight condition: LQR (paper eq. 32) and Kalman (eq. 33) gains.
+
+The gains act in the omega-scaled state of `panelflutter_cli.control.statespace`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from panelflutter_cli.control.riccati import kalman, lqr, measurement_noise
+from panelflutter_cli.control.statespace import StateSpace, design_model
+from panelflutter_cli.rom.model import ModalModel
+
+
+@dataclass(frozen=True)
+class ControllerDesign:
+    """Gains of the linear design (scaled coordinates; see `StateSpace` for conversions).
+
+    Attributes
+    ----------
+    ss : StateSpace
+    K : ndarray, shape (m, 2n)
+        LQR gain, ``u = -K x_s`` [V s/m].
+    Ke : ndarray, shape (2n, p)
+        Continuous Kalman filter gain (filter convention).
+    Qe, Re : ndarray
+        Noise intensities used (scaled frame / sensor units).
+    lqr_residual, kalman_residual : float
+        Relative Riccati residuals.
+    """
+
+    ss: StateSpace
+    K: np.ndarray
+    Ke: np.ndarray
+    Qe: np.ndarray
+    Re: np.ndarray
+    lqr_residual: float
+    kalman_residual: float
+
+
+def design_gains(model: ModalModel, lam: float, yaw_deg: float, ca: float, actuators=None,
+                 sensors="charge", r: float = 1.0, noise_frame: str = "scaled",
+                 re_mode: str = "diag", re_scale: float = 1.0, with_kalman: bool = True,
+                 with_lqr: bool = True) -> ControllerDesign:
+    """LQR (paper eq. 32) and Kalman (eq. 33) gains at the design point.
+
+    Parameters
+    ----------
+    r : float
+        Control weight, ``R = r I`` [1/V^2 in the energy units of Q].
+    noise_frame : {"scaled", "physical"}
+        Frame in which paper eq. 33 (``Q_e = I``, ``R_e = C C^T``) is applied, both in the
+        same frame: the scaled state (default; ``R_e`` from the scaled C) or the physical
+        state ``[q, q']`` (``Q_e,s = T T^T``, ``R_e`` from the physical C).  Mixing the frames
+        gives a filter with 1e6-fold mismatched noise levels and an ill-conditioned ARE.
+    re_mode : see `panelflutter_cli.control.riccati.measurement_noise` (default ``"diag"``).
+    re_scale : float
+        Tuning factor on ``R_e`` (default 1, the paper's eq. 33); smaller is a faster filter.
+    """
+    ss = design_model(model, lam, yaw_deg, ca, actuators, sensors)
+    N = ss.A.shape[0]
+    if noise_frame not in ("scaled", "physical"):
+        raise ValueError("`noise_frame` must be 'scaled' or 'physical'.")
+    if with_lqr:
+        K, _, res_k = lqr(ss.A, ss.B, ss.Q, r, mode_labels=model.mn)
+    else:
+        K, res_k = np.zeros((ss.B.shape[1], N)), float("nan")
+    if noise_frame == "scaled":
+        Qe, Re = np.eye(N), measurement_noise(ss.C, re_mode)
+    else:
+        Qe, Re = ss.cov_to_scaled(np.eye(N)), measurement_noise(ss.C_phys, re_mode)
+    if not re_scale > 0:
+        raise ValueError("`re_scale` must be positive.")
+    Re = Re * re_scale
+    if with_kalman:
+        Ke, _, res_e = kalman(ss.A, ss.C, Qe, Re, mode_labels=model.mn)
+    else:
+        Ke, res_e = np.zeros((N, ss.C.shape[0])), float("nan")
+    return ControllerDesign(ss=ss, K=K, Ke=Ke, Qe=Qe, Re=Re, lqr_residual=res_k,
+                            kalman_residual=res_e)
+
+
+def lqg_closed_loop_matrix(A, B, C, K, Ke) -> np.ndarray:
+    """Continuous LQG loop ``[x; x_hat]`` on a linear plant, shape (2N, 2N).
+
+    Separation principle: its eigenvalues are ``eig(A - B K) U eig(A - K_e C)``.
+    """
+    return np.block([[A, -B @ K], [Ke @ C, A - B @ K - Ke @ C]])

@@ -1,0 +1,127 @@
+"""The nonlinear modal plant as arrays for compiled code: right-hand side and linearisations.
+
+State ``x = [om * q, q']`` (``om = omega`` gives the omega-scaled state of the controllers,
+``om = 1`` the physical state ``[q, q']``)::
+
+    (om q)' = om q'
+    q''     = b - MC q' - MK q - M^-1 (f2(q) + f3(q))
+
+with ``MK = M^-1 K_t``, ``MC = M^-1 C`` and a constant acceleration ``b`` held over a call
+(``M^-1 F`` for a static modal force F, ``M^-1 Bv u`` for a held actuator voltage u).
+
+The linearisation ``A_bar(x)`` replaces ``K_t`` by ``K_t + S(q)`` (:data:`Linearization.SECANT`,
+the paper's ``A + Delta A_q``, ``S(q) q = f2 + f3``) or by ``K_t + d(f2 + f3)/dq``
+(:data:`Linearization.JACOBIAN`); see :mod:`panelflutter_cli.rom.forces`.
+"""
+from __future__ import annotations
+
+from enum import IntEnum
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from panelflutter_cli.dynamics.linear import first_order_matrix, mass_normalized
+from panelflutter_cli.rom.forces import FASTMATH, CubicForce, ForceKernel, add_force, add_jacobian
+
+
+class Linearization(IntEnum):
+    """Which matrix stands for the nonlinear stiffness in ``A_bar``."""
+
+    SECANT = 0
+    JACOBIAN = 1
+
+
+class Plant(NamedTuple):
+    """Nonlinear modal plant (a numba-compatible tuple of arrays).
+
+    Attributes
+    ----------
+    om : ndarray, shape (n,)
+        State scaling [rad/s] (ones: physical state).
+    MK, MC : ndarray, shape (n, n)
+        ``M^-1 K_t`` [1/s^2], ``M^-1 C`` [1/s].
+    MB : ndarray, shape (n, m)
+        ``M^-1 Bv`` [m/(s^2 V)] (m = 0 without actuators).
+    nl : ForceKernel
+        ``M^-1 (f2 + f3)`` [m/s^2] (block-sparse).
+    """
+
+    om: np.ndarray
+    MK: np.ndarray
+    MC: np.ndarray
+    MB: np.ndarray
+    nl: ForceKernel
+
+
+def make_plant(M, C, Kt, force: CubicForce, om=None, Bv=None) -> Plant:
+    """Plant of ``M q'' + C q' + Kt q + f(q) = Bv u``.
+
+    Parameters
+    ----------
+    M, C, Kt : ndarray, shape (n, n)
+        Modal mass [kg], damping [N s/m], total linear stiffness [N/m].
+    force : CubicForce
+        The nonlinear force ``f2 + f3`` [N] (scaled by ``M^-1`` here).
+    om : ndarray, shape (n,), optional
+        State scaling [rad/s] (default ones: the physical state).
+    Bv : ndarray, shape (n, m), optional
+        Modal force per input [N/V] (default: no input).
+    """
+    Minv, MK, MC = mass_normalized(M, C, Kt)
+    n = MK.shape[0]
+    om = np.ones(n) if om is None else np.ascontiguousarray(om, dtype=float)
+    MB = np.zeros((n, 0)) if Bv is None else np.ascontiguousarray(Minv @ np.asarray(Bv, dtype=float))
+    return Plant(om, MK, MC, MB, force.scaled(Minv).kernel)
+
+
+@njit(cache=True)
+def scratch(pl):
+    """Work arrays of :func:`rhs`: ``(q, m2, m3)``."""
+    return np.empty(pl.om.shape[0]), np.empty(pl.nl.i2.shape[0]), np.empty(pl.nl.i3.shape[0])
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def rhs(x, b, pl, out, work):
+    """Write ``x'`` (shape (2n,)) into ``out`` for the state ``x`` and held acceleration ``b`` (n,).
+
+    ``work`` is the tuple returned by :func:`scratch`.
+    """
+    q, m2, m3 = work
+    om, MK, MC = pl.om, pl.MK, pl.MC
+    n = om.shape[0]
+    for r in range(n):
+        q[r] = x[r] / om[r]
+        out[r] = om[r] * x[n + r]
+    for r in range(n):
+        acc = b[r]
+        for s in range(n):
+            acc -= MC[r, s] * x[n + s] + MK[r, s] * q[s]
+        out[n + r] = acc
+    add_force(q, pl.nl, out, n, -1.0, m2, m3)
+
+
+@njit(cache=True)
+def input_acceleration(pl, u, out):
+    """``out = MB @ u`` (shape (n,)): the acceleration of the held input u (m,)."""
+    for r in range(pl.MB.shape[0]):
+        acc = 0.0
+        for s in range(pl.MB.shape[1]):
+            acc += pl.MB[r, s] * u[s]
+        out[r] = acc
+
+
+@njit(cache=True)
+def linearized_A(x, pl, mode):
+    """``A_bar`` (shape (2n, 2n)) at the state x (2n,), in the plant's state scaling.
+
+    ``mode``: :data:`Linearization.SECANT` or :data:`Linearization.JACOBIAN`.
+    """
+    n = pl.om.shape[0]
+    q = x[:n] / pl.om
+    J = pl.MK.copy()
+    if mode == Linearization.SECANT:
+        add_jacobian(q, pl.nl, J.reshape(n * n), 0.5, 1.0 / 3.0)
+    else:
+        add_jacobian(q, pl.nl, J.reshape(n * n), 1.0, 1.0)
+    return first_order_matrix(J, pl.MC, pl.om)
