@@ -23,93 +23,23 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from enum import IntEnum
-from typing import NamedTuple
 
 import numpy as np
-from numba import njit, objmode
 from threadpoolctl import threadpool_limits
 
 from panelflutter_cli.control.design import ControllerDesign, design_gains, lqg_closed_loop_matrix
-from panelflutter_cli.control.ekf import (DEFAULT_SAMPLE_RATE_HZ, LINEARIZATIONS, build_plant, discretize_filter,
-                                          ekf_predict, ekf_update, ekf_update_info)
+from panelflutter_cli.control.ekf import DEFAULT_SAMPLE_RATE_HZ, LINEARIZATIONS, build_plant, discretize_filter
+from panelflutter_cli.control.loop import Controller, LoopArgs, run_loop
 from panelflutter_cli.control.statespace import design_model
-from panelflutter_cli.dynamics.integrate import rk4_steps
 from panelflutter_cli.dynamics.linear import lco_period
-from panelflutter_cli.dynamics.plant import input_acceleration
-from panelflutter_cli.interrupt import POLL_SAMPLES, poll
 from panelflutter_cli.rom.model import ModalModel
 
 __all__ = ["CONTROLLERS", "Controller", "ControllerDesign", "SimResult", "decay_rate", "design_gains",
            "lqg_closed_loop_matrix", "simulate", "substeps"]
 
 
-class Controller(IntEnum):
-    """Controller of the closed loop (the value the compiled loop dispatches on)."""
-
-    NONE = 0
-    LQR = 1
-    LQG = 2
-    LQR_EKF = 3
-
-
 CONTROLLERS = {"none": Controller.NONE, "lqr": Controller.LQR, "lqg": Controller.LQG,
                "lqr-ekf": Controller.LQR_EKF}
-
-
-class LoopArgs(NamedTuple):
-    """Everything the compiled loop reads besides the plant and the evolving state.
-
-    Attributes
-    ----------
-    ctrl : int
-        A :class:`Controller` value.
-    ns, nsub, k_on, rec : int
-        Samples, RK4 substeps per sample, first controlled sample, samples per record.
-    dt : float
-        Sample period [s].
-    K : ndarray, shape (m, 2n)
-        LQR gain (scaled state) [V s/m].
-    vmax : float
-        Voltage limit [V].
-    C : ndarray, shape (p, 2n)
-        Scaled output matrix.
-    Qd, Rd : ndarray, shapes (2n, 2n), (p, p)
-        Discrete EKF noise covariances.
-    mode : int
-        EKF linearisation (:class:`~panelflutter_cli.dynamics.plant.Linearization`).
-    info : bool
-        Information-form EKF update (more sensors than states).
-    CtRi, CtRiC : ndarray, shapes (2n, p), (2n, 2n)
-        ``C^T R_d^-1`` and ``C^T R_d^-1 C`` of the information-form update.
-    F, Gu, Gy : ndarray, shapes (2n, 2n), (2n, m), (2n, p)
-        ZOH-discretised fixed-gain filter of the LQG.
-    Wh : ndarray, shape (n_nodes, n)
-        ``w_modes / h`` [1/m].
-    qlim : float
-        Divergence bound on ``max|q|`` [m].
-    """
-
-    ctrl: int
-    ns: int
-    nsub: int
-    k_on: int
-    rec: int
-    dt: float
-    K: np.ndarray
-    vmax: float
-    C: np.ndarray
-    Qd: np.ndarray
-    Rd: np.ndarray
-    mode: int
-    info: bool
-    CtRi: np.ndarray
-    CtRiC: np.ndarray
-    F: np.ndarray
-    Gu: np.ndarray
-    Gy: np.ndarray
-    Wh: np.ndarray
-    qlim: float
 
 
 @dataclass(frozen=True)
@@ -172,110 +102,6 @@ class SimResult:
     wall_s: float
     protocol: dict = field(default_factory=dict)
     decay_rate: float = float("nan")
-
-
-@njit(cache=True)
-def _mv(A, x, out, add):
-    """``out = A @ x`` (``add``: ``out += A @ x``) without BLAS calls or temporaries."""
-    for r in range(A.shape[0]):
-        acc = 0.0
-        for s in range(A.shape[1]):
-            acc += A[r, s] * x[s]
-        out[r] = out[r] + acc if add else acc
-
-
-@njit(cache=True)
-def _absmax_mv(A, x):
-    """``max |A @ x|``."""
-    best = 0.0
-    for r in range(A.shape[0]):
-        acc = 0.0
-        for s in range(A.shape[1]):
-            acc += A[r, s] * x[s]
-        if abs(acc) > best:
-            best = abs(acc)
-    return best
-
-
-@njit(cache=True)
-def _run(x, xh, P, pl, a):
-    """Sampled loop over ``a.ns`` samples from the plant state x and estimate xh (scaled, (2n,))."""
-    n = pl.om.shape[0]
-    m = a.K.shape[0]
-    N = x.shape[0]
-    nr = (a.ns + a.rec - 1) // a.rec
-    Tq = np.zeros((nr, n))
-    Tu = np.zeros((nr, m))
-    Te = np.zeros(nr)
-    Tw = np.zeros(nr)
-    u = np.zeros(m)
-    b = np.zeros(n)
-    y = np.zeros(a.C.shape[0])
-    q = np.zeros(n)
-    xn = np.zeros(N)
-    peak = 0.0
-    nsat = 0
-    status = 0
-    k = 0
-    ekf = a.ctrl == Controller.LQR_EKF
-    for k in range(a.ns):
-        if k % POLL_SAMPLES == 0:
-            with objmode():
-                poll()
-        _mv(a.C, x, y, False)
-        if ekf:
-            if a.info:
-                xh, P, _ = ekf_update_info(xh, P, y, a.C, a.CtRi, a.CtRiC)
-            else:
-                xh, P, _ = ekf_update(xh, P, y, a.C, a.Rd)
-        u[:] = 0.0
-        if a.ctrl != Controller.NONE and k >= a.k_on:
-            _mv(a.K, x if a.ctrl == Controller.LQR else xh, u, False)
-            sat = False
-            for j in range(m):
-                u[j] = -u[j]
-                if u[j] > a.vmax:
-                    u[j] = a.vmax
-                    sat = True
-                elif u[j] < -a.vmax:
-                    u[j] = -a.vmax
-                    sat = True
-                if abs(u[j]) > peak:
-                    peak = abs(u[j])
-            if sat:
-                nsat += 1
-        for j in range(n):
-            q[j] = x[j] / pl.om[j]
-        wk = _absmax_mv(a.Wh, q)
-        i = k // a.rec
-        if k % a.rec == 0:
-            Tq[i] = q
-            Tu[i] = u
-            if a.ctrl == Controller.LQG or ekf:
-                e2 = 0.0
-                for j in range(N):
-                    e2 += (xh[j] - x[j]) ** 2
-                Te[i] = np.sqrt(e2)
-            Tw[i] = wk
-        elif wk > Tw[i]:
-            Tw[i] = wk
-        input_acceleration(pl, u, b)
-        x = rk4_steps(x, b, a.dt / a.nsub, a.nsub, pl)
-        if ekf:
-            xh, P = ekf_predict(xh, P, u, a.dt, a.nsub, a.Qd, pl, a.mode)
-        elif a.ctrl == Controller.LQG:
-            _mv(a.F, xh, xn, False)
-            _mv(a.Gu, u, xn, True)
-            _mv(a.Gy, y, xn, True)
-            xh, xn = xn, xh
-        bad = False
-        for j in range(N):
-            if not np.isfinite(x[j]) or (j < n and abs(x[j] / pl.om[j]) > a.qlim):
-                bad = True
-        if bad:
-            status = 1
-            break
-    return Tq, Tu, Te, Tw, peak, nsat, status, k + 1, x, xh
 
 
 def decay_rate(t: np.ndarray, wmax_h: np.ndarray, t_from: float) -> float:
@@ -406,7 +232,7 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
                         K=c(design.K), vmax=float(v_max), C=c(ss.C), Qd=c(design.Qe * dt), Rd=c(Rd),
                         mode=LINEARIZATIONS[linearization], info=bool(info), CtRi=CtRi, CtRiC=CtRiC,
                         F=c(F), Gu=c(Gu), Gy=c(Gy), Wh=c(model.w_modes / h), qlim=100.0 * h)
-        Tq, Tu, Te, Tw, peak, nsat, st, kend, xend, _ = _run(c(xs0), np.zeros(N), P0, pl, args)
+        Tq, Tu, Te, Tw, peak, nsat, st, kend, xend, _ = run_loop(c(xs0), np.zeros(N), P0, pl, args)
     nr = (kend + record_every - 1) // record_every
     t = np.arange(nr) * record_every * dt
     Tq, Tu, Te, Tw = Tq[:nr], Tu[:nr], Te[:nr], Tw[:nr]

@@ -19,10 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, objmode
 
-from panelflutter_cli.dynamics.linear import first_order_matrix
-from panelflutter_cli.dynamics.plant import Plant, make_plant, rhs, scratch
+from panelflutter_cli.dynamics.plant import ModalODE, rhs, scratch
 from panelflutter_cli.interrupt import POLL_STEPS, poll
-from panelflutter_cli.rom.forces import FASTMATH, CubicForce
+from panelflutter_cli.rom.forces import FASTMATH
+
+__all__ = ["IntegrationResult", "ModalODE", "STATUS_MESSAGES", "default_dt", "integrate", "integrate_adaptive",
+           "integrate_fixed", "rk4_step", "rk4_steps"]
 
 STATUS_MESSAGES = {
     0: "Reached the end time.",
@@ -30,61 +32,6 @@ STATUS_MESSAGES = {
     2: "The state became non-finite: the response diverged.",
     -1: "The adaptive step size fell below its minimum or max_steps was reached.",
 }
-
-
-@dataclass(frozen=True)
-class ModalODE:
-    """First-order nonlinear modal system ``x' = A x + [0; b] - [0; M^-1 f_nl(q)]``, x = [q, q'].
-
-    Attributes
-    ----------
-    A : ndarray, shape (2n, 2n)
-        Linear state matrix [1/s, 1/s^2].
-    b : ndarray, shape (n,)
-        Constant acceleration ``M^-1 F`` [m/s^2].
-    plant : Plant
-        The compiled-kernel arrays (physical state, no input).
-    omega_max : float
-        Largest ``|eig(A)|`` [rad/s]; sets the default RK4 step.
-    """
-
-    A: np.ndarray
-    b: np.ndarray
-    plant: Plant
-    omega_max: float
-
-    @classmethod
-    def from_matrices(cls, M, C, Kt, cubic: CubicForce, F=None) -> "ModalODE":
-        """Build from ``M, C, K_t`` (each (n, n) [kg, N s/m, N/m]), a CubicForce and F (n,) [N]."""
-        M = np.asarray(M, dtype=float)
-        n = M.shape[0]
-        for name, X in (("M", M), ("C", C), ("Kt", Kt)):
-            if np.shape(X) != (n, n):
-                raise ValueError(f"`{name}` must have shape ({n}, {n}), got {np.shape(X)}.")
-        if cubic.n != n:
-            raise ValueError(f"`cubic` has {cubic.n} modes, the matrices {n}.")
-        pl = make_plant(M, C, Kt, cubic)
-        A = first_order_matrix(pl.MK, pl.MC, pl.om)
-        b = np.zeros(n) if F is None else np.linalg.solve(M, np.asarray(F, dtype=float))
-        return cls(A, b, pl, float(np.abs(np.linalg.eigvals(A)).max()))
-
-    @classmethod
-    def from_model(cls, model, lam: float, yaw_deg: float, ca: float, cubic=None, F=None):
-        """Build from a ModalModel at ``lam``, yaw [deg], ``ca`` (cubic built if not given)."""
-        M, C, Kt = model.linear_matrices(lam, yaw_deg, ca)
-        cubic = CubicForce.from_model(model) if cubic is None else cubic
-        return cls.from_matrices(M, C, Kt, cubic, F)
-
-    @property
-    def n(self) -> int:
-        """Number of modes."""
-        return self.A.shape[0] // 2
-
-    def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
-        """``x'`` at state x shape (2n,) (numpy/scipy signature; t unused)."""
-        out = np.empty(2 * self.n)
-        rhs(np.ascontiguousarray(x, dtype=float), self.b, self.plant, out, scratch(self.plant))
-        return out
 
 
 @njit(cache=True)
@@ -99,7 +46,7 @@ def _guard(x, n, q_bound):
     return 0
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def rk4_step(x, b, h, pl, ks, work, xn):
     """One classical RK4 step of size h from x into xn (shapes (2n,)), b held.
 
@@ -121,7 +68,7 @@ def rk4_step(x, b, h, pl, ks, work, xn):
         xn[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def rk4_steps(x, b, h, nsteps, pl):
     """Advance x (2n,) by ``nsteps`` RK4 steps of size h with b held; returns a new array."""
     m = x.shape[0]
@@ -135,7 +82,7 @@ def rk4_steps(x, b, h, nsteps, pl):
     return xa
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _rk4_loop(x0, t0, dt, nsteps, record_every, q_bound, pl, b):
     m = x0.shape[0]
     n = m // 2

@@ -1,4 +1,4 @@
-"""The nonlinear modal plant as arrays for compiled code: right-hand side and linearisations.
+"""The nonlinear modal plant as arrays for compiled code: right-hand side, linearisations, ModalODE.
 
 State ``x = [om * q, q']`` (``om = omega`` gives the omega-scaled state of the controllers,
 ``om = 1`` the physical state ``[q, q']``)::
@@ -15,6 +15,7 @@ the paper's ``A + Delta A_q``, ``S(q) q = f2 + f3``) or by ``K_t + d(f2 + f3)/dq
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from enum import IntEnum
 from typing import NamedTuple
 
@@ -81,7 +82,7 @@ def scratch(pl):
     return np.empty(pl.om.shape[0]), np.empty(pl.nl.i2.shape[0]), np.empty(pl.nl.i3.shape[0])
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def rhs(x, b, pl, out, work):
     """Write ``x'`` (shape (2n,)) into ``out`` for the state ``x`` and held acceleration ``b`` (n,).
 
@@ -90,15 +91,17 @@ def rhs(x, b, pl, out, work):
     q, m2, m3 = work
     om, MK, MC = pl.om, pl.MK, pl.MC
     n = om.shape[0]
+    v = x[n:]          # slices: the loops below index from 0 (no wraparound checks, vectorisable)
+    dv = out[n:]
     for r in range(n):
         q[r] = x[r] / om[r]
-        out[r] = om[r] * x[n + r]
+        out[r] = om[r] * v[r]
     for r in range(n):
         acc = b[r]
         for s in range(n):
-            acc -= MC[r, s] * x[n + s] + MK[r, s] * q[s]
-        out[n + r] = acc
-    add_force(q, pl.nl, out, n, -1.0, m2, m3)
+            acc -= MC[r, s] * v[s] + MK[r, s] * q[s]
+        dv[r] = acc
+    add_force(q, pl.nl, dv, 0, -1.0, m2, m3)
 
 
 @njit(cache=True)
@@ -125,3 +128,58 @@ def linearized_A(x, pl, mode):
     else:
         add_jacobian(q, pl.nl, J.reshape(n * n), 1.0, 1.0)
     return first_order_matrix(J, pl.MC, pl.om)
+
+
+@dataclass(frozen=True)
+class ModalODE:
+    """First-order nonlinear modal system ``x' = A x + [0; b] - [0; M^-1 f_nl(q)]``, x = [q, q'].
+
+    Attributes
+    ----------
+    A : ndarray, shape (2n, 2n)
+        Linear state matrix [1/s, 1/s^2].
+    b : ndarray, shape (n,)
+        Constant acceleration ``M^-1 F`` [m/s^2].
+    plant : Plant
+        The compiled-kernel arrays (physical state, no input).
+    omega_max : float
+        Largest ``|eig(A)|`` [rad/s]; sets the default RK4 step.
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    plant: Plant
+    omega_max: float
+
+    @classmethod
+    def from_matrices(cls, M, C, Kt, cubic: CubicForce, F=None) -> "ModalODE":
+        """Build from ``M, C, K_t`` (each (n, n) [kg, N s/m, N/m]), a CubicForce and F (n,) [N]."""
+        M = np.asarray(M, dtype=float)
+        n = M.shape[0]
+        for name, X in (("M", M), ("C", C), ("Kt", Kt)):
+            if np.shape(X) != (n, n):
+                raise ValueError(f"`{name}` must have shape ({n}, {n}), got {np.shape(X)}.")
+        if cubic.n != n:
+            raise ValueError(f"`cubic` has {cubic.n} modes, the matrices {n}.")
+        pl = make_plant(M, C, Kt, cubic)
+        A = first_order_matrix(pl.MK, pl.MC, pl.om)
+        b = np.zeros(n) if F is None else np.linalg.solve(M, np.asarray(F, dtype=float))
+        return cls(A, b, pl, float(np.abs(np.linalg.eigvals(A)).max()))
+
+    @classmethod
+    def from_model(cls, model, lam: float, yaw_deg: float, ca: float, cubic=None, F=None):
+        """Build from a ModalModel at ``lam``, yaw [deg], ``ca`` (cubic built if not given)."""
+        M, C, Kt = model.linear_matrices(lam, yaw_deg, ca)
+        cubic = CubicForce.from_model(model) if cubic is None else cubic
+        return cls.from_matrices(M, C, Kt, cubic, F)
+
+    @property
+    def n(self) -> int:
+        """Number of modes."""
+        return self.A.shape[0] // 2
+
+    def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
+        """``x'`` at state x shape (2n,) (numpy/scipy signature; t unused)."""
+        out = np.empty(2 * self.n)
+        rhs(np.ascontiguousarray(x, dtype=float), self.b, self.plant, out, scratch(self.plant))
+        return out

@@ -40,7 +40,7 @@ DROP_RTOL = 1e-12
 
 #: Reassociation and FMA contraction only (lets the dot products vectorise); NaN/inf semantics
 #: kept so that divergence guards still see a blown-up state.
-FASTMATH = {"reassoc", "contract"}
+FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
 
 
 class Blocks(NamedTuple):
@@ -183,23 +183,42 @@ def block_sparse(Cm: np.ndarray, drop_rtol: float) -> tuple[np.ndarray, Blocks]:
 
 # ----------------------------------------------------------------------------- kernels
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _blocks_matvec(g, mono, out, off, w):
-    """``out[off + r] += w * sum_p C[r, p] mono[p]`` over the blocks ``g``."""
+    """``out[off + r] += w * sum_p C[r, p] mono[p]`` over the blocks ``g``.
+
+    Four rows at a time share the loads of ``mono`` (faster than a dense row-by-row product);
+    the blocks and ``mono`` are sliced so that the inner loops index from 0 (vectorisable).
+    """
     for b in range(g.gp.shape[0] - 1):
         p0, p1 = g.gp[b], g.gp[b + 1]
-        width = p1 - p0
+        r0, r1 = g.rp[b], g.rp[b + 1]
+        nrow, width = r1 - r0, p1 - p0
+        blk = g.vals[g.vp[b]:g.vp[b + 1]].reshape(nrow, width)
         mv = mono[p0:p1]
-        for k in range(g.rp[b], g.rp[b + 1]):
-            base = g.vp[b] + (k - g.rp[b]) * width
-            blk = g.vals[base:base + width]
+        rows = g.rows[r0:r1]
+        k = 0
+        while k + 4 <= nrow:
+            a0 = a1 = a2 = a3 = 0.0
+            for p in range(width):
+                m = mv[p]
+                a0 += blk[k, p] * m
+                a1 += blk[k + 1, p] * m
+                a2 += blk[k + 2, p] * m
+                a3 += blk[k + 3, p] * m
+            out[off + rows[k]] += w * a0
+            out[off + rows[k + 1]] += w * a1
+            out[off + rows[k + 2]] += w * a2
+            out[off + rows[k + 3]] += w * a3
+            k += 4
+        for kk in range(k, nrow):
             acc = 0.0
             for p in range(width):
-                acc += blk[p] * mv[p]
-            out[off + g.rows[k]] += w * acc
+                acc += blk[kk, p] * mv[p]
+            out[off + rows[kk]] += w * acc
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def add_force(q, k, out, off, w, m2, m3):
     """``out[off:off + n] += w * (f2(q) + f3(q))``.
 
