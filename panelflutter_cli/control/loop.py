@@ -110,8 +110,9 @@ def _absmax_mv(A, x):
 @njit(cache=True)
 def run_loop(x, xh, P, pl, a):
     """Sampled loop over ``a.ns`` samples from the plant state x and estimate xh (scaled, (2n,))."""
-    n = pl.om.shape[0]
-    m = a.K.shape[0]
+    om, K, C, Wh, ctrl, vmax = pl.om, a.K, a.C, a.Wh, a.ctrl, a.vmax
+    n = om.shape[0]
+    m = K.shape[0]
     N = x.shape[0]
     nr = (a.ns + a.rec - 1) // a.rec
     Tq = np.zeros((nr, n))
@@ -120,48 +121,48 @@ def run_loop(x, xh, P, pl, a):
     Tw = np.zeros(nr)
     u = np.zeros(m)
     b = np.zeros(n)
-    y = np.zeros(a.C.shape[0])
+    y = np.zeros(C.shape[0])
     q = np.zeros(n)
     xn = np.zeros(N)
     peak = 0.0
     nsat = 0
     status = 0
     k = 0
-    ekf = a.ctrl == Controller.LQR_EKF
+    ekf = ctrl == Controller.LQR_EKF
     for k in range(a.ns):
         if k % POLL_SAMPLES == 0:
             with objmode():
                 poll()
-        _mv(a.C, x, y, False)
+        _mv(C, x, y, False)
         if ekf:
             if a.info:
-                xh, P, _ = ekf_update_info(xh, P, y, a.C, a.CtRi, a.CtRiC)
+                xh, P, _ = ekf_update_info(xh, P, y, C, a.CtRi, a.CtRiC)
             else:
-                xh, P, _ = ekf_update(xh, P, y, a.C, a.Rd)
+                xh, P, _ = ekf_update(xh, P, y, C, a.Rd)
         u[:] = 0.0
-        if a.ctrl != Controller.NONE and k >= a.k_on:
-            _mv(a.K, x if a.ctrl == Controller.LQR else xh, u, False)
+        if ctrl != Controller.NONE and k >= a.k_on:
+            _mv(K, x if ctrl == Controller.LQR else xh, u, False)
             sat = False
             for j in range(m):
                 u[j] = -u[j]
-                if u[j] > a.vmax:
-                    u[j] = a.vmax
+                if u[j] > vmax:
+                    u[j] = vmax
                     sat = True
-                elif u[j] < -a.vmax:
-                    u[j] = -a.vmax
+                elif u[j] < -vmax:
+                    u[j] = -vmax
                     sat = True
                 if abs(u[j]) > peak:
                     peak = abs(u[j])
             if sat:
                 nsat += 1
         for j in range(n):
-            q[j] = x[j] / pl.om[j]
-        wk = _absmax_mv(a.Wh, q)
+            q[j] = x[j] / om[j]
+        wk = _absmax_mv(Wh, q)
         i = k // a.rec
         if k % a.rec == 0:
             Tq[i] = q
             Tu[i] = u
-            if a.ctrl == Controller.LQG or ekf:
+            if ctrl == Controller.LQG or ekf:
                 e2 = 0.0
                 for j in range(N):
                     e2 += (xh[j] - x[j]) ** 2
@@ -173,14 +174,14 @@ def run_loop(x, xh, P, pl, a):
         x = rk4_steps(x, b, a.dt / a.nsub, a.nsub, pl)
         if ekf:
             xh, P = ekf_predict(xh, P, u, a.dt, a.nsub, a.Qd, pl, a.mode)
-        elif a.ctrl == Controller.LQG:
+        elif ctrl == Controller.LQG:
             _mv(a.F, xh, xn, False)
             _mv(a.Gu, u, xn, True)
             _mv(a.Gy, y, xn, True)
             xh, xn = xn, xh
         bad = False
         for j in range(N):
-            if not np.isfinite(x[j]) or (j < n and abs(x[j] / pl.om[j]) > a.qlim):
+            if not np.isfinite(x[j]) or (j < n and abs(x[j] / om[j]) > a.qlim):
                 bad = True
         if bad:
             status = 1

@@ -46,14 +46,20 @@ def _guard(x, n, q_bound):
     return 0
 
 
-@njit(cache=True, fastmath=FASTMATH, inline="always")
+@njit(cache=True)
+def _stages(m):
+    """Scratch arrays of :func:`rk4_step`: k1..k4 and the stage state, each shape (m,)."""
+    return np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+
+
+@njit(cache=True, fastmath=FASTMATH)
 def rk4_step(x, b, h, pl, ks, work, xn):
     """One classical RK4 step of size h from x into xn (shapes (2n,)), b held.
 
-    ``ks``: scratch array (5, 2n); ``work``: :func:`~panelflutter_cli.dynamics.plant.scratch`.
+    ``ks``: five scratch arrays (2n,) (:func:`_stages`); ``work``: :func:`~panelflutter_cli.dynamics.plant.scratch`.
     """
     m = x.shape[0]
-    k1, k2, k3, k4, xt = ks[0], ks[1], ks[2], ks[3], ks[4]
+    k1, k2, k3, k4, xt = ks
     rhs(x, b, pl, k1, work)
     for i in range(m):
         xt[i] = x[i] + 0.5 * h * k1[i]
@@ -72,7 +78,7 @@ def rk4_step(x, b, h, pl, ks, work, xn):
 def rk4_steps(x, b, h, nsteps, pl):
     """Advance x (2n,) by ``nsteps`` RK4 steps of size h with b held; returns a new array."""
     m = x.shape[0]
-    ks = np.empty((5, m))
+    ks = _stages(m)
     work = scratch(pl)
     xa = x.copy()
     xb = np.empty(m)
@@ -93,7 +99,7 @@ def _rk4_loop(x0, t0, dt, nsteps, record_every, q_bound, pl, b):
     T[0] = t0
     X[0] = x
     irec = 1
-    ks = np.empty((5, m))
+    ks = _stages(m)
     work = scratch(pl)
     xn = np.empty(m)
     status = 0

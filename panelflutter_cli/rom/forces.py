@@ -187,35 +187,43 @@ def block_sparse(Cm: np.ndarray, drop_rtol: float) -> tuple[np.ndarray, Blocks]:
 def _blocks_matvec(g, mono, out, off, w):
     """``out[off + r] += w * sum_p C[r, p] mono[p]`` over the blocks ``g``.
 
-    Four rows at a time share the loads of ``mono`` (faster than a dense row-by-row product);
-    the blocks and ``mono`` are sliced so that the inner loops index from 0 (vectorisable).
+    Four rows at a time share the loads of ``mono``; rows and ``mono`` are 1-D slices so that
+    the inner loops index from 0 with unit stride (vectorisable).
     """
-    for b in range(g.gp.shape[0] - 1):
-        p0, p1 = g.gp[b], g.gp[b + 1]
-        r0, r1 = g.rp[b], g.rp[b + 1]
-        nrow, width = r1 - r0, p1 - p0
-        blk = g.vals[g.vp[b]:g.vp[b + 1]].reshape(nrow, width)
+    gp, rp, rws, vp, vals = g
+    for b in range(gp.shape[0] - 1):
+        p0, p1 = gp[b], gp[b + 1]
+        r0, r1 = rp[b], rp[b + 1]
+        width = p1 - p0
         mv = mono[p0:p1]
-        rows = g.rows[r0:r1]
-        k = 0
-        while k + 4 <= nrow:
+        k = r0
+        base = vp[b]
+        while k + 4 <= r1:
+            c0 = vals[base:base + width]
+            c1 = vals[base + width:base + 2 * width]
+            c2 = vals[base + 2 * width:base + 3 * width]
+            c3 = vals[base + 3 * width:base + 4 * width]
             a0 = a1 = a2 = a3 = 0.0
             for p in range(width):
                 m = mv[p]
-                a0 += blk[k, p] * m
-                a1 += blk[k + 1, p] * m
-                a2 += blk[k + 2, p] * m
-                a3 += blk[k + 3, p] * m
-            out[off + rows[k]] += w * a0
-            out[off + rows[k + 1]] += w * a1
-            out[off + rows[k + 2]] += w * a2
-            out[off + rows[k + 3]] += w * a3
+                a0 += c0[p] * m
+                a1 += c1[p] * m
+                a2 += c2[p] * m
+                a3 += c3[p] * m
+            out[off + rws[k]] += w * a0
+            out[off + rws[k + 1]] += w * a1
+            out[off + rws[k + 2]] += w * a2
+            out[off + rws[k + 3]] += w * a3
             k += 4
-        for kk in range(k, nrow):
+            base += 4 * width
+        while k < r1:
+            c0 = vals[base:base + width]
             acc = 0.0
             for p in range(width):
-                acc += blk[kk, p] * mv[p]
-            out[off + rows[kk]] += w * acc
+                acc += c0[p] * mv[p]
+            out[off + rws[k]] += w * acc
+            k += 1
+            base += width
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -236,10 +244,11 @@ def add_force(q, k, out, off, w, m2, m3):
     m2, m3 : ndarray, shapes (len(k.i2),), (len(k.i3),)
         Scratch for the monomials.
     """
-    for p in range(k.i2.shape[0]):
-        m2[p] = q[k.i2[p]] * q[k.j2[p]]
-    for p in range(k.i3.shape[0]):
-        m3[p] = q[k.i3[p]] * q[k.j3[p]] * q[k.k3[p]]
+    i2, j2, i3, j3, k3 = k.i2, k.j2, k.i3, k.j3, k.k3
+    for p in range(i2.shape[0]):
+        m2[p] = q[i2[p]] * q[j2[p]]
+    for p in range(i3.shape[0]):
+        m3[p] = q[i3[p]] * q[j3[p]] * q[k3[p]]
     _blocks_matvec(k.g2, m2, out, off, w)
     _blocks_matvec(k.g3, m3, out, off, w)
 
@@ -250,13 +259,14 @@ def add_jacobian(q, k, out, w2, w3):
 
     ``w2 = w3 = 1``: the exact Jacobian; ``w2 = 1/2, w3 = 1/3``: the secant matrix.
     """
-    mq = np.empty(k.jq2.shape[0])
-    for p in range(k.jq2.shape[0]):
-        mq[p] = q[k.jq2[p]]
+    jq2, ja3, jb3 = k.jq2, k.ja3, k.jb3
+    mq = np.empty(jq2.shape[0])
+    for p in range(jq2.shape[0]):
+        mq[p] = q[jq2[p]]
     _blocks_matvec(k.jg2, mq, out, 0, w2)
-    mp = np.empty(k.ja3.shape[0])
-    for p in range(k.ja3.shape[0]):
-        mp[p] = q[k.ja3[p]] * q[k.jb3[p]]
+    mp = np.empty(ja3.shape[0])
+    for p in range(ja3.shape[0]):
+        mp[p] = q[ja3[p]] * q[jb3[p]]
     _blocks_matvec(k.jg3, mp, out, 0, w3)
 
 
