@@ -1,14 +1,14 @@
 """Wall time per simulated second of `closedloop.simulate`: open loop, LQG and LQR/EKF, 16 modes.
 
 Case: ``configs/isotropic_piezo_le_te.yaml`` (10x10 mesh, 16 modes (1,1)..(4,4), the paper's
-LE/TE self-sensing patches of Fig. 6a, 20 kHz sampling) at ``lambda`` (default 900, where the
+LE/TE self-sensing patches of Fig. 6a, 10 kHz sampling: the default `control.sample_rate_hz`) at ``lambda`` (default 900, where the
 LQR/EKF loop suppresses the LCO), started from the converged open-loop LCO, controller on at
 0.02 s. Each controller is run ``reps`` times after a warm-up run (numba compile); the table
 gives the median and the spread of wall time, and the median CPU time of the process. Timings on a shared machine vary 2-3x run to run.
 
 Run: ``python bench/bench_control.py [t_sim] [reps] [sample_rate_hz] [--profile]``; ``--profile``
 adds a cProfile of one LQR/EKF run (top entries by total time); ``sample_rate_hz`` overrides
-``control.sample_rate_hz`` (default: the case's 20 kHz).
+``control.sample_rate_hz`` (default: the case's 10 kHz).
 """
 from __future__ import annotations
 

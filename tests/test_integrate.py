@@ -88,7 +88,7 @@ def test_duffing_period_and_energy(method):
     E = 0.5 * v**2 + w * w * (0.5 * q**2 + 0.25 * g * q**4)
     assert np.abs(E / E[0] - 1).max() < 1e-10  # seen: 4e-12 (rk4), 8e-12 (dopri5)
     # after exactly nper exact periods the state returns to (a, 0); a period error dT
-    # shows as |v| ~ 2 pi nper (dT/T) * (a w_eff), so this bounds dT/T (brief asks 1e-6; we hold 1e-9)
+    # shows as |v| ~ 2 pi nper (dT/T) * (a w_eff), so this bounds dT/T to 1e-9
     w_eff = 2 * np.pi / T
     assert abs(q[-1] / a - 1) < 1e-9
     assert abs(v[-1]) / (a * w_eff) / (2 * np.pi * nper) < 1e-9  # seen: 5e-12, 1e-12

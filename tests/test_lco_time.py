@@ -18,7 +18,6 @@ LAM_CR = np.sqrt(D_**2 + CD**2 * M_) / KA
 
 def two_mode_model(g=G, Kq=None):
     n = 2
-    d = np.eye(n)
     # membrane-like stiffening f3_r = g (q . L q) L_rr q_r, L = diag(1, 4) (potential
     # g/4 (q . L q)^2): mode 2 stiffens more, separating the frequencies, so the LCO saturates
     L = np.diag([1.0, 4.0])

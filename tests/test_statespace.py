@@ -51,7 +51,7 @@ def test_scaling_improves_conditioning():
     ss = design_model(m, 300.0, 0.0, 0.01)
     c_phys, c_scaled = np.linalg.cond(ss.A_phys), np.linalg.cond(ss.A)
     assert c_phys > 1e6          # ~ (7000)^2-ish spread
-    assert c_scaled < 1e3        # ECOSYSTEM: ~160
+    assert c_scaled < 1e3        # measured: ~160
 
 
 def test_energy_weight_invariant_and_conversions():

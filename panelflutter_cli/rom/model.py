@@ -9,7 +9,9 @@ The modal equations (also in README.md, section "Modal model")::
     f3_r = sum_stu Kqq[r,s,t,u] q_s q_t q_u      (Kqq symmetric in s,t,u)
 
 q_r is in metres (the peak |w| carried by mode r), forces in N, voltages in V.
-Sensor charges (self-sensing patches): ``Qs = Cq q`` in C.
+Sensor charges (self-sensing patches): ``Qs = Cq q`` in C. The nonlinear force with its
+Jacobian and secant matrix is :class:`panelflutter_cli.rom.forces.CubicForce`
+(``CubicForce.from_model(model)``).
 """
 from __future__ import annotations
 
