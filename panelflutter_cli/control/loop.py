@@ -18,6 +18,7 @@ from panelflutter_cli.control.ekf import ekf_predict, ekf_update, ekf_update_inf
 from panelflutter_cli.dynamics.integrate import rk4_steps
 from panelflutter_cli.dynamics.plant import input_acceleration
 from panelflutter_cli.interrupt import POLL_SAMPLES, poll
+from panelflutter_cli.rom.forces import FASTMATH
 
 
 class Controller(IntEnum):
@@ -84,7 +85,7 @@ class LoopArgs(NamedTuple):
     qlim: float
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _mv(A, x, out, add):
     """``out = A @ x`` (``add``: ``out += A @ x``) without BLAS calls or temporaries."""
     for r in range(A.shape[0]):
@@ -94,7 +95,7 @@ def _mv(A, x, out, add):
         out[r] = out[r] + acc if add else acc
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _absmax_mv(A, x):
     """``max |A @ x|``."""
     best = 0.0

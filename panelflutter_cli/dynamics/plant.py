@@ -16,6 +16,7 @@ the paper's ``A + Delta A_q``, ``S(q) q = f2 + f3``) or by ``K_t + d(f2 + f3)/dq
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from enum import IntEnum
 from typing import NamedTuple
 
@@ -23,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from panelflutter_cli.dynamics.linear import first_order_matrix, mass_normalized
-from panelflutter_cli.rom.forces import FASTMATH, CubicForce, ForceKernel, add_force, add_jacobian
+from panelflutter_cli.rom.forces import FASTMATH, Blocks, CubicForce, ForceKernel, add_force, add_jacobian
 
 
 class Linearization(IntEnum):
@@ -104,6 +105,25 @@ def rhs(x, b, pl, out, work):
     add_force(q, pl.nl, dv, 0, -1.0, m2, m3)
 
 
+def plain(pl: Plant) -> tuple:
+    """The plant as nested plain tuples: cheap to pass from Python (see :func:`rhs_from_python`)."""
+    nl = pl.nl
+    return (pl.om, pl.MK, pl.MC, pl.MB, tuple(tuple(f) if isinstance(f, Blocks) else f for f in nl))
+
+
+@njit(cache=True)
+def rhs_from_python(x, b, t, out):
+    """:func:`rhs` for a plant given as :func:`plain` tuples (numba types those far faster than
+    named tuples when called from Python, e.g. by scipy's solvers)."""
+    om, MK, MC, MB, (i2, j2, g2, i3, j3, k3, g3, jq2, jg2, ja3, jb3, jg3) = t
+    nl = ForceKernel(i2, j2, Blocks(g2[0], g2[1], g2[2], g2[3], g2[4]), i3, j3, k3,
+                     Blocks(g3[0], g3[1], g3[2], g3[3], g3[4]), jq2,
+                     Blocks(jg2[0], jg2[1], jg2[2], jg2[3], jg2[4]), ja3, jb3,
+                     Blocks(jg3[0], jg3[1], jg3[2], jg3[3], jg3[4]))
+    pl = Plant(om, MK, MC, MB, nl)
+    rhs(x, b, pl, out, scratch(pl))
+
+
 @njit(cache=True)
 def input_acceleration(pl, u, out):
     """``out = MB @ u`` (shape (n,)): the acceleration of the held input u (m,)."""
@@ -181,5 +201,9 @@ class ModalODE:
     def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
         """``x'`` at state x shape (2n,) (numpy/scipy signature; t unused)."""
         out = np.empty(2 * self.n)
-        rhs(np.ascontiguousarray(x, dtype=float), self.b, self.plant, out, scratch(self.plant))
+        rhs_from_python(np.ascontiguousarray(x, dtype=float), self.b, self._plain, out)
         return out
+
+    @cached_property
+    def _plain(self) -> tuple:
+        return plain(self.plant)

@@ -29,6 +29,7 @@ states at once, for the harmonic balance) use the dense matrices.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from itertools import permutations
 from typing import NamedTuple
 
@@ -286,16 +287,11 @@ class CubicForce:
         Cubic monomial index triples, ``i3 <= j3 <= k3``; n3 = C(n+2, 3).
     C3 : ndarray, shape (n, n3)
         ``f3 = C3 @ (q[i3] * q[j3] * q[k3])`` [N/m^3].
-    G2 : ndarray, shape (n*n, n)
-        ``vec(d f2/dq) = G2 q`` [N/m^2].
-    G3 : ndarray, shape (n*n, n(n+1)/2)
-        ``vec(d f3/dq) = G3 (q[pa] * q[pb])`` [N/m^3].
-    pa, pb : ndarray of int64, shape (n(n+1)/2,)
-        Index pairs of the columns of G3.
     drop_rtol : float
-        Threshold of the block-sparse kernel arrays.
-    kernel : ForceKernel
-        Block-sparse arrays of C2, C3, G2, G3 for the compiled kernels.
+        Threshold of the block-sparse :attr:`kernel` arrays.
+
+    The Jacobian operators (:attr:`jacobian_operators`) and the kernel arrays are derived
+    from ``C2`` and ``C3`` on first use.
     """
 
     i2: np.ndarray
@@ -305,32 +301,37 @@ class CubicForce:
     j3: np.ndarray
     k3: np.ndarray
     C3: np.ndarray
-    G2: np.ndarray
-    G3: np.ndarray
-    pa: np.ndarray
-    pb: np.ndarray
     drop_rtol: float
-    kernel: ForceKernel
 
     @classmethod
     def from_coefficients(cls, C2: np.ndarray, C3: np.ndarray, drop_rtol: float = DROP_RTOL) -> "CubicForce":
         """Build from the monomial coefficients ``C2`` (n, n2) and ``C3`` (n, n3) in lexicographic order."""
         n = C2.shape[0]
-        i2, j2 = monomial_indices2(n)
-        i3, j3, k3 = monomial_indices3(n)
         C2 = np.ascontiguousarray(C2, dtype=float)
         C3 = np.ascontiguousarray(C3, dtype=float)
-        G2, G3, pa, pb = jacobian_operators(C2, i2, j2, C3, i3, j3, k3)
-        o2, g2 = block_sparse(C2, drop_rtol)
-        o3, g3 = block_sparse(C3, drop_rtol)
-        oj2, jg2 = block_sparse(G2, drop_rtol)
-        oj3, jg3 = block_sparse(G3, drop_rtol)
-        c = np.ascontiguousarray
-        kernel = ForceKernel(c(i2[o2]), c(j2[o2]), g2, c(i3[o3]), c(j3[o3]), c(k3[o3]), g3,
-                             c(oj2), jg2, c(pa[oj3]), c(pb[oj3]), jg3)
-        for a in (C2, C3, G2, G3):
+        for a in (C2, C3):
             a.flags.writeable = False
-        return cls(i2, j2, C2, i3, j3, k3, C3, G2, G3, pa, pb, float(drop_rtol), kernel)
+        return cls(*monomial_indices2(n), C2, *monomial_indices3(n), C3, float(drop_rtol))
+
+    @cached_property
+    def jacobian_operators(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(G2, G3, pa, pb)``: ``vec(d f2/dq) = G2 q``, ``vec(d f3/dq) = G3 (q[pa] q[pb])``.
+
+        Shapes (n*n, n), (n*n, n(n+1)/2), (n(n+1)/2,), (n(n+1)/2,); see :func:`jacobian_operators`.
+        """
+        return jacobian_operators(self.C2, self.i2, self.j2, self.C3, self.i3, self.j3, self.k3)
+
+    @cached_property
+    def kernel(self) -> ForceKernel:
+        """Block-sparse arrays of C2, C3 and the Jacobian operators for the compiled kernels."""
+        G2, G3, pa, pb = self.jacobian_operators
+        o2, g2 = block_sparse(self.C2, self.drop_rtol)
+        o3, g3 = block_sparse(self.C3, self.drop_rtol)
+        oj2, jg2 = block_sparse(G2, self.drop_rtol)
+        oj3, jg3 = block_sparse(G3, self.drop_rtol)
+        c = np.ascontiguousarray
+        return ForceKernel(c(self.i2[o2]), c(self.j2[o2]), g2, c(self.i3[o3]), c(self.j3[o3]), c(self.k3[o3]), g3,
+                           c(oj2), jg2, c(pa[oj3]), c(pb[oj3]), jg3)
 
     @classmethod
     def from_tensors(cls, Kq: np.ndarray, Kqq: np.ndarray, drop_rtol: float = DROP_RTOL) -> "CubicForce":
@@ -388,5 +389,6 @@ class CubicForce:
 
     def jacobian_samples(self, Q: np.ndarray) -> np.ndarray:
         """Exact Jacobians at many states: Q shape (ns, n) -> (ns, n, n) [N/m] (dense coefficients)."""
-        J = Q @ self.G2.T + (Q[:, self.pa] * Q[:, self.pb]) @ self.G3.T
+        G2, G3, pa, pb = self.jacobian_operators
+        J = Q @ G2.T + (Q[:, pa] * Q[:, pb]) @ G3.T
         return J.reshape(-1, self.n, self.n)
