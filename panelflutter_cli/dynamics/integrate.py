@@ -390,11 +390,9 @@ def integrate_adaptive(ode: ModalODE, x0, t_end: float, rtol: float = 1e-8,
 def integrate(ode: ModalODE, x0, t_end: float, method: str = "dopri5", **kw) -> IntegrationResult:
     """Dispatch to :func:`integrate_adaptive` (``"dopri5"``, default) or :func:`integrate_fixed` (``"rk4"``).
 
-    Adaptive Dormand-Prince is the default because it is cheaper at equal
-    accuracy: on a random 16-mode model (bench/bench_integrate.py, omega_max
-    6600 rad/s, 0.05 s) it took 0.68 s per simulated second at rtol 1e-6
-    (end-state error 1e-5) against 1.1 s for RK4 at dt = 0.1/omega_max (5e-5);
-    RK4 at the stability-driven dt = 0.5/omega_max is 0.3 s but 3e-2 in error.
+    Adaptive Dormand-Prince is the default because it is cheaper at equal accuracy: on the random
+    16-mode model of bench/bench_integrate.py (omega_max 6600 rad/s, 0.05 s) rtol 1e-6 gives an
+    end-state error of 1e-5 for about 0.7 of the cost of RK4 at dt = 0.1/omega_max (error 5e-5).
     Use ``"rk4"`` when uniform samples are needed (the LCO post-processing does).
     """
     if method == "rk4":
