@@ -8,7 +8,7 @@ from panelflutter_cli.control.ekf import build_plant, ekf_filter, ekf_update, ta
 from panelflutter_cli.control.riccati import kalman, measurement_noise
 from panelflutter_cli.control.statespace import design_model
 from panelflutter_cli.dynamics.integrate import rk4_steps
-from panelflutter_cli.dynamics.plant import Linearization, input_acceleration, linearized_A, rhs, scratch
+from panelflutter_cli.dynamics.plant import Linearization, linearized_A, rhs, scratch
 from panelflutter_cli.rom.model import ModalModel
 from tests.reference import tensor_forces as ref_nl
 
@@ -38,9 +38,7 @@ def test_compact_force_and_linearisations_match_einsum():
     q, v, u = 1e-3 * rng.normal(size=n), rng.normal(size=n), rng.normal(size=2)
     xs = np.concatenate([m.omega * q, v])
     out = np.empty(2 * n)
-    b = np.empty(n)
-    input_acceleration(pl, u, b)
-    rhs(xs, b, pl, out, scratch(pl))
+    rhs(xs, pl.MB @ u, pl, out, scratch(pl))
     M, C, Kt = m.linear_matrices(20.0, 30.0, 0.01)
     acc = np.linalg.solve(M, m.Bv @ u - C @ v - Kt @ q - ref_nl.force(m.Kq, m.Kqq, q))
     np.testing.assert_allclose(out[n:], acc, rtol=1e-12, atol=1e-12 * np.abs(acc).max())

@@ -27,7 +27,7 @@ from scipy.linalg import expm
 
 from panelflutter_cli.control.statespace import StateSpace
 from panelflutter_cli.dynamics.integrate import rk4_steps
-from panelflutter_cli.dynamics.plant import Linearization, Plant, input_acceleration, linearized_A, make_plant
+from panelflutter_cli.dynamics.plant import Linearization, Plant, linearized_A, make_plant
 from panelflutter_cli.rom.forces import CubicForce
 from panelflutter_cli.rom.model import ModalModel
 
@@ -168,9 +168,7 @@ def ekf_predict(xh, P, u, dt, nsub, Qd, pl, mode):
     """Prediction over one sample: nonlinear RK4 state, Taylor-4 covariance; returns ``(x, P)``."""
     Ab = linearized_A(xh, pl, mode)
     Phi = taylor4_transition(Ab, dt)
-    b = np.empty(pl.om.shape[0])
-    input_acceleration(pl, u, b)
-    x = rk4_steps(xh, b, dt / nsub, nsub, pl)
+    x = rk4_steps(xh, pl.MB @ u, dt / nsub, nsub, pl)
     P = Phi @ P @ Phi.T + Qd
     P = 0.5 * (P + P.T)
     return x, P

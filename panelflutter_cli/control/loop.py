@@ -16,7 +16,6 @@ from numba import njit, objmode
 
 from panelflutter_cli.control.ekf import ekf_predict, ekf_update, ekf_update_info
 from panelflutter_cli.dynamics.integrate import rk4_steps
-from panelflutter_cli.dynamics.plant import input_acceleration
 from panelflutter_cli.interrupt import POLL_SAMPLES, poll
 from panelflutter_cli.rom.forces import FASTMATH
 
@@ -111,7 +110,7 @@ def _absmax_mv(A, x):
 @njit(cache=True)
 def run_loop(x, xh, P, pl, a):
     """Sampled loop over ``a.ns`` samples from the plant state x and estimate xh (scaled, (2n,))."""
-    om, K, C, Wh, ctrl, vmax = pl.om, a.K, a.C, a.Wh, a.ctrl, a.vmax
+    om, MB, K, C, Wh, ctrl, vmax = pl.om, pl.MB, a.K, a.C, a.Wh, a.ctrl, a.vmax
     n = om.shape[0]
     m = K.shape[0]
     N = x.shape[0]
@@ -171,7 +170,7 @@ def run_loop(x, xh, P, pl, a):
             Tw[i] = wk
         elif wk > Tw[i]:
             Tw[i] = wk
-        input_acceleration(pl, u, b)
+        _mv(MB, u, b, False)
         x = rk4_steps(x, b, a.dt / a.nsub, a.nsub, pl)
         if ekf:
             xh, P = ekf_predict(xh, P, u, a.dt, a.nsub, a.Qd, pl, a.mode)

@@ -125,16 +125,6 @@ def rhs_from_python(x, b, t, out):
 
 
 @njit(cache=True)
-def input_acceleration(pl, u, out):
-    """``out = MB @ u`` (shape (n,)): the acceleration of the held input u (m,)."""
-    for r in range(pl.MB.shape[0]):
-        acc = 0.0
-        for s in range(pl.MB.shape[1]):
-            acc += pl.MB[r, s] * u[s]
-        out[r] = acc
-
-
-@njit(cache=True)
 def linearized_A(x, pl, mode):
     """``A_bar`` (shape (2n, 2n)) at the state x (2n,), in the plant's state scaling.
 
