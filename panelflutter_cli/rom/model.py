@@ -9,7 +9,9 @@ The modal equations (also in README.md, section "Modal model")::
     f3_r = sum_stu Kqq[r,s,t,u] q_s q_t q_u      (Kqq symmetric in s,t,u)
 
 q_r is in metres (the peak |w| carried by mode r), forces in N, voltages in V.
-Sensor charges (self-sensing patches): ``Qs = Cq q`` in C.
+Sensor charges (self-sensing patches): ``Qs = Cq q`` in C. The nonlinear force with its
+Jacobian and secant matrix is :class:`panelflutter_cli.rom.forces.CubicForce`
+(``CubicForce.from_model(model)``).
 """
 from __future__ import annotations
 
@@ -99,15 +101,3 @@ class ModalModel:
         C = self.Cs + (ga / self.omega0) * self.G
         Kt = self.K + lam * self.aero_stiffness(yaw_deg)
         return self.M, C, Kt
-
-    def f_nl(self, q: np.ndarray) -> np.ndarray:
-        """Nonlinear modal force ``f2(q) + f3(q)`` [N]; q shape (n,) [m]."""
-        f2 = np.einsum("rst,s,t->r", self.Kq, q, q)
-        f3 = np.einsum("rstu,s,t,u->r", self.Kqq, q, q, q)
-        return f2 + f3
-
-    def jac_nl(self, q: np.ndarray) -> np.ndarray:
-        """Jacobian of ``f2 + f3`` with respect to q, shape (n, n) [N/m]."""
-        J2 = np.einsum("rst,t->rs", self.Kq, q) + np.einsum("rts,t->rs", self.Kq, q)
-        J3 = 3.0 * np.einsum("rstu,t,u->rs", self.Kqq, q, q)
-        return J2 + J3
