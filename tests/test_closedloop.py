@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from panelflutter_cli.control.closedloop import design_gains, lqg_closed_loop_matrix, simulate
+from panelflutter_cli.control.closedloop import simulate
+from panelflutter_cli.control.design import design_gains, lqg_closed_loop_matrix
 from panelflutter_cli.rom.model import ModalModel
 
 LAM = 95.0   # above the damped flutter point (~91) of hopf_model

@@ -5,7 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from panelflutter_cli.control.closedloop import design_gains, simulate
+from panelflutter_cli.control.closedloop import simulate
+from panelflutter_cli.control.design import design_gains
 from panelflutter_cli.case import load_case
 from panelflutter_cli.stages.control import OpenLoopLCO, io_plan, run_simulation
 from panelflutter_cli.stages.lambda_max import find_lambda_max

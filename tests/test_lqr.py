@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
 
-from panelflutter_cli.control.closedloop import design_gains
+from panelflutter_cli.control.design import design_gains
 from panelflutter_cli.case import load_case
 from panelflutter_cli.errors import NumericalError
 from panelflutter_cli.dynamics.linear import flutter_boundary

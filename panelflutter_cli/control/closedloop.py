@@ -27,15 +27,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from panelflutter_cli.control.design import ControllerDesign, design_gains, lqg_closed_loop_matrix
+from panelflutter_cli.control.design import ControllerDesign, design_gains
 from panelflutter_cli.control.ekf import DEFAULT_SAMPLE_RATE_HZ, LINEARIZATIONS, build_plant, discretize_filter
 from panelflutter_cli.control.loop import Controller, LoopArgs, run_loop
 from panelflutter_cli.control.statespace import design_model
 from panelflutter_cli.dynamics.linear import lco_period
 from panelflutter_cli.rom.model import ModalModel
 
-__all__ = ["CONTROLLERS", "Controller", "ControllerDesign", "SimResult", "decay_rate", "design_gains",
-           "lqg_closed_loop_matrix", "simulate", "substeps"]
+__all__ = ["CONTROLLERS", "Controller", "SimResult", "decay_rate", "simulate", "substeps"]
 
 
 CONTROLLERS = {"none": Controller.NONE, "lqr": Controller.LQR, "lqg": Controller.LQG,

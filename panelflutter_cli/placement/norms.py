@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from panelflutter_cli.control.closedloop import design_gains
+from panelflutter_cli.control.design import design_gains
 from panelflutter_cli.control.riccati import measurement_noise
 from panelflutter_cli.errors import CaseError
 
