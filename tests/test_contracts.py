@@ -1,4 +1,5 @@
-"""The filed names other tools read (case keys, datasets, attributes, JSON fields, make targets), kept as aliases of the current names.
+"""The filed names other tools read (case keys, datasets, attributes, JSON fields, make targets),
+kept as aliases of the current names.
 
 Small case through the CLI: SS aluminium square on a 6x6 mesh, 4 modes (m, n) <= (2, 2). Checks the
 ``build-modal --json`` keys, the modal-artifact datasets (soft links to the ModalModel fields, and
