@@ -39,6 +39,22 @@ def mark_interrupted(ignore_signals: bool = False) -> None:
             pass
 
 
+def caused_by_interrupt(exc: BaseException | None) -> bool:
+    """True when ``exc`` was raised because of an interrupt (follows ``__cause__`` and ``__context__``).
+
+    A KeyboardInterrupt raised while numba-compiled code runs surfaces as a ``SystemError``
+    ("returned a result with an exception set"), one landing in a C extension's module initialisation
+    as ``ImportError: initialization failed``; a parallel backend may wrap it likewise.
+    """
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def interrupted() -> bool:
     """True once :func:`mark_interrupted` was called in this process."""
     return _INTERRUPTED[0]

@@ -80,9 +80,7 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
            "lambda_max": {k: v.tolist() for k, v in res.lambda_max.items()},
            "lambda_max_grid_bracket": grid, "ratio_grid_bracket": gratio,
            "configurations": {k: v["patches"] for k, v in confs.items()}, "sweep_artifact": str(res.artifact),
-           "not_monotone": [{k: pt.get(k) for k in ("yaw_deg", "configuration", "lambda_max",
-                                                    "lambda_suppressed_max", "message")}
-                            for pt in res.points if pt.get("kind") == "lmax" and not pt.get("monotone_ok", True)],
+           "not_monotone": not_monotone(res),
            "quick": quick, "summary": summary}
     summary.append(("(info) lambda_max points suppressed again above the first failure",
                     len(out["not_monotone"]), None))
@@ -95,6 +93,12 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
                     float(np.nanmin(hi["grouped"])) if "grouped" in hi else None, PAPER["grouped_min"]))
     common.save_json(NAME + ("_quick" if quick else ""), out)
     return out
+
+
+def not_monotone(res) -> list[dict]:
+    """The lambda_max points of a sweep that were suppressed again above their first failure."""
+    return [{k: pt.get(k) for k in ("yaw_deg", "configuration", "lambda_max", "lambda_suppressed_max", "message")}
+            for pt in res.points if pt.get("kind") == "lmax" and not pt.get("monotone_ok", True)]
 
 
 def grid_brackets(res, yaws, key: str = "grid_bracket") -> dict:

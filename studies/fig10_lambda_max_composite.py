@@ -20,9 +20,9 @@ from panelflutter_cli.stages.sweep import run_sweep
 from panelflutter_cli.stages.sweep_plan import with_configurations
 
 try:
-    from studies.fig08_lambda_max_isotropic import grid_brackets
+    from studies.fig08_lambda_max_isotropic import grid_brackets, not_monotone
 except ImportError:  # run as a script from studies/
-    from fig08_lambda_max_isotropic import grid_brackets
+    from fig08_lambda_max_isotropic import grid_brackets, not_monotone
 
 NAME = "fig10_lambda_max_composite"
 YAWS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
@@ -64,9 +64,7 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     out = {"yaw_deg": yaws, "lambda_max": lmax, "lambda_max_grid_bracket": grid, "lambda_cr_open": lcr_open,
            "lambda_cr_piezo": res.lambda_cr.tolist(),
            "configurations": {k: v["patches"] for k, v in confs.items()}, "sweep_artifact": str(res.artifact),
-           "not_monotone": [{k: pt.get(k) for k in ("yaw_deg", "configuration", "lambda_max",
-                                                    "lambda_suppressed_max", "message")}
-                            for pt in res.points if pt.get("kind") == "lmax" and not pt.get("monotone_ok", True)],
+           "not_monotone": not_monotone(res),
            "quick": quick, "summary": summary}
     summary.append(("(info) lambda_max points suppressed again above the first failure",
                     len(out["not_monotone"]), None))

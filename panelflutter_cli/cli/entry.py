@@ -35,18 +35,6 @@ def _unraisable(info) -> None:
     sys.__unraisablehook__(info)
 
 
-def _caused_by_interrupt(exc: BaseException) -> bool:
-    """An exception raised because of an interrupt: a C extension's module initialisation turns a
-    KeyboardInterrupt that lands in it into ``ImportError: initialization failed`` (its cause)."""
-    seen = set()
-    while exc is not None and id(exc) not in seen:
-        if isinstance(exc, KeyboardInterrupt):
-            return True
-        seen.add(id(exc))
-        exc = exc.__cause__ or exc.__context__
-    return False
-
-
 def _json_error(message: str, code: int) -> None:
     sys.stdout.write(json.dumps({"error": message, "exit_code": code}) + "\n")
     sys.stdout.flush()
@@ -67,7 +55,9 @@ def main(argv: list[str] | None = None) -> int:
 
             from panelflutter_cli.cli.main import cli
         except Exception as exc:  # an interrupt during start-up can surface as an ImportError
-            if _caused_by_interrupt(exc):
+            from panelflutter_cli.interrupt import caused_by_interrupt
+
+            if caused_by_interrupt(exc):
                 raise KeyboardInterrupt from None
             raise
 

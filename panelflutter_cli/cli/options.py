@@ -14,6 +14,7 @@ from typing import Any, Callable
 import click
 
 from panelflutter_cli.errors import FlutterError
+from panelflutter_cli.interrupt import caused_by_interrupt
 
 EXIT_OK, EXIT_NUMERICAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -86,22 +87,6 @@ def _interrupt_exit(fail) -> None:
     fail("interrupted", EXIT_INTERRUPTED, prefix="")
 
 
-def interrupted(exc: BaseException) -> bool:
-    """True when ``exc`` was caused by an interrupt.
-
-    A KeyboardInterrupt raised while numba-compiled code runs surfaces as a ``SystemError``
-    ("returned a result with an exception set") whose cause or context is the interrupt; a
-    parallel backend may wrap it likewise. Follows ``__cause__`` and ``__context__``.
-    """
-    seen = set()
-    while exc is not None and id(exc) not in seen:
-        if isinstance(exc, KeyboardInterrupt):
-            return True
-        seen.add(id(exc))
-        exc = exc.__cause__ or exc.__context__
-    return False
-
-
 def handle_errors(func: Callable) -> Callable:
     """Map errors to exit codes without a traceback: FlutterError to its code, Ctrl-C to 130.
 
@@ -139,7 +124,7 @@ def handle_errors(func: Callable) -> Callable:
                     raise
                 fail(exc.format_message(), exc.exit_code)
             except Exception as exc:  # noqa: BLE001 - last resort: never a traceback
-                if interrupted(exc):  # Ctrl-C / SIGTERM surfacing through compiled code or a worker
+                if caused_by_interrupt(exc):  # Ctrl-C / SIGTERM surfacing through compiled code or a worker
                     _interrupt_exit(fail)
                 verbose = ctx.find_root().params.get("verbose") or 0
                 if verbose >= 2 or logging.getLogger().isEnabledFor(logging.DEBUG):
