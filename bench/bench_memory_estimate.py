@@ -20,7 +20,10 @@ m = min(4, n // 2)  # the modes an n x n mesh resolves (>= 2 cells per half-wave
 case = load_case('configs/isotropic_square.yaml', [f'mesh.nx={n}', f'mesh.ny={n}', f'modes.mn_max=[{m},{m}]',
                                                    f'modes.count={m * m}'])
 t = time.perf_counter(); build_modal(case); print(time.perf_counter() - t)
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+try:  # VmHWM is this process's own peak; ru_maxrss keeps the forking parent's across exec
+    print(int(next(l for l in open('/proc/self/status') if l.startswith('VmHWM')).split()[1]))
+except OSError:
+    print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 """
 
 
