@@ -17,10 +17,14 @@ def case_to_dict(case: Case) -> dict:
 
 
 def section_digest(case: Case, sections: Sequence[str]) -> str:
-    """sha256 (hex) of the canonical JSON of the named top-level sections."""
+    """sha256 (hex) of the canonical JSON of the named sections: top-level names (``"panel"``) or
+    one key of a section (``"aero.lambda_reference"``)."""
     full = case_to_dict(case)
-    missing = [s for s in sections if s not in full]
-    if missing:
-        raise KeyError(f"unknown case sections {missing}")
-    blob = json.dumps({s: full[s] for s in sections}, sort_keys=True, separators=(",", ":"))
+    picked = {}
+    for s in sections:
+        head, _, key = s.partition(".")
+        if head not in full or (key and key not in full[head]):
+            raise KeyError(f"unknown case sections {[s]}")
+        picked[s] = full[head][key] if key else full[head]
+    blob = json.dumps(picked, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()

@@ -4,7 +4,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import AfterValidator, BeforeValidator, Discriminator, Field, Tag, ValidationInfo, field_validator
+from pydantic import (AfterValidator, BeforeValidator, Discriminator, Field, Tag, ValidationInfo, field_validator,
+                      model_validator)
 
 from panelflutter_cli.case.fields import TAG_PREFIX, Int, Name, NonNegReal, PosReal, Real, YawDeg, _Model
 from panelflutter_cli.case.material_specs import MaterialSpec
@@ -104,6 +105,10 @@ class Aero(_Model):
     yaw_deg: YawDeg = 0.0
     lam: NonNegReal = Field(0.0, alias="lambda")
     ca: NonNegReal = 0.01
+    #: whose D110 (and areal mass, in omega0) normalises lambda: ``host`` = ``panel.layers`` (the
+    #: panel without patches), ``laminate`` = the piezo laminate (``piezo.stack`` if given, else
+    #: ``panel.layers``); the two agree when the case has no ``piezo.stack``.
+    lambda_reference: Literal["host", "laminate"] = "host"
 
 
 class Damping(_Model):
@@ -153,11 +158,43 @@ Patches = Annotated[
 ]
 
 
+class PatchStack(_Model):
+    """Lay-up of the patch cells (the cells of ``piezo.patches``); every other cell has ``panel.layers``.
+
+    ``mode: replace``: ``layers`` is the whole stack of the patch cells, bottom to top (embedded
+    piezoelectric plies in place of host plies). ``mode: add``: ``below`` + ``panel.layers`` +
+    ``above`` (piezoelectric layers bonded on the faces).
+    """
+
+    mode: Literal["replace", "add"]
+    layers: tuple[LayerSpec, ...] = ()
+    below: tuple[LayerSpec, ...] = ()
+    above: tuple[LayerSpec, ...] = ()
+
+    @model_validator(mode="after")
+    def _layers_of_mode(self) -> "PatchStack":
+        if self.mode == "replace" and (not self.layers or self.below or self.above):
+            raise ValueError("mode replace takes `layers` (the whole stack of the patch cells), "
+                             "not `below`/`above`")
+        if self.mode == "add" and (self.layers or not (self.below or self.above)):
+            raise ValueError("mode add takes `below` and/or `above` (bonded on the host faces), not `layers`")
+        return self
+
+    def layer_specs(self, host: tuple[LayerSpec, ...]) -> tuple[LayerSpec, ...]:
+        """The stack of the patch cells, bottom to top, given the host stack ``host``."""
+        return self.layers if self.mode == "replace" else self.below + tuple(host) + self.above
+
+
 class Piezo(_Model):
-    """Piezoelectric patches and their voltage limit."""
+    """Piezoelectric patches, the lay-up of their cells and their voltage limit.
+
+    Without ``stack`` every cell has ``panel.layers`` (the piezoelectric plies, if any, are part of
+    the panel stack everywhere, as a uniform laminate).
+    """
 
     patches: Patches = ()
     v_max: PosReal | None = None
+    stack: PatchStack | None = None
 
 
 #: Longest simulated time [s] of any time integration (lco.t_end, simulation.duration): at the
@@ -304,10 +341,23 @@ class Case(_Model):
         return self.materials[name].to_material()
 
     def plies(self) -> tuple[ResolvedLayer, ...]:
-        """The stack bottom to top with z from the mid-plane and resolved voltage signs."""
-        z = -0.5 * self.panel.h
+        """The host stack (``panel.layers``) bottom to top with z from the mid-plane and voltage signs."""
+        return self._resolve(self.panel.layers)
+
+    def patch_plies(self) -> tuple[ResolvedLayer, ...] | None:
+        """The stack of the patch cells (``piezo.stack``), resolved as :meth:`plies`; None without one."""
+        if self.piezo.stack is None:
+            return None
+        return self._resolve(self.piezo.stack.layer_specs(self.panel.layers))
+
+    def patch_cells(self) -> tuple[int, ...]:
+        """Sorted cells of every patch (the cells that carry ``piezo.stack``)."""
+        return tuple(sorted({c for p in self.patches() for c in p.cells}))
+
+    def _resolve(self, layers) -> tuple[ResolvedLayer, ...]:
+        z = -0.5 * float(sum(layer.thickness for layer in layers))
         out = []
-        for layer in self.panel.layers:
+        for layer in layers:
             mat = self.material(layer.material)
             z0, z1 = z, z + layer.thickness
             sign = 0
@@ -327,6 +377,6 @@ class Case(_Model):
         """Voltage limit [V]: ``piezo.v_max`` or e_max times the thinnest piezo ply thickness."""
         if self.piezo.v_max is not None:
             return self.piezo.v_max
-        limits = [p.material.e_max * p.thickness for p in self.plies()
+        limits = [p.material.e_max * p.thickness for p in self.plies() + (self.patch_plies() or ())
                   if p.voltage_sign and p.material.e_max is not None]
         return min(limits) if limits else None

@@ -74,6 +74,18 @@ def _cross_checks(case: Case) -> list[str]:
             out.append(f"panel.layers.{i}.voltage_sign: only allowed on piezoelectric layers "
                        f"({layer.material!r} has d31 = d32 = 0)")
     patches = case.patches()
+    stack = case.patch_plies()
+    if stack is not None:
+        specs = case.piezo.stack.layer_specs(case.panel.layers)
+        for i, (layer, ply) in enumerate(zip(specs, stack)):
+            if layer.voltage_sign is not None and not ply.voltage_sign and layer not in case.panel.layers:
+                out.append(f"piezo.stack: layer {i} of the patch stack: voltage_sign only allowed on piezoelectric layers "
+                           f"({layer.material!r} has d31 = d32 = 0)")
+        has_piezo = any(p.voltage_sign for p in stack)
+        if not has_piezo:
+            out.append("piezo.stack: no layer of the patch stack is piezoelectric")
+        if not patches:
+            out.append("piezo.stack: given but piezo.patches is empty (the stack lies in the patch cells)")
     if patches and not has_piezo:
         out.append("piezo.patches: patches given but no layer of panel.layers is piezoelectric")
     names = [p.name for p in patches]

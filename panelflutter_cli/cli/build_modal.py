@@ -16,7 +16,7 @@ def modal_summary(model, path, cached: bool, wall_s: float) -> dict:
 
     ``modes`` (a name other tools read, checked by tests/test_contracts.py) lists
     ``{"m", "n", "frequency_hz"}`` per mode; it repeats
-    ``mn`` and ``frequencies_hz``, which are kept.
+    ``mn`` and ``frequencies_hz``, which are kept. ``lambda_reference`` names the stack of ``D110``.
     """
     freqs = (np.asarray(model.omega) / (2 * np.pi)).tolist()
     mn = np.asarray(model.mn, dtype=int).tolist()
@@ -28,6 +28,7 @@ def modal_summary(model, path, cached: bool, wall_s: float) -> dict:
         "frequencies_hz": freqs,
         "mn": mn,
         "D110": float(model.D110),
+        "lambda_reference": str(model.lambda_reference),
         "omega0": float(model.omega0),
         "n_patches": int(np.asarray(model.Bv).shape[1]) if np.ndim(model.Bv) == 2 else 0,
         "wall_s": wall_s,
@@ -40,7 +41,7 @@ def modal_table(s: dict) -> str:
     for i, (mn, f) in enumerate(zip(s["mn"], s["frequencies_hz"]), start=1):
         lines.append(f"{i:>4}  {f'({mn[0]},{mn[1]})':>7}  {f:12.3f}")
     lines += [
-        f"D110      = {s['D110']:.6g} N m",
+        f"D110      = {s['D110']:.6g} N m (lambda reference: {s['lambda_reference']})",
         f"omega0    = {s['omega0']:.6g} rad/s",
         f"n_patches = {s['n_patches']}",
         f"artifact  = {s['artifact']} ({'cache hit' if s['cached'] else 'built'}, {s['wall_s']:.2f} s)",

@@ -31,7 +31,8 @@ def lco(run: Run) -> None:
     main = "lum-ntf" if "lum-ntf" in res.curves else "time"
     valid = res.valid_wmax_over_h
     payload = {"artifact": None if path is None else str(path), "cached": cached,
-               "lambda_cr": res.lambda_cr, "flutter_frequency_hz": res.flutter_frequency_hz,
+               "lambda_cr": res.lambda_cr, "lambda_reference": case.aero.lambda_reference,
+               "flutter_frequency_hz": res.flutter_frequency_hz,
                "flutter_modes": res.flutter_modes, "method": res.method, "valid_wmax_over_h": valid,
                "curve": _curve(res.curves[main], valid),
                "wall_s": time.perf_counter() - t0}
@@ -40,7 +41,7 @@ def lco(run: Run) -> None:
     if "time" in res.curves and main != "time":
         payload["curve_time"] = _curve(res.curves["time"], valid)
     lines = [f"yaw = {case.aero.yaw_deg:g} deg, ca = {case.aero.ca:g}",
-             f"lambda_cr = {res.lambda_cr:.2f}  (flutter {res.flutter_frequency_hz:.2f} Hz, modes {res.flutter_modes})",
+             f"lambda_cr = {res.lambda_cr:.2f} (D110 of the {case.aero.lambda_reference} stack)  (flutter {res.flutter_frequency_hz:.2f} Hz, modes {res.flutter_modes})",
              f"{'lambda':>10} {'W/h ' + main:>14} {'f [Hz]':>9}" + (f" {'W/h time':>10} {'f time':>9}" if "curve_time" in payload else "")]
     c = payload["curve"]
     f = lambda v, spec: f"{v:{spec}}" if v is not None else f"{'nan':>{spec.split('.')[0]}}"

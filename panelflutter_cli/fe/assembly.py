@@ -8,6 +8,7 @@ import scipy.sparse as sp
 
 from . import min3
 from .laminate import Laminate
+from .layup import Layup, uniform_layup
 from .mesh import PanelMesh
 
 EDGE_NAMES = ("x0", "xa", "y0", "yb")
@@ -76,7 +77,8 @@ class FEModel:
     Attributes
     ----------
     mesh : PanelMesh
-    lam : Laminate
+    layup : Layup
+        The laminate of every element (host and patch stacks).
     ed : min3.ElementData
     edof_b, edof_m : (ne, 9), (ne, 6) element DOF maps
     Kb : bending + relaxed shear stiffness (nb, nb) [N/m-ish mixed units]
@@ -90,7 +92,7 @@ class FEModel:
     """
 
     mesh: PanelMesh
-    lam: Laminate
+    layup: Layup
     ed: min3.ElementData
     edof_b: np.ndarray
     edof_m: np.ndarray
@@ -108,6 +110,13 @@ class FEModel:
     phi2: np.ndarray
 
     @property
+    def lam(self) -> Laminate:
+        """The one laminate of a uniform panel (ValueError when the cells have different stacks)."""
+        if not self.layup.uniform:
+            raise ValueError("FEModel.lam: the panel has more than one stack; use FEModel.layup")
+        return self.layup.stacks[int(self.layup.elem_stack[0])]
+
+    @property
     def free_b(self) -> np.ndarray:
         return np.flatnonzero(~self.fixed_b)
 
@@ -116,33 +125,63 @@ class FEModel:
         return np.flatnonzero(~self.fixed_m)
 
 
-def assemble_model(mesh: PanelMesh, lam: Laminate, boundary, patches: list[np.ndarray] = (),
+def _by_stack(layup: Layup, ed: min3.ElementData, kernel) -> np.ndarray:
+    """``kernel(ed_k, lam_k, idx_k)`` of every stack k on its own elements, stacked to (ne, ...).
+
+    A stack that holds every element gets ``ed`` itself (the one-laminate computation, bit for bit).
+    """
+    groups = layup.groups()
+    ne = ed.area.size
+    if len(groups) == 1 and groups[0][1].size == ne:
+        return kernel(ed, groups[0][0], groups[0][1])
+    out = None
+    for lam, idx in groups:
+        part = kernel(ed.take(idx), lam, idx)
+        if out is None:
+            out = np.zeros((ne,) + part.shape[1:])
+        out[idx] = part
+    return out
+
+
+def assemble_model(mesh: PanelMesh, lam: Laminate | Layup, boundary, patches: list[np.ndarray] = (),
                    c_b: float = min3.C_B) -> FEModel:
     """Assemble every linear matrix of the panel.
 
     Parameters
     ----------
+    mesh : PanelMesh
+    lam : Laminate or Layup
+        One laminate for every element, or the laminate of each element
+        (:func:`panelflutter_cli.fe.layup.patch_layup`). Each element's mass, stiffness and
+        piezoelectric force come from its own stack.
+    boundary : str or mapping
+        Edge conditions (:func:`normalise_boundary`).
     patches : list of int arrays
         Cells covered by each piezoelectric patch (one voltage DOF per patch).
+    c_b : float
+        Shear relaxation constant (:func:`panelflutter_cli.fe.min3.shear_relaxation`).
     """
+    layup = lam if isinstance(lam, Layup) else uniform_layup(lam, mesh.n_elem)
     xy = mesh.nodes[mesh.tris]
     ed = min3.element_data(xy)
     eb, em = bending_dofs(mesh.tris), membrane_dofs(mesh.tris)
     nb, nm = 3 * mesh.n_nodes, 2 * mesh.n_nodes
-    phi2 = min3.shear_relaxation(ed, lam.As, lam.D, c_b)
-    kb = min3.bending_stiffness(ed, lam.D) + min3.shear_stiffness(ed, lam.As, phi2)
+    phi2 = _by_stack(layup, ed, lambda e, s, i: min3.shear_relaxation(e, s.As, s.D, c_b))
+    kb = _by_stack(layup, ed, lambda e, s, i: min3.bending_stiffness(e, s.D)
+                   + min3.shear_stiffness(e, s.As, phi2[i]))
     Kb = assemble(kb, eb, eb, (nb, nb))
-    Km = assemble(min3.membrane_stiffness(ed, lam.A), em, em, (nm, nm))
-    Kbm = assemble(min3.coupling_stiffness(ed, lam.B), eb, em, (nb, nm))
-    Mb = assemble(min3.mass(ed, lam.I0, lam.I2), eb, eb, (nb, nb))
+    Km = assemble(_by_stack(layup, ed, lambda e, s, i: min3.membrane_stiffness(e, s.A)), em, em, (nm, nm))
+    Kbm = assemble(_by_stack(layup, ed, lambda e, s, i: min3.coupling_stiffness(e, s.B)), eb, em, (nb, nm))
+    Mb = assemble(_by_stack(layup, ed, lambda e, s, i: min3.mass(e, s.I0, s.I2)), eb, eb, (nb, nb))
     ax, ay, g = min3.aero_matrices(ed)
     Ax, Ay, G = (assemble(m, eb, eb, (nb, nb)) for m in (ax, ay, g))
-    fb_e, fm_e = min3.piezo_forces(ed, lam.n_phi, lam.m_phi)
+    fb_e = _by_stack(layup, ed, lambda e, s, i: min3.piezo_forces(e, s.n_phi, s.m_phi)[0])
+    fm_e = _by_stack(layup, ed, lambda e, s, i: min3.piezo_forces(e, s.n_phi, s.m_phi)[1])
     Fb = np.zeros((nb, len(patches))); Fm = np.zeros((nm, len(patches)))
     for p, cells in enumerate(patches):
         sel = np.isin(mesh.cell, np.asarray(cells))
         np.add.at(Fb[:, p], eb[sel], fb_e[sel])
         np.add.at(Fm[:, p], em[sel], fm_e[sel])
     fixed_b, fixed_m = constrained_dofs(mesh, boundary)
-    return FEModel(mesh=mesh, lam=lam, ed=ed, edof_b=eb, edof_m=em, Kb=Kb, Km=Km, Kbm=Kbm, Mb=Mb,
+    return FEModel(mesh=mesh, layup=layup, ed=ed, edof_b=eb, edof_m=em, Kb=Kb, Km=Km, Kbm=Kbm, Mb=Mb,
                    Ax=Ax, Ay=Ay, G=G, Fb=Fb, Fm=Fm, fixed_b=fixed_b, fixed_m=fixed_m, phi2=phi2)

@@ -48,6 +48,11 @@ class ElementData:
     Bg: np.ndarray
     Bm: np.ndarray
 
+    def take(self, idx: np.ndarray) -> "ElementData":
+        """The data of the elements ``idx`` (int array, shape (k,)) only."""
+        return ElementData(area=self.area[idx], wq=self.wq, L=self.L, Nw=self.Nw[idx], Nwx=self.Nwx[idx],
+                           Nwy=self.Nwy[idx], Bk=self.Bk[idx], Bg=self.Bg[idx], Bm=self.Bm[idx])
+
     def integrate(self, f: np.ndarray) -> np.ndarray:
         """Integrate ``f`` shaped (ne, nq, ...) over each element -> (ne, ...)."""
         return np.einsum("q,eq...->e...", self.wq, f) * self.area.reshape((-1,) + (1,) * (f.ndim - 2))
@@ -114,8 +119,12 @@ def bending_stiffness(ed: ElementData, D: np.ndarray) -> np.ndarray:
 
 
 def shear_stiffness(ed: ElementData, As: np.ndarray, phi2: np.ndarray) -> np.ndarray:
-    """Relaxed transverse shear stiffness int phi^2 Bg^T As Bg, shape (ne, 9, 9)."""
-    k = ed.integrate(np.einsum("eqai,ab,eqbj->eqij", ed.Bg, As, ed.Bg))
+    """Relaxed transverse shear stiffness int phi^2 Bg^T As Bg, shape (ne, 9, 9).
+
+    ``As`` is one laminate's (2, 2) [N/m] or one per element, (ne, 2, 2).
+    """
+    sub = "eqai,ab,eqbj->eqij" if As.ndim == 2 else "eqai,eab,eqbj->eqij"
+    k = ed.integrate(np.einsum(sub, ed.Bg, As, ed.Bg))
     return k * phi2[:, None, None]
 
 

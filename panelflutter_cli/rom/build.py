@@ -7,7 +7,8 @@ import numpy as np
 
 from panelflutter_cli.fe import condense, modes as fmodes, nonlinear
 from panelflutter_cli.fe.assembly import assemble_model
-from panelflutter_cli.fe.laminate import Ply, laminate
+from panelflutter_cli.fe.laminate import Laminate, Ply, laminate
+from panelflutter_cli.fe.layup import patch_layup
 from panelflutter_cli.fe.mesh import rect_mesh
 from panelflutter_cli.rom.model import ModalModel
 
@@ -15,10 +16,22 @@ from panelflutter_cli.rom.model import ModalModel
 def build_from_parts(plies: list[Ply], a: float, b: float, nx: int, ny: int, boundary,
                      patches: dict[str, np.ndarray] | None = None, count: int | None = 16,
                      mn_max=None, n_solve: int | None = None, zeta: float = 0.0,
-                     nonlinear_terms: bool = True, c_b: float | None = None) -> tuple[ModalModel, dict]:
+                     nonlinear_terms: bool = True, c_b: float | None = None,
+                     patch_plies: list[Ply] | None = None,
+                     lambda_reference: str = "host") -> tuple[ModalModel, dict]:
     """Assemble the MIN3 model, solve the modes, project every matrix onto them.
 
     The projected matrices are those of the modal equations of :mod:`panelflutter_cli.rom.model`.
+
+    Parameters
+    ----------
+    plies : list of Ply
+        Host stack, bottom to top: every cell outside the patches (every cell without ``patch_plies``).
+    patch_plies : list of Ply or None
+        Stack of the cells of ``patches`` (None: the host stack everywhere).
+    lambda_reference : {"host", "laminate"}
+        Whose D110 and areal mass scale the aerodynamic matrices (and are the model's ``D110``,
+        ``rho_h``, ``h``): the host stack, or the patch stack when given (else the host stack).
 
     Returns
     -------
@@ -32,8 +45,12 @@ def build_from_parts(plies: list[Ply], a: float, b: float, nx: int, ny: int, bou
     mn_max = tuple(int(v) for v in mn_max) if mn_max is not None else None
     fmodes.check_request(nx, ny, boundary, count, mn_max, n_solve)   # before any assembly
     mesh = rect_mesh(a, b, nx, ny)
-    lam = laminate(plies)
-    fe = assemble_model(mesh, lam, boundary, [np.asarray(patches[k]) for k in names],
+    host = laminate(plies)
+    piezo = laminate(patch_plies) if patch_plies is not None else None
+    cells = np.unique(np.concatenate([np.asarray(patches[k], dtype=np.int64) for k in names] or [[]]))
+    layup = patch_layup(host, piezo, mesh.cell, cells)
+    lam = reference_laminate(host, piezo, lambda_reference)
+    fe = assemble_model(mesh, layup, boundary, [np.asarray(patches[k]) for k in names],
                         **({} if c_b is None else {"c_b": c_b}))
     ins = condense.inplane_solver(fe)
     KL = condense.condensed_stiffness(fe, ins)
@@ -72,18 +89,30 @@ def build_from_parts(plies: list[Ply], a: float, b: float, nx: int, ny: int, bou
     model = ModalModel(M=M, K=K, Cs=Cs, G=G, Ax=Ax, Ay=Ay, Kq=Kq, Kqq=Kqq, Bv=Bv, Cq=Cq,
                        omega=omega, mn=md.mn[idx].astype(np.int64), nodes=mesh.nodes.copy(),
                        w_modes=w_modes, a=float(a), b=float(b), h=float(lam.h), D110=float(lam.D110),
-                       rho_h=float(lam.I0), patch_names=names)
+                       rho_h=float(lam.I0), patch_names=names, lambda_reference=lambda_reference)
     info = {"n_bending_dof_free": int(fb.size), "n_membrane_dof_free": int(fe.free_m.size),
-            "n_elements": int(mesh.n_elem), "h_piezo": float(lam.h_piezo),
+            "n_elements": int(mesh.n_elem), "h_piezo": float((piezo or host).h_piezo),
+            "lambda_reference": lambda_reference, "n_patch_stack_cells": int(cells.size if piezo else 0),
             "t_assemble_s": t1 - t0, "t_modes_s": t2 - t1, "t_tensors_s": t3 - t2,
             "all_frequencies_hz": (md.omega / (2 * np.pi)).tolist(), "all_mn": md.mn.tolist()}
     return model, info
 
 
-def plies_of_case(case) -> list[Ply]:
-    """FE plies (bottom to top) of a validated case."""
+def reference_laminate(host: Laminate, piezo: Laminate | None, lambda_reference: str) -> Laminate:
+    """The laminate whose D110 normalises lambda: ``host``, or ``piezo`` (when given) for ``laminate``."""
+    if lambda_reference not in ("host", "laminate"):
+        raise ValueError(f"lambda_reference must be 'host' or 'laminate', got {lambda_reference!r}")
+    return piezo if lambda_reference == "laminate" and piezo is not None else host
+
+
+def plies_of_case(case, stack: str = "host") -> list[Ply] | None:
+    """FE plies (bottom to top) of a validated case: the host stack (``stack="host"``) or the
+    patch-cell stack (``stack="patch"``, None when the case has no ``piezo.stack``)."""
+    resolved = case.plies() if stack == "host" else case.patch_plies()
+    if resolved is None:
+        return None
     out = []
-    for p in case.plies():
+    for p in resolved:
         mat = p.material
         d = np.asarray(mat.d[:2], float) if mat.is_piezo else None
         out.append(Ply(Q=mat.Q(), Qs=mat.Qs(), rho=float(mat.rho), thickness=float(p.thickness),
@@ -97,4 +126,5 @@ def build_modal_model(case) -> tuple[ModalModel, dict]:
     mn_max = tuple(case.modes.mn_max) if case.modes.mn_max is not None else None
     return build_from_parts(plies_of_case(case), case.panel.a, case.panel.b, case.mesh.nx, case.mesh.ny,
                             case.panel.boundary, patches, case.modes.count, mn_max, case.modes.n_solve,
-                            case.damping.modal_zeta)
+                            case.damping.modal_zeta, patch_plies=plies_of_case(case, "patch"),
+                            lambda_reference=case.aero.lambda_reference)

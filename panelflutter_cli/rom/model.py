@@ -52,11 +52,15 @@ class ModalModel:
     a, b, h : float
         Panel length (x), width (y), total thickness [m].
     D110 : float
-        Reference bending stiffness [N m].
+        Reference bending stiffness [N m]: D110 of the stack named by ``lambda_reference``; lambda
+        is ``2 q a^3 / (beta D110)``.
     rho_h : float
-        Areal mass [kg/m^2].
+        Areal mass of that stack [kg/m^2] (with D110 in ``omega0``).
     patch_names : tuple of str
         Names of the piezoelectric patches, in the order of the columns of Bv.
+    lambda_reference : str
+        ``host`` (the panel stack without patches) or ``laminate`` (the piezo laminate of the patch
+        cells): the stack of ``D110``, ``rho_h`` and ``h``.
     """
 
     M: np.ndarray
@@ -79,6 +83,7 @@ class ModalModel:
     D110: float
     rho_h: float
     patch_names: tuple = field(default_factory=tuple)
+    lambda_reference: str = "host"
 
     @property
     def n(self) -> int:

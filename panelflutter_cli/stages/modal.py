@@ -69,7 +69,7 @@ class ModalResult:
         Also the names other tools read (checked by tests/test_contracts.py): datasets
         ``frequencies_hz`` (``omega / 2 pi``, Hz) and ``triangles`` (see :func:`modal_triangles`),
         the soft links of :data:`MODAL_ALIASES`, plain attributes ``a, b, h, D110, rho_h`` (beside
-        ``field:<name>``), ``omega_0`` [rad/s] and ``case`` (``meta["case"]`` as JSON, when given).
+        ``field:<name>``), ``omega_0`` [rad/s], ``lambda_reference`` (whose D110 normalises lambda) and ``case`` (``meta["case"]`` as JSON, when given).
         """
         model, meta = self.model, self.meta
         datasets, attrs, layout = {}, {}, {}
@@ -81,6 +81,9 @@ class ModalResult:
             elif isinstance(v, (tuple, list)):
                 attrs[f"field:{f.name}"] = json.dumps(list(v))
                 layout[f.name] = "json"
+            elif isinstance(v, str):
+                attrs[f"field:{f.name}"] = v
+                layout[f.name] = "text"
             elif isinstance(v, (int, float, np.number)):
                 attrs[f"field:{f.name}"] = float(v)
                 layout[f.name] = "scalar"
@@ -95,6 +98,7 @@ class ModalResult:
         for name in MODAL_PLAIN_ATTRS:
             attrs[name] = float(getattr(model, name))
         attrs["omega_0"] = float(model.omega0)
+        attrs["lambda_reference"] = model.lambda_reference
         if meta and "case" in meta:
             attrs["case"] = json.dumps(meta["case"], default=str)
         return datasets, attrs, MODAL_ALIASES
@@ -115,6 +119,8 @@ class ModalResult:
                     kwargs[f.name] = datasets[f.name]
                 elif how == "json":
                     kwargs[f.name] = tuple(json.loads(attrs[f"field:{f.name}"]))
+                elif how == "text":
+                    kwargs[f.name] = str(attrs[f"field:{f.name}"])
                 else:
                     kwargs[f.name] = float(attrs[f"field:{f.name}"])
             return cls(ModalModel(**kwargs), json.loads(attrs.get("meta", "{}")))
@@ -149,8 +155,10 @@ def _compute(run: StageRun, upstream) -> ModalResult:
     return ModalResult(model, {"case": case_to_dict(case), "build_info": stable})
 
 
-#: Case sections the modal model depends on (aero and the analyses do not change it).
-MODAL = Stage("modal", ("panel", "materials", "mesh", "modes", "damping", "piezo"), _compute, ModalResult)
+#: Case sections the modal model depends on (the analyses and the rest of aero do not change it;
+#: ``aero.lambda_reference`` sets its D110).
+MODAL = Stage("modal", ("panel", "materials", "mesh", "modes", "damping", "piezo", "aero.lambda_reference"),
+              _compute, ModalResult)
 
 
 def modal_key(case: Case) -> str:
