@@ -164,3 +164,48 @@ def test_composite_lambda_cr_with_pzt_in_the_patch_cells(yaw, paper):
         assert with_pzt < without
     if yaw == 90.0:
         assert with_pzt > without
+
+
+def test_modal_key_follows_lambda_reference_not_lambda():
+    """aero.lambda_reference changes the modal model (its D110), aero.lambda does not."""
+    from panelflutter_cli.stages.modal import modal_key
+
+    base = _case("isotropic_le_te_patches", SMALL[:2] + ["piezo.patches=all-cells"])
+    other = _case("isotropic_le_te_patches", SMALL[:2] + ["piezo.patches=all-cells", "aero.lambda=900"])
+    lam = _case("isotropic_le_te_patches", SMALL[:2] + ["piezo.patches=all-cells", "aero.lambda_reference=laminate"])
+    assert modal_key(base) == modal_key(other) != modal_key(lam)
+
+
+def test_modal_artifact_names_its_lambda_reference():
+    from panelflutter_cli.stages.modal import ModalResult
+
+    case = _case("isotropic_le_te_patches", SMALL + ["modes.count=4", "modes.mn_max=[2,2]",
+                                                     "piezo.patches=all-cells", "aero.lambda_reference=laminate"])
+    model, _ = build_modal_model(case)
+    datasets, attrs, _ = ModalResult(model, {}).to_h5()
+    assert attrs["lambda_reference"] == "laminate"
+    assert ModalResult.from_h5(datasets, attrs).model.lambda_reference == "laminate"
+
+
+@pytest.mark.parametrize("overrides,message", [
+    (["piezo.stack={mode: replace}"], "mode replace takes `layers`"),
+    (["piezo.stack={mode: add, layers: [{material: pzt5a, thickness: 1.0e-4}]}"], "mode add takes `below`"),
+    (["piezo.patches=none", "control.controller=none"], "piezo.stack: given but piezo.patches is empty"),
+    (["piezo.stack.layers=[{material: aluminum, thickness: 1.27e-3}]"], "no layer of the patch stack is piezoelectric"),
+])
+def test_bad_stacks_are_case_errors(overrides, message):
+    from panelflutter_cli.errors import CaseError
+
+    with pytest.raises(CaseError, match=message.replace("(", r"\(")):
+        _case("isotropic_le_te_patches", overrides)
+
+
+def test_add_mode_bonds_the_layers_on_the_host_faces():
+    """mode add: below + panel.layers + above, z from the new mid-plane; thicker patch cells."""
+    case = _case("isotropic_le_te_patches", [
+        "piezo.stack={mode: add, below: [{material: pzt5a, thickness: 0.254e-3}], "
+        "above: [{material: pzt5a, thickness: 0.254e-3}]}"])
+    plies = case.patch_plies()
+    assert [p.material_name for p in plies] == ["pzt5a", "aluminum", "pzt5a"]
+    assert plies[0].z0 == pytest.approx(-0.5 * (1.27e-3 + 0.508e-3)) and plies[-1].z1 == pytest.approx(-plies[0].z0)
+    assert [p.voltage_sign for p in plies] == [-1, 0, 1]
