@@ -19,7 +19,7 @@ from panelflutter_cli.fe.assembly import assemble_model
 from panelflutter_cli.fe.laminate import Ply, laminate, orthotropic_Q
 from panelflutter_cli.fe.layup import patch_layup
 from panelflutter_cli.fe.mesh import rect_mesh
-from panelflutter_cli.rom.build import build_from_parts, build_modal_model, plies_of_case
+from panelflutter_cli.rom.build import build_from_parts, build_modal_model, layup_of_case, plies_of_case
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 SMALL = ["mesh.nx=6", "mesh.ny=6", "modes.count=9", "modes.mn_max=[3,3]"]
@@ -32,9 +32,7 @@ def _case(name, overrides=()):
 
 def _fe_of_case(case):
     mesh = rect_mesh(case.panel.a, case.panel.b, case.mesh.nx, case.mesh.ny)
-    stack = plies_of_case(case, "patch")
-    layup = patch_layup(laminate(plies_of_case(case)), None if stack is None else laminate(stack),
-                        mesh.cell, case.patch_cells())
+    layup = layup_of_case(case, mesh)
     return mesh, assemble_model(mesh, layup, case.panel.boundary, [np.asarray(p.cells) for p in case.patches()])
 
 

@@ -175,8 +175,8 @@ def assemble_model(mesh: PanelMesh, lam: Laminate | Layup, boundary, patches: li
     Mb = assemble(_by_stack(layup, ed, lambda e, s, i: min3.mass(e, s.I0, s.I2)), eb, eb, (nb, nb))
     ax, ay, g = min3.aero_matrices(ed)
     Ax, Ay, G = (assemble(m, eb, eb, (nb, nb)) for m in (ax, ay, g))
-    fb_e = _by_stack(layup, ed, lambda e, s, i: min3.piezo_forces(e, s.n_phi, s.m_phi)[0])
-    fm_e = _by_stack(layup, ed, lambda e, s, i: min3.piezo_forces(e, s.n_phi, s.m_phi)[1])
+    f_e = _by_stack(layup, ed, lambda e, s, i: np.concatenate(min3.piezo_forces(e, s.n_phi, s.m_phi), axis=1))
+    fb_e, fm_e = f_e[:, :9], f_e[:, 9:]
     Fb = np.zeros((nb, len(patches))); Fm = np.zeros((nm, len(patches)))
     for p, cells in enumerate(patches):
         sel = np.isin(mesh.cell, np.asarray(cells))

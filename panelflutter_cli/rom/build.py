@@ -8,7 +8,7 @@ import numpy as np
 from panelflutter_cli.fe import condense, modes as fmodes, nonlinear
 from panelflutter_cli.fe.assembly import assemble_model
 from panelflutter_cli.fe.laminate import Laminate, Ply, laminate
-from panelflutter_cli.fe.layup import patch_layup
+from panelflutter_cli.fe.layup import Layup, patch_layup
 from panelflutter_cli.fe.mesh import rect_mesh
 from panelflutter_cli.rom.model import ModalModel
 
@@ -118,6 +118,13 @@ def plies_of_case(case, stack: str = "host") -> list[Ply] | None:
         out.append(Ply(Q=mat.Q(), Qs=mat.Qs(), rho=float(mat.rho), thickness=float(p.thickness),
                        angle_deg=float(p.angle_deg), d=d, voltage_sign=int(p.voltage_sign or 1)))
     return out
+
+
+def layup_of_case(case, mesh) -> Layup:
+    """The laminate of every element of ``mesh``: the host stack, ``piezo.stack`` on the patch cells."""
+    stack = plies_of_case(case, "patch")
+    return patch_layup(laminate(plies_of_case(case)), None if stack is None else laminate(stack),
+                       mesh.cell, case.patch_cells())
 
 
 def build_modal_model(case) -> tuple[ModalModel, dict]:

@@ -5,10 +5,8 @@ import numpy as np
 
 from panelflutter_cli.fe import condense
 from panelflutter_cli.fe.assembly import assemble_model
-from panelflutter_cli.fe.laminate import laminate
-from panelflutter_cli.fe.layup import patch_layup
 from panelflutter_cli.fe.mesh import rect_mesh
-from panelflutter_cli.rom.build import plies_of_case
+from panelflutter_cli.rom.build import layup_of_case
 
 
 def static_piezo_deflection(case, volts) -> tuple[np.ndarray, np.ndarray]:
@@ -29,10 +27,7 @@ def static_piezo_deflection(case, volts) -> tuple[np.ndarray, np.ndarray]:
     """
     patches = [np.asarray(p.cells) for p in case.patches()]
     mesh = rect_mesh(case.panel.a, case.panel.b, case.mesh.nx, case.mesh.ny)
-    stack = plies_of_case(case, "patch")
-    layup = patch_layup(laminate(plies_of_case(case)), None if stack is None else laminate(stack),
-                        mesh.cell, case.patch_cells())
-    fe = assemble_model(mesh, layup, case.panel.boundary, patches)
+    fe = assemble_model(mesh, layup_of_case(case, mesh), case.panel.boundary, patches)
     ins = condense.inplane_solver(fe)
     K = condense.condensed_stiffness(fe, ins)
     F = condense.condensed_piezo(fe, ins) @ np.asarray(volts, float)
