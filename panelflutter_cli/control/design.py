@@ -8,6 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from panelflutter_cli.control.pbh import pbh_report
+from panelflutter_cli.control.reduced import reduced_kalman, reduced_lqr
 from panelflutter_cli.control.riccati import kalman, lqr, measurement_noise
 from panelflutter_cli.control.statespace import StateSpace, design_model
 from panelflutter_cli.rom.model import ModalModel
@@ -28,6 +30,8 @@ class ControllerDesign:
         Noise intensities used (scaled frame / sensor units).
     lqr_residual, kalman_residual : float
         Relative Riccati residuals.
+    left_out : tuple of panelflutter_cli.control.reduced.LeftOut
+        Eigenvalues a reduced-order design left out (empty for the full design).
     """
 
     ss: StateSpace
@@ -37,12 +41,18 @@ class ControllerDesign:
     Re: np.ndarray
     lqr_residual: float
     kalman_residual: float
+    left_out: tuple = ()
+
+    @property
+    def reduced(self) -> bool:
+        """Whether the design is reduced-order (some eigenvalue left out)."""
+        return bool(self.left_out)
 
 
 def design_gains(model: ModalModel, lam: float, yaw_deg: float, ca: float, actuators=None,
                  sensors="charge", r: float = 1.0, noise_frame: str = "scaled",
                  re_mode: str = "diag", re_scale: float = 1.0, with_kalman: bool = True,
-                 with_lqr: bool = True) -> ControllerDesign:
+                 with_lqr: bool = True, reduced_order: bool = False) -> ControllerDesign:
     """LQR (paper eq. 32) and Kalman (eq. 33) gains at the design point.
 
     Parameters
@@ -57,12 +67,21 @@ def design_gains(model: ModalModel, lam: float, yaw_deg: float, ca: float, actua
     re_mode : see `panelflutter_cli.control.riccati.measurement_noise` (default ``"diag"``).
     re_scale : float
         Tuning factor on ``R_e`` (default 1, the paper's eq. 33); smaller is a faster filter.
+    reduced_order : bool
+        Where an unstable or marginal eigenvalue is uncontrollable (unobservable), design the LQR
+        (Kalman filter) on the controllable (observable) part
+        (:mod:`panelflutter_cli.control.reduced`) instead of failing; the full design whenever it
+        exists (default False: the full design or NumericalError).
     """
     ss = design_model(model, lam, yaw_deg, ca, actuators, sensors)
     N = ss.A.shape[0]
     if noise_frame not in ("scaled", "physical"):
         raise ValueError("`noise_frame` must be 'scaled' or 'physical'.")
-    if with_lqr:
+    rep = pbh_report(ss.A, ss.B, ss.C, model.mn) if reduced_order else None
+    left_out = ()
+    if with_lqr and rep is not None and rep.uncontrollable:
+        K, res_k, left_out = reduced_lqr(ss.A, ss.B, ss.Q, r, rep)
+    elif with_lqr:
         K, _, res_k = lqr(ss.A, ss.B, ss.Q, r, mode_labels=model.mn)
     else:
         K, res_k = np.zeros((ss.B.shape[1], N)), float("nan")
@@ -73,12 +92,15 @@ def design_gains(model: ModalModel, lam: float, yaw_deg: float, ca: float, actua
     if not re_scale > 0:
         raise ValueError("`re_scale` must be positive.")
     Re = Re * re_scale
-    if with_kalman:
+    if with_kalman and rep is not None and rep.unobservable:
+        Ke, res_e, out_e = reduced_kalman(ss.A, ss.C, Qe, Re, rep)
+        left_out += out_e
+    elif with_kalman:
         Ke, _, res_e = kalman(ss.A, ss.C, Qe, Re, mode_labels=model.mn)
     else:
         Ke, res_e = np.zeros((N, ss.C.shape[0])), float("nan")
     return ControllerDesign(ss=ss, K=K, Ke=Ke, Qe=Qe, Re=Re, lqr_residual=res_k,
-                            kalman_residual=res_e)
+                            kalman_residual=res_e, left_out=left_out)
 
 
 def lqg_closed_loop_matrix(A, B, C, K, Ke) -> np.ndarray:

@@ -1,0 +1,233 @@
+"""Stabilisability first: the PBH verdict of a design at each lambda and the linear cap lambda_lin.
+
+At each lambda of a grid :func:`linear_cap` builds the design model
+(:func:`panelflutter_cli.control.statespace.design_model`), runs the PBH tests of its unstable and
+marginal eigenvalues (:func:`panelflutter_cli.control.pbh.pbh_report`: uncontrollable modes from
+the actuators, unobservable modes from the sensors, named by their (m, n) family), designs the
+controller (:func:`panelflutter_cli.control.design.design_gains`, reduced-order where the full
+design has no stabilising solution, when asked) and takes the eigenvalues of the closed-loop
+linearisation:
+
+* ``A - B K`` (every controller), ``A - K_e C`` (estimator-based controllers ``"lqg"`` and
+  ``"lqr-ekf"``: the EKF linearised about the equilibrium is the Kalman filter of the design);
+* for ``"lqg"`` also the loop ``[x; x_hat]`` of
+  :func:`panelflutter_cli.control.design.lqg_closed_loop_matrix` on the plant at lambda (it differs
+  from the union of the two when the design lambda is fixed, ``design_lam``).
+
+``lambda_lin`` is the last grid lambda at which the design exists and every closed-loop eigenvalue
+has a negative real part; the first grid lambda where this fails and the cause (the families that
+cannot be controlled or observed, or the closed-loop eigenvalue that crossed and the modes that
+carry it) are reported with it. Eigenvalues only: no time integration.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from panelflutter_cli.control.design import design_gains, lqg_closed_loop_matrix
+from panelflutter_cli.control.pbh import PBHReport, pbh_report
+from panelflutter_cli.control.statespace import design_model
+from panelflutter_cli.errors import NumericalError
+from panelflutter_cli.rom.model import ModalModel
+
+#: Grid step of the scan, as a fraction of lambda_cr.
+STEP_FRACTION = 0.02
+#: The scan stops at this multiple of lambda_cr when nothing fails before.
+MAX_FACTOR = 4.0
+#: Controllers whose loop contains the linear estimator ``A - K_e C``.
+ESTIMATED = ("lqg", "lqr-ekf")
+
+
+@dataclass(frozen=True)
+class CapPoint:
+    """The linear verdict at one lambda.
+
+    Attributes
+    ----------
+    lam : float
+        Dynamic pressure lambda.
+    uncontrollable, unobservable : tuple of str
+        Parity families (``"n even"`` ...) of the unstable or marginal eigenvalues the actuators
+        cannot control / the sensors cannot observe (a mode label when it belongs to no family).
+    design : {"full", "reduced", "none"}
+        The design used; ``"none"`` when it failed (`cause` says why).
+    max_real : float
+        Largest real part of the closed-loop eigenvalues [1/s] (NaN without a design).
+    stable : bool
+        The design exists and ``max_real < 0``.
+    cause : str
+        Why the point fails ("" when stable).
+    """
+
+    lam: float
+    uncontrollable: tuple
+    unobservable: tuple
+    design: str
+    max_real: float
+    stable: bool
+    cause: str
+
+
+@dataclass(frozen=True)
+class LinearCap:
+    """The scan of :func:`linear_cap`.
+
+    Attributes
+    ----------
+    controller : str
+    lambda_cr : float
+        Linear flutter boundary the grid starts from.
+    step : float
+        Grid step ``STEP_FRACTION * lambda_cr``.
+    points : tuple of CapPoint
+        The grid up to and including the first failure.
+    reduced_order : bool
+        Whether reduced-order designs were allowed.
+    """
+
+    controller: str
+    lambda_cr: float
+    step: float
+    points: tuple
+    reduced_order: bool
+
+    @property
+    def grid(self) -> np.ndarray:
+        """Evaluated lambdas, shape (k,)."""
+        return np.array([p.lam for p in self.points])
+
+    @property
+    def max_real(self) -> np.ndarray:
+        """Largest closed-loop real part per lambda [1/s], shape (k,)."""
+        return np.array([p.max_real for p in self.points])
+
+    @property
+    def first_failure(self) -> CapPoint | None:
+        """The first point without a stabilising design or with an unstable linearisation."""
+        bad = [p for p in self.points if not p.stable]
+        return bad[0] if bad else None
+
+    @property
+    def lambda_lin(self) -> float:
+        """Last stable grid lambda before the first failure (NaN when the first point fails)."""
+        ok = [p.lam for p in self.points if p.stable]
+        return float(ok[-1]) if ok else float("nan")
+
+    @property
+    def lambda_fail(self) -> float:
+        """First failing grid lambda (NaN when nothing fails up to ``MAX_FACTOR lambda_cr``)."""
+        f = self.first_failure
+        return float("nan") if f is None else f.lam
+
+    @property
+    def cause(self) -> str:
+        """Why the design or the linearisation fails at `lambda_fail`."""
+        f = self.first_failure
+        if f is None:
+            return f"no failure up to {self.points[-1].lam:.1f} ({MAX_FACTOR:g} lambda_cr)"
+        return f"at lambda = {f.lam:.1f}: {f.cause}"
+
+
+def _names(modes) -> tuple:
+    return tuple(" & ".join(c.families) if c.families else c.label for c in modes)
+
+
+def _crossing(F: np.ndarray, what: str, labels) -> str:
+    """The closed-loop eigenvalues of ``F`` with ``Re >= 0`` and the modes carrying them."""
+    rep = pbh_report(F, mode_labels=labels, tol=0.0)
+    worst = [c for c in rep.critical if c.eigenvalue.real >= 0.0]
+    return f"{what} unstable: " + "; ".join(
+        c.describe() + (f" (family {' & '.join(c.families)})" if c.families else "") for c in worst)
+
+
+def cap_point(model: ModalModel, lam: float, yaw_deg: float, ca: float, controller: str,
+              actuators=None, sensors="charge", r: float = 1.0, re_scale: float = 1.0,
+              design_lam: float | None = None, reduced_order: bool = True) -> CapPoint:
+    """PBH tests, design and closed-loop eigenvalues at one lambda (module notes).
+
+    Parameters
+    ----------
+    model : ModalModel
+    lam, yaw_deg, ca : float
+        Plant dynamic pressure, yaw [deg], aerodynamic damping coefficient.
+    controller : {"lqr", "lqg", "lqr-ekf"}
+    actuators, sensors : see :func:`panelflutter_cli.control.statespace.design_model`
+    r, re_scale : float
+        LQR weight and ``R_e`` factor (:func:`panelflutter_cli.control.design.design_gains`).
+    design_lam : float, optional
+        Lambda of the design (default: `lam`).
+    reduced_order : bool
+        Allow the reduced-order design where the full one has no stabilising solution.
+
+    Returns
+    -------
+    CapPoint
+    """
+    estimated = controller in ESTIMATED
+    plant = design_model(model, lam, yaw_deg, ca, actuators, sensors)
+    d_lam = lam if design_lam is None else float(design_lam)
+    rep: PBHReport = pbh_report(plant.A, plant.B, plant.C if estimated else None, model.mn)
+    unc, uno = _names(rep.uncontrollable), _names(rep.unobservable)
+    try:
+        d = design_gains(model, d_lam, yaw_deg, ca, actuators, sensors, r, re_scale=re_scale,
+                         with_kalman=estimated, reduced_order=reduced_order)
+    except NumericalError as exc:
+        return CapPoint(float(lam), unc, uno, "none", float("nan"), False, f"no stabilising design: {exc}")
+    kind = "reduced" if d.reduced else "full"
+    A, B, C = plant.A, plant.B, plant.C
+    mats = [("A - B K", A - B @ d.K)]
+    if estimated:
+        mats.append(("A - K_e C", A - d.Ke @ C))
+    if controller == "lqg":
+        mats.append(("LQG loop", lqg_closed_loop_matrix(A, B, C, d.K, d.Ke) if d_lam == lam else np.block(
+            [[A, -B @ d.K], [d.Ke @ C, d.ss.A - d.ss.B @ d.K - d.Ke @ d.ss.C]])))
+    reals = {what: float(np.linalg.eigvals(F).real.max()) for what, F in mats}
+    worst = max(reals.values())
+    if worst < 0.0:
+        return CapPoint(float(lam), unc, uno, kind, worst, True, "")
+    # the LQG loop is named only when its crossing is not one of A - B K or A - K_e C (fixed design lambda)
+    failing = [(what, F) for what, F in mats if reals[what] >= 0.0]
+    failing = failing[:-1] if len(failing) > 1 and failing[-1][0] == "LQG loop" else failing
+    labels = {A.shape[0]: model.mn, 2 * A.shape[0]: np.concatenate([model.mn, model.mn])}
+    parts = [_crossing(F, what, labels[F.shape[0]]) for what, F in failing]
+    if d.reduced:
+        parts.insert(0, "reduced-order design leaves out " + "; ".join(x.describe() for x in d.left_out))
+    return CapPoint(float(lam), unc, uno, kind, worst, False, "; ".join(parts))
+
+
+def linear_cap(model: ModalModel, lambda_cr: float, yaw_deg: float, ca: float, controller: str,
+               actuators=None, sensors="charge", r: float = 1.0, re_scale: float = 1.0,
+               design_lam: float | None = None, reduced_order: bool = True,
+               step_fraction: float = STEP_FRACTION, max_factor: float = MAX_FACTOR) -> LinearCap:
+    """Scan ``lambda = lambda_cr (1 + k step_fraction)`` upward to the first failing :func:`cap_point`.
+
+    Parameters
+    ----------
+    model : ModalModel
+    lambda_cr : float
+        Linear flutter boundary (first grid point).
+    yaw_deg, ca, controller, actuators, sensors, r, re_scale, design_lam, reduced_order
+        As :func:`cap_point`.
+    step_fraction : float
+        Grid step as a fraction of lambda_cr (default `STEP_FRACTION`).
+    max_factor : float
+        Last grid point at most ``max_factor lambda_cr`` (default `MAX_FACTOR`).
+
+    Returns
+    -------
+    LinearCap
+    """
+    if controller not in ("lqr",) + ESTIMATED:
+        raise ValueError(f"`controller` must be 'lqr', 'lqg' or 'lqr-ekf', got {controller!r}.")
+    if not (lambda_cr > 0 and step_fraction > 0 and max_factor >= 1):
+        raise ValueError("need lambda_cr > 0, step_fraction > 0 and max_factor >= 1.")
+    step = step_fraction * lambda_cr
+    points = []
+    for k in range(int(np.floor((max_factor - 1) / step_fraction + 1e-9)) + 1):
+        p = cap_point(model, lambda_cr + k * step, yaw_deg, ca, controller, actuators, sensors, r,
+                      re_scale, design_lam, reduced_order)
+        points.append(p)
+        if not p.stable:
+            break
+    return LinearCap(controller, float(lambda_cr), float(step), tuple(points), bool(reduced_order))
