@@ -4,7 +4,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import AfterValidator, BeforeValidator, Discriminator, Field, Tag, ValidationInfo, field_validator
+from pydantic import AfterValidator, BeforeValidator, Discriminator, Field, StrictBool, Tag, ValidationInfo, field_validator
 
 from panelflutter_cli.case.fields import TAG_PREFIX, Int, Name, NonNegReal, PosReal, Real, YawDeg, _Model
 from panelflutter_cli.case.material_specs import MaterialSpec
@@ -196,6 +196,7 @@ class Control(_Model):
     sample_rate_hz: PosReal = 10000.0
     actuators: tuple[str, ...] | None = None
     re_scale: PosReal = 1.0
+    reduced_order: StrictBool = True
 
 
 def _point_in_panel(v: tuple[float, float], info: ValidationInfo) -> tuple[float, float]:

@@ -19,7 +19,7 @@ def simulate(run: Run, find_lambda_max: bool) -> None:
 
 
 def _lambda_max(run: Run, t0: float) -> None:
-    from panelflutter_cli.stages.lambda_max import LAMBDA_MAX
+    from panelflutter_cli.stages.lambda_max import LAMBDA_MAX, LINEAR_CAP_KEYS
 
     case = run.case
     res, path, cached = load_or_run(LAMBDA_MAX, case, run.cache_dir, run.no_cache, run.progress)
@@ -30,7 +30,7 @@ def _lambda_max(run: Run, t0: float) -> None:
                "wmax_over_h_before": at.wmax_before if at else None,
                "wmax_over_h_after": at.wmax_after if at else None, "peak_voltage": at.peak_voltage if at else None,
                **{k: out[k] for k in ("lambda_max", "lambda_suppressed_max", "lambda_cr", "bracket", "grid_bracket",
-                                      "monotone_ok", "message", "protocol")},
+                                      "monotone_ok", "message", "protocol", *LINEAR_CAP_KEYS)},
                "wall_s": time.perf_counter() - t0}
     lines = [f"controller {case.control.controller}, yaw {case.aero.yaw_deg:g} deg",
              f"{'lambda':>10} {'suppressed':>11} {'W/h before':>11} {'W/h after':>10} {'peak V':>8}"]
@@ -42,7 +42,9 @@ def _lambda_max(run: Run, t0: float) -> None:
               f"lambda_max = {out['lambda_max']:.1f}  bracket {out['bracket']}"
               f"  ({out['message']})",
               f"x1.3 search-grid bracket {out['grid_bracket']} (robust to round-off; the bisection "
-              f"endpoint inside it is not)", f"protocol: {out['protocol']}"]
+              f"endpoint inside it is not)",
+              f"lambda_lin = {out['lambda_lin']:.1f} (linear cap, grid step {out['lambda_lin_step']:.1f}; "
+              f"{out['lambda_lin_cause']})", f"protocol: {out['protocol']}"]
     run.emit(payload, "\n".join(lines))
 
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from panelflutter_cli.control.closedloop import simulate as _simulate
 from panelflutter_cli.control.lambda_max import LambdaMaxSearch, search_lambda_max
+from panelflutter_cli.control.stabilizability import linear_cap
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.errors import NumericalError
 from panelflutter_cli.stages.base import Stage, StageRun, load_or_run, stage_blas
@@ -53,6 +54,10 @@ class LambdaMaxPoint:
         return cls(**json.loads(attrs["summary"]))
 
 
+#: The linear-cap fields of :class:`LambdaMaxResult` (and of its dict / JSON).
+LINEAR_CAP_KEYS = ("lambda_lin", "lambda_lin_cause", "lambda_lin_first_failure", "lambda_lin_step")
+
+
 @dataclasses.dataclass(frozen=True)
 class LambdaMaxResult:
     """The search and the protocol it ran under.
@@ -63,14 +68,23 @@ class LambdaMaxResult:
         ``history`` holds :class:`LambdaMaxPoint` records.
     protocol : dict
         :func:`panelflutter_cli.stages.control.protocol_text` of the case.
+    lambda_lin, lambda_lin_cause, lambda_lin_first_failure, lambda_lin_step : float, str, float, float
+        The linear cap of :func:`panelflutter_cli.control.stabilizability.linear_cap` (last grid lambda
+        with a stabilising design and a stable closed-loop linearisation), why the next grid point
+        fails, that point and the grid step (NaN / the reason when there is no cap).
     """
 
     search: LambdaMaxSearch
     protocol: dict
+    lambda_lin: float = float("nan")
+    lambda_lin_cause: str = ""
+    lambda_lin_first_failure: float = float("nan")
+    lambda_lin_step: float = float("nan")
 
     def to_dict(self) -> dict:
         """``lambda_cr, protocol, lambda_suppressed_max, lambda_max, bracket, grid_bracket, monotone_ok,
-        history`` (list of dicts), ``lambda_cr_note`` (only when lambda_max is undefined), ``message``."""
+        history`` (list of dicts), ``lambda_cr_note`` (only when lambda_max is undefined), ``message``,
+        ``lambda_lin``, ``lambda_lin_cause``, ``lambda_lin_first_failure``, ``lambda_lin_step``."""
         s = self.search
         out = {"lambda_cr": s.lambda_cr, "protocol": self.protocol, "lambda_suppressed_max": s.lambda_suppressed_max,
                "lambda_max": s.lambda_max, "bracket": list(s.bracket), "grid_bracket": list(s.grid_bracket),
@@ -78,6 +92,7 @@ class LambdaMaxResult:
         if s.lambda_cr_note is not None:
             out["lambda_cr_note"] = s.lambda_cr_note
         out["message"] = s.message
+        out.update({k: getattr(self, k) for k in LINEAR_CAP_KEYS})
         return out
 
     def at_lambda_max(self) -> LambdaMaxPoint | None:
@@ -98,7 +113,7 @@ class LambdaMaxResult:
             lambda_cr=d["lambda_cr"], monotone_ok=d["monotone_ok"], message=d["message"],
             history=tuple(LambdaMaxPoint(**h) for h in d["history"]),
             lambda_suppressed_max=d["lambda_suppressed_max"], lambda_cr_note=d.get("lambda_cr_note"))
-        return cls(search, d["protocol"])
+        return cls(search, d["protocol"], **{k: d[k] for k in LINEAR_CAP_KEYS})
 
 
 def evaluate(model, case, lam: float, ol: OpenLoopLCO, kw: dict) -> LambdaMaxPoint:
@@ -149,7 +164,19 @@ def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, c
         sim = case.simulation
         search = search_lambda_max(verdict, fl.lambda_cr, sim.search_tol, found=fl.found, note=fl.note,
                                    search_lambda=sim.search_lambda)
-    return LambdaMaxResult(search, protocol_text(case))
+        cap = _linear_cap(model, case, fl, kw)
+    return LambdaMaxResult(search, protocol_text(case), **cap)
+
+
+def _linear_cap(model, case, fl, kw: dict) -> dict:
+    """The `LINEAR_CAP_KEYS` of the case's controller (reduced-order designs per ``control.reduced_order``)."""
+    nan, ctl = float("nan"), case.control.controller
+    if ctl == "none" or not fl.found:
+        why = "no controller" if ctl == "none" else f"no flutter boundary: {fl.note}"
+        return dict(zip(LINEAR_CAP_KEYS, (nan, why, nan, nan)))
+    cap = linear_cap(model, fl.lambda_cr, case.aero.yaw_deg, case.aero.ca, ctl, kw["actuators"], kw["sensors"],
+                     kw["r"], kw["re_scale"], kw["design_lam"], case.control.reduced_order)
+    return dict(zip(LINEAR_CAP_KEYS, (cap.lambda_lin, cap.cause, cap.lambda_fail, cap.step)))
 
 
 def _compute(run: StageRun, modal: ModalResult) -> LambdaMaxResult:
