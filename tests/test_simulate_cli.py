@@ -57,6 +57,9 @@ def test_find_lambda_max_json(tmp_path):
     assert {"artifact", "controller", "lambda", "suppressed", "wmax_over_h_before", "wmax_over_h_after",
             "peak_voltage", "wall_s", "lambda_max", "lambda_cr", "bracket", "monotone_ok", "protocol"} <= set(out)
     assert not out["monotone_ok"] or out["bracket"][0] <= out["lambda_max"] <= out["bracket"][1]
+    # the linear cap of the mirror-symmetric patches: the n-even family (tests/test_stabilizability.py)
+    assert out["lambda_lin_first_failure"] == pytest.approx(out["lambda_lin"] + out["lambda_lin_step"])
+    assert out["lambda_lin"] >= out["lambda_cr"] and "family n even" in out["lambda_lin_cause"]
     if out["monotone_ok"]:   # the row of the table at lambda_max is a suppressed run
         assert out["lambda"] == out["lambda_max"] and out["suppressed"] is True
 
