@@ -135,10 +135,10 @@ def _names(modes) -> tuple:
 
 def _crossing(F: np.ndarray, what: str, labels) -> str:
     """The closed-loop eigenvalues of ``F`` with ``Re >= 0`` and the modes carrying them."""
+    # with tol = 0 the "critical" eigenvalues of the report are exactly those with Re >= 0
     rep = pbh_report(F, mode_labels=labels, tol=0.0)
-    worst = [c for c in rep.critical if c.eigenvalue.real >= 0.0]
     return f"{what} unstable: " + "; ".join(
-        c.describe() + (f" (family {' & '.join(c.families)})" if c.families else "") for c in worst)
+        c.describe() + (f" (family {' & '.join(c.families)})" if c.families else "") for c in rep.critical)
 
 
 def cap_point(model: ModalModel, lam: float, yaw_deg: float, ca: float, controller: str,
