@@ -5,7 +5,9 @@ resumes from its finished points; the whole search is the ``lambda_max`` artifac
 one lambda follows the protocol of :mod:`panelflutter_cli.stages.control`; a lambda whose open-loop
 response decays (no LCO) counts as suppressed and says so in its status, and a failed controller
 design counts as not suppressed. The search runs with the stage BLAS thread count
-(:func:`panelflutter_cli.stages.base.stage_blas`).
+(:func:`panelflutter_cli.stages.base.stage_blas`). The result also carries the linear cap lambda_lin of
+the case's controller (:func:`panelflutter_cli.control.stabilizability.linear_cap`, eigenvalues only),
+computed once per search.
 """
 from __future__ import annotations
 
