@@ -322,7 +322,9 @@ def render_results(s: Summary) -> str:
     pz = o(lm, "lambda_cr with piezo layers")
     v1500_text = ("no stabilising Riccati solution exists at lambda = 1500 for either loop (Fig. 7)"
                   if v1500["lqg"] == v1500["lqr-ekf"] == "design failed" else
-                  f"at lambda = 1500: LQG {verdict(v1500['lqg'])}, LQR/EKF {verdict(v1500['lqr-ekf'])} (Fig. 7)")
+                  f"at lambda = 1500 the reduced-order design (control.reduced_order; the full one does not exist) "
+                  f"leaves that family out and it keeps fluttering: LQG {verdict(v1500['lqg'])}, "
+                  f"LQR/EKF {verdict(v1500['lqr-ekf'])} (Fig. 7)")
     amax_a, amax_b = fact(f4, "a_isotropic_amplitude_max"), fact(f4, "b_composite_amplitude_max")
     conv_a = " / ".join(num(o(f4, f"Fig4a yaw {y}: H=3 converged to W/h"), "g") for y in (0, 15, 30, 45))
     conv_b = " / ".join(num(o(f4, f"Fig4b yaw {y}: H=3 converged to W/h"), "g") for y in (0, 45, 90))

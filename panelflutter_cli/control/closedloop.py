@@ -140,7 +140,7 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
              sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ, linearization: str = "secant",
              wmax_tol: float = 1e-3, record_every: int = 4, max_omega_dt: float = 0.5,
              noise_frame: str = "scaled", re_mode: str = "diag", re_scale: float = 1.0, design_lam: float | None = None,
-             design: ControllerDesign | None = None) -> SimResult:
+             design: ControllerDesign | None = None, reduced_order: bool = False) -> SimResult:
     """Simulate the nonlinear panel with a sampled, saturated controller.
 
     Parameters
@@ -174,6 +174,10 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
         Lambda of the linear design (default: `lam`).
     design : ControllerDesign, optional
         Precomputed gains (must match actuators/sensors); skips the design.
+    reduced_order : bool
+        Where the full design has no stabilising solution, design on the controllable and
+        observable part (:mod:`panelflutter_cli.control.reduced`) instead of failing; the full
+        design is used whenever it exists (``control.reduced_order`` of the case).
 
     Returns
     -------
@@ -192,7 +196,7 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
         design = design_gains(model, lam if design_lam is None else design_lam, yaw_deg, ca,
                               actuators, sensors, r, noise_frame, re_mode, re_scale,
                               with_kalman=ctrl in (Controller.LQG, Controller.LQR_EKF),
-                              with_lqr=ctrl != Controller.NONE)
+                              with_lqr=ctrl != Controller.NONE, reduced_order=reduced_order)
     ss = design.ss
     plant_ss = ss if design_lam is None or design_lam == lam else design_model(
         model, lam, yaw_deg, ca, actuators, sensors)

@@ -73,7 +73,8 @@ def sim_kwargs(model, case) -> dict:
     c = case.control
     return dict(actuators=act, sensors=sensors, r=c.r, v_max=float(case.v_max() or np.inf),
                 sample_rate_hz=c.sample_rate_hz, linearization=c.ekf_linearization,
-                wmax_tol=case.simulation.wmax_tol, re_scale=c.re_scale, design_lam=c.design_lambda)
+                wmax_tol=case.simulation.wmax_tol, re_scale=c.re_scale, design_lam=c.design_lambda,
+                reduced_order=c.reduced_order)
 
 
 class OpenLoopLCO:
