@@ -289,6 +289,43 @@ def test_interrupt_during_start_up_import_is_an_interrupt(monkeypatch, capsys):
         signal.signal(signal.SIGTERM, old_term)
 
 
+def test_interrupt_printed_and_dropped_by_a_c_extension_is_an_interrupt(monkeypatch, capsys):
+    """numba's ``_dispatcher`` initialisation, interrupted, prints the KeyboardInterrupt itself
+    (``PyErr_Print``, through ``sys.excepthook``) and raises a plain ImportError with no link to it
+    (seen in CI: "ImportError: numba._devicearray failed to import", exit 1). The SIGINT handler of
+    the start-up remembers the signal: exit 130, and nothing printed but the one line."""
+    from panelflutter_cli.cli import entry
+
+    class NumbaLike:
+        def find_spec(self, name, path=None, target=None):
+            if name == "panelflutter_cli.cli.main":
+                try:
+                    os.kill(os.getpid(), signal.SIGINT)
+                    time.sleep(1.0)  # the handler runs here
+                except KeyboardInterrupt:
+                    sys.excepthook(*sys.exc_info())  # what PyErr_Print does
+                raise ImportError("numba._devicearray failed to import")
+            return None
+
+    monkeypatch.delitem(sys.modules, "panelflutter_cli.cli.main")
+    monkeypatch.setattr(sys, "meta_path", [NumbaLike()] + sys.meta_path)
+    from panelflutter_cli import interrupt
+    monkeypatch.setattr(interrupt, "mark_interrupted", lambda ignore_signals=False: None)
+    monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)
+    old_term, old_int = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        assert entry.main(["lco", "x.yaml", "--json"]) == entry.EXIT_INTERRUPTED
+        out = capsys.readouterr()
+        assert out.err == "interrupted\n", out.err
+        assert json.loads(out.out.strip()) == {"error": "interrupted", "exit_code": 130}
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored after start-up
+        assert sys.excepthook is sys.__excepthook__ or sys.excepthook is not entry._start_up_excepthook
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
+        signal.signal(signal.SIGINT, old_int)
+
+
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads signal masks from /proc")
 def test_worker_processes_never_see_ctrl_c_but_this_process_does():
     """Processes started inside ``ctrl_c_to_this_process_only`` have SIGINT blocked (a terminal's

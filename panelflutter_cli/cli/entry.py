@@ -14,8 +14,29 @@ import sys
 EXIT_INTERRUPTED = 130
 
 
+#: Set by the signal handlers: an interrupt arrived (read while the start-up imports run).
+_SIGNALLED = [False]
+
+
 def _terminate(signum, frame):  # SIGTERM: unwind like Ctrl-C (finally blocks run, temp files go)
+    _SIGNALLED[0] = True
     raise KeyboardInterrupt
+
+
+def _start_up_interrupt(signum, frame):  # SIGINT while importing: remembered, then the usual interrupt
+    _SIGNALLED[0] = True
+    raise KeyboardInterrupt
+
+
+def _start_up_excepthook(kind, value, tb) -> None:
+    """A C extension whose initialisation is interrupted may print the KeyboardInterrupt itself
+    (``PyErr_Print``, which calls this hook) and raise a plain ImportError with no trace of it
+    (numba's ``_dispatcher``: "numba._devicearray failed to import"); the interrupt is remembered
+    and nothing is printed."""
+    if issubclass(kind, KeyboardInterrupt):
+        _SIGNALLED[0] = True
+        return
+    sys.__excepthook__(kind, value, tb)
 
 
 def _unraisable(info) -> None:
@@ -44,11 +65,17 @@ def main(argv: list[str] | None = None) -> int:
     """Run the ``flutter`` command line; returns (and with ``sys.exit``, exits with) its status."""
     argv = sys.argv[1:] if argv is None else list(argv)
     json_out = "--json" in argv
+    _SIGNALLED[0] = False
+    start_up_handler = False
     try:
         signal.signal(signal.SIGTERM, _terminate)
-    except ValueError:  # not the main thread (embedded use): keep the default
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            signal.signal(signal.SIGINT, _start_up_interrupt)
+            start_up_handler = True
+    except ValueError:  # not the main thread (embedded use): keep the defaults
         pass
     sys.unraisablehook = _unraisable
+    old_excepthook, sys.excepthook = sys.excepthook, _start_up_excepthook
     try:
         try:
             import click
@@ -57,9 +84,13 @@ def main(argv: list[str] | None = None) -> int:
         except Exception as exc:  # an interrupt during start-up can surface as an ImportError
             from panelflutter_cli.interrupt import caused_by_interrupt
 
-            if caused_by_interrupt(exc):
+            if caused_by_interrupt(exc) or _SIGNALLED[0]:
                 raise KeyboardInterrupt from None
             raise
+        finally:
+            sys.excepthook = old_excepthook
+            if start_up_handler:
+                signal.signal(signal.SIGINT, signal.default_int_handler)
 
         try:
             rv = cli.main(args=argv, prog_name="flutter", standalone_mode=False)
