@@ -1,6 +1,9 @@
-"""Paper Fig. 7: LQG vs LQR/EKF with the yaw-0 LE/TE patches, at lambda = 1500 (paper) and at 900,
-between our two lambda_max values (with y-symmetric patches nothing can be suppressed above the
-n-even family flutter point, ~1056, so 1500 shows both loops failing)."""
+"""Paper Fig. 7: LQG vs LQR/EKF with the yaw-0 LE/TE patches (PZT5A only in the patch cells,
+``configs/isotropic_le_te_patches.yaml``), at lambda = 1500 (paper) and at 900, where LQG fails and
+LQR/EKF suppresses. With y-symmetric patches the n-even family is uncontrollable above its own
+flutter point (lambda_lin ~ 1051): at 1500 no full design exists, and both loops run the
+reduced-order design (``control.reduced_order``), which leaves that family out, so neither
+suppresses; each run's ``design`` and ``left_out`` say so."""
 from __future__ import annotations
 
 import numpy as np
@@ -27,13 +30,13 @@ def main(quick: bool = False) -> dict:
     mesh = common.mesh_overrides(quick, full=10, coarse=6) + le_te_overrides(quick)
     modes = ["modes.count=9", "modes.mn_max=[3,3]"] if quick else []
     extra = ["simulation.duration=0.1"] if quick else []
-    base = common.case("isotropic_piezo_le_te", mesh + modes + extra)
+    base = common.case("isotropic_le_te_patches", mesh + modes + extra)
     model = common.model_of(base)
     ol = OpenLoopLCO(model, base.aero.yaw_deg, base.aero.ca)
     runs, summary = {}, []
     for lam in LAMBDAS:
         for ctl in CONTROLLERS:
-            c = common.case("isotropic_piezo_le_te", mesh + modes + extra + [f"control.controller={ctl}",
+            c = common.case("isotropic_le_te_patches", mesh + modes + extra + [f"control.controller={ctl}",
                                                                               f"aero.lambda={lam}"])
             key = f"{ctl}@{lam:g}"
             try:
@@ -47,6 +50,7 @@ def main(quick: bool = False) -> dict:
                          "saturated_fraction": r.saturated_fraction, "t": r.t, "wmax_h": r.wmax_h,
                          "voltages": r.voltages, "est_error": r.est_error,
                          "q_dominant": r.q[:, np.argsort(-np.abs(r.q).max(axis=0))[:3]] / model.h,
+                         "design": r.protocol["design"], "left_out": r.protocol["left_out"],
                          "protocol": r.protocol}
             # compared: the verdict, the open-loop LCO amplitude and (suppressed runs only) the decay rate
             # of the small-amplitude tail; the saturated transient in between is chaotic (measured: peak
@@ -56,6 +60,7 @@ def main(quick: bool = False) -> dict:
                         (f"{key}: W_max/h before", r.wmax_before, None),
                         (f"{key}: W_max/h decay rate [1/s] (suppressed runs)",
                          r.decay_rate if r.suppressed else None, None),
+                        (f"{key}: design", r.protocol["design"], None),
                         (f"(info) {key}: W_max/h after", r.wmax_after, None),
                         (f"(info) {key}: peak |V|", r.peak_voltage, 152.0)]
     out = {"quick": quick, "patches": list(model.patch_names), "runs": runs, "summary": summary}

@@ -51,3 +51,25 @@ def test_placement_grid_columns():
     assert len(grid) == 2 * 3 and grid[2].get_title() == "grouped 0-90 deg"
     assert [t.get_text() for t in grid[2].texts] == ["0LE", "90LE"]
     plt.close(fig)
+
+
+def test_suppression_maps_one_axes_per_configuration_and_a_colour_per_outcome():
+    """A map per configuration beside the lambda_max curve; every outcome class has its own colour,
+    an unknown one is still drawn (grey) and an empty yaw is skipped."""
+    from matplotlib.colors import to_rgba
+
+    from panelflutter_cli.plots.suppression import OUTCOME_STYLE, suppression_maps
+
+    assert len({c for c, _ in OUTCOME_STYLE.values()}) == len(OUTCOME_STYLE)
+    maps = {"opt0": [{"lambda": [500.0, 600.0, 700.0], "outcome": ["suppressed", "decaying slowly", "not suppressed"]},
+                     None],
+            "grouped": [{"lambda": [500.0], "outcome": ["no design"]}, {"lambda": [500.0], "outcome": ["odd"]}]}
+    drawn = []
+    fig = suppression_maps([0.0, 45.0], maps, scale=500.0, lambda_max={"opt0": [600.0, np.nan]},
+                           curve=lambda ax: drawn.append(ax))
+    assert len(fig.axes) == 3 and drawn == [fig.axes[0]]
+    colours = [to_rgba(c) for ax in fig.axes[1:] for coll in ax.collections for c in coll.get_facecolors()]
+    assert to_rgba(OUTCOME_STYLE["decaying slowly"][0]) in colours and to_rgba("lightgray") in colours
+    ys = sorted(float(y) for coll in fig.axes[1].collections for _, y in coll.get_offsets())
+    assert ys == [1.0, 1.2, 1.4]
+    plt.close(fig)

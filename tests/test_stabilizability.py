@@ -120,3 +120,27 @@ def test_reduced_design_stabilises_the_reached_part(le_te_quick):
         rest = ev[dist.min(axis=1) > 1e-6 * scale]
         assert rest.size == ev.size - left.size and rest.real.max() < 0
     assert flutter_boundary(model, 0.0, 0.01).lambda_cr == pytest.approx(le_te_quick["lam_cr"])
+
+
+def test_reduced_order_lqg_filter_estimates_only_the_observable_coordinates(le_te_quick):
+    """Above the n-even flutter the reduced-order Kalman filter is the filter of ``z = W^T x``:
+    its sampled matrices map into range(W), and on that range it is stable, while the filter with
+    the unprojected model carries the unstable left-out eigenvalue (|z| > 1) into the estimate
+    (measured before: ||x_hat - x|| grew to 1e91 in 1 s at lambda 1500, full model)."""
+    from panelflutter_cli.control.closedloop import lqg_filter
+    from panelflutter_cli.control.ekf import discretize_filter
+
+    model, lam = le_te_quick["model"], 1.03 * le_te_quick["lam_even"]
+    d = design_gains(model, lam, 0.0, 0.01, [0, 1], "charge", reduced_order=True)
+    W, dt = d.estimator_basis, 1e-4
+    dims = sum(1 + (x.mode.eigenvalue.imag != 0) for x in d.left_out if x.kind == "unobservable")  # a pair: 2
+    assert W is not None and W.shape[1] == W.shape[0] - dims
+    F, Gu, Gy = lqg_filter(d, dt)
+    off = np.eye(W.shape[0]) - W @ W.T                   # projector on the left-out directions
+    for G in (F @ W, Gu, Gy):
+        assert np.abs(off @ G).max() <= 1e-10 * np.abs(G).max()
+    assert np.abs(np.linalg.eigvals(W.T @ F @ W)).max() < 1.0
+    F_full, _, _ = discretize_filter(d.ss.A, d.ss.B, d.ss.C, d.Ke, dt)
+    assert np.abs(np.linalg.eigvals(F_full)).max() > 1.0
+    full = design_gains(model, 0.97 * le_te_quick["lam_even"], 0.0, 0.01, [0, 1], "charge", reduced_order=True)
+    assert full.estimator_basis is None

@@ -9,7 +9,8 @@ Protocol of `simulate`:
   at ``control_on`` (``u = 0`` before), ``u = clip(-K x, -v_max, v_max)``; ``x`` is the true
   state for ``"lqr"``, the estimate for ``"lqg"`` / ``"lqr-ekf"``;
 * estimators run from t = 0 (they converge on the open-loop LCO before switch-on):
-  ``"lqg"``: the fixed-gain continuous Kalman filter, exact ZOH discretisation;
+  ``"lqg"``: the fixed-gain continuous Kalman filter, exact ZOH discretisation (a reduced-order
+  filter estimates only the observable coordinates: its model is projected on their subspace);
   ``"lqr-ekf"``: the discrete EKF of `panelflutter_cli.control.ekf` (information-form
   update when there are more sensors than states);
 * gains designed on the linear model at the simulated lambda (paper eqs. 21-33):
@@ -34,7 +35,7 @@ from panelflutter_cli.control.statespace import design_model
 from panelflutter_cli.dynamics.linear import lco_period
 from panelflutter_cli.rom.model import ModalModel
 
-__all__ = ["CONTROLLERS", "Controller", "SimResult", "decay_rate", "simulate", "substeps"]
+__all__ = ["CONTROLLERS", "Controller", "SimResult", "decay_rate", "lqg_filter", "simulate", "substeps"]
 
 
 CONTROLLERS = {"none": Controller.NONE, "lqr": Controller.LQR, "lqg": Controller.LQG,
@@ -126,6 +127,28 @@ def decay_rate(t: np.ndarray, wmax_h: np.ndarray, t_from: float) -> float:
         return float("nan")
     slope = np.polyfit(np.asarray(t)[sel], np.log(np.asarray(wmax_h)[sel]), 1)[0]
     return float(-slope)
+
+
+def lqg_filter(design: ControllerDesign, dt: float):
+    """The sampled fixed-gain Kalman filter of an LQG design, ``x_hat[k+1] = F x_hat[k] + Gu u[k] + Gy y[k]``.
+
+    A reduced-order filter (``design.estimator_basis`` = W) estimates only ``z = W^T x``:
+    ``z' = W^T A W z + W^T B u + K_e,z (y - C W z)``, i.e. the model projected by ``P = W W^T``, so
+    that ``x_hat`` never leaves the range of W (the unobservable left-out dynamics, unstable, are
+    not copied into the estimate and from there into the control).
+
+    Returns
+    -------
+    F : ndarray, shape (N, N)
+    Gu : ndarray, shape (N, m)
+    Gy : ndarray, shape (N, p)
+    """
+    ss = design.ss
+    A, B = ss.A, ss.B
+    if design.estimator_basis is not None:
+        P = design.estimator_basis @ design.estimator_basis.T
+        A, B = P @ A @ P, P @ B
+    return discretize_filter(A, B, ss.C, design.Ke, dt)
 
 
 def substeps(A: np.ndarray, dt: float, max_omega_dt: float = 0.5) -> int:
@@ -222,7 +245,7 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
     Gu = np.zeros((N, ss.B.shape[1]))
     Gy = np.zeros((N, ss.C.shape[0]))
     if ctrl == Controller.LQG:
-        F, Gu, Gy = discretize_filter(ss.A, ss.B, ss.C, design.Ke, dt)
+        F, Gu, Gy = lqg_filter(design, dt)
     P0 = np.eye(N)  # scaled-frame prior of the estimators (estimate starts at 0)
     c = np.ascontiguousarray
     Rd = design.Re / dt
@@ -259,7 +282,9 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
                     decay_rate_window="second half of [control_on, duration], LSQ fit of ln(W_max/h)",
                     wmax_before_window_s=period, r=float(r), linearization=linearization,
                     noise_frame=noise_frame, re_mode=re_mode, re_scale=float(re_scale), Q_kind=ss.Q_kind,
-                    lqr_residual=design.lqr_residual, kalman_residual=design.kalman_residual)
+                    lqr_residual=design.lqr_residual, kalman_residual=design.kalman_residual,
+                    design="reduced-order" if design.reduced else "full",
+                    left_out=[lo.describe() for lo in design.left_out])
     return SimResult(
         t=t, q=Tq, voltages=Tu, est_error=Te, wmax_h=Tw, status=status, message=message,
         t_stop=t_stop, x_stop=plant_ss.from_scaled(xend), suppressed=bool(st == 0 and wmax_after < wmax_tol),

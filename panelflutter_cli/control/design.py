@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from panelflutter_cli.control.pbh import pbh_report
-from panelflutter_cli.control.reduced import reduced_kalman, reduced_lqr
+from panelflutter_cli.control.reduced import observable_basis, reduced_kalman, reduced_lqr
 from panelflutter_cli.control.riccati import kalman, lqr, measurement_noise
 from panelflutter_cli.control.statespace import StateSpace, design_model
 from panelflutter_cli.rom.model import ModalModel
@@ -32,6 +32,9 @@ class ControllerDesign:
         Relative Riccati residuals.
     left_out : tuple of panelflutter_cli.control.reduced.LeftOut
         Eigenvalues a reduced-order design left out (empty for the full design).
+    estimator_basis : ndarray, shape (2n, 2n - k), or None
+        Orthonormal basis of the state subspace a reduced-order Kalman filter estimates
+        (:func:`panelflutter_cli.control.reduced.observable_basis`); None for the full filter.
     """
 
     ss: StateSpace
@@ -42,6 +45,7 @@ class ControllerDesign:
     lqr_residual: float
     kalman_residual: float
     left_out: tuple = ()
+    estimator_basis: np.ndarray | None = None
 
     @property
     def reduced(self) -> bool:
@@ -92,15 +96,17 @@ def design_gains(model: ModalModel, lam: float, yaw_deg: float, ca: float, actua
     if not re_scale > 0:
         raise ValueError("`re_scale` must be positive.")
     Re = Re * re_scale
+    basis = None
     if with_kalman and rep is not None and rep.unobservable:
         Ke, res_e, out_e = reduced_kalman(ss.A, ss.C, Qe, Re, rep)
         left_out += out_e
+        basis = observable_basis(ss.A, out_e)
     elif with_kalman:
         Ke, _, res_e = kalman(ss.A, ss.C, Qe, Re, mode_labels=model.mn)
     else:
         Ke, res_e = np.zeros((N, ss.C.shape[0])), float("nan")
     return ControllerDesign(ss=ss, K=K, Ke=Ke, Qe=Qe, Re=Re, lqr_residual=res_k,
-                            kalman_residual=res_e, left_out=left_out)
+                            kalman_residual=res_e, left_out=left_out, estimator_basis=basis)
 
 
 def lqg_closed_loop_matrix(A, B, C, K, Ke) -> np.ndarray:

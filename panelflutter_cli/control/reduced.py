@@ -144,7 +144,15 @@ def reduced_kalman(A, C, Qe, Re, report: PBHReport):
     left_out : tuple of LeftOut
     """
     out = _left_out(report, "unobservable")
-    U = invariant_basis(A, [c.mode.eigenvalue for c in out], left=False)
-    W = null_space(U.T)
+    W = observable_basis(A, out)
     Kz, _, res = kalman(W.T @ A @ W, C @ W, W.T @ Qe @ W, Re)
     return W @ Kz, res, out
+
+
+def observable_basis(A, left_out) -> np.ndarray:
+    """``W`` (N, N-k): orthonormal complement of the right invariant subspace of the unobservable
+    eigenvalues in `left_out` (the coordinates ``z = W^T x`` a reduced-order filter estimates;
+    module notes). A filter ``x_hat = W z_hat`` stays in its range and never copies the
+    left-out dynamics."""
+    U = invariant_basis(A, [c.mode.eigenvalue for c in left_out if c.kind == "unobservable"], left=False)
+    return null_space(U.T)

@@ -51,7 +51,9 @@ def lqg_vs_ekf(res: dict, lambdas, controllers):
             for k, ls in enumerate(("-", "--")[:V.shape[1]]):
                 ax[1, j].plot(t, V[:, k], col, ls=ls, lw=0.6, label=f"{ctl} {res['patches'][k]}")
             ax[2, j].semilogy(t, np.maximum(r["est_error"], 1e-12), col, lw=0.8, label=ctl)
-        ax[0, j].set_title(f"lambda = {lam:g}, yaw 0")
+        reduced = [c for c in controllers if res["runs"][f"{c}@{lam:g}"].get("design") == "reduced-order"]
+        ax[0, j].set_title(f"lambda = {lam:g}, yaw 0" + (f"\nreduced-order design ({', '.join(reduced)})"
+                                                         if reduced else ""), fontsize=9)
         ax[0, j].set_ylabel("W_max/h")
         ax[0, j].legend(fontsize=7)
         ax[1, j].set_ylabel("V [V]")

@@ -131,7 +131,7 @@ def run_simulation(model, case, lam=None, progress=None, ol: OpenLoopLCO | None 
 
 
 #: Protocol entries of the simulation result copied into the summary.
-PROTOCOL_KEYS = ("lqr_residual", "kalman_residual", "Q_kind", "rk4_substeps", "re_mode")
+PROTOCOL_KEYS = ("lqr_residual", "kalman_residual", "Q_kind", "rk4_substeps", "re_mode", "design", "left_out")
 #: Arrays of the simulation artifact: dataset name -> SimulationResult field.
 SIM_DATASETS = {"t": "t", "q": "q", "voltages": "voltages", "est_error": "est_error", "wmax_over_h": "wmax_h"}
 
