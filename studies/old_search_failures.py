@@ -8,9 +8,15 @@ W_max/h after) with the same case and classifies it:
 * ``open-loop not converged``: the open-loop response at lambda settles on no periodic LCO within
   the search's ``t_max`` (the search records "design failed: stage simulate: open-loop LCO ...");
 * ``no design``: the Riccati design fails (no stabilising solution);
-* ``slow decay``: the closed loop runs, decays (``decay_rate > 0`` and
-  ``wmax_after < 0.5 wmax_before``) but stays above ``simulation.wmax_tol`` at the horizon;
-* ``diverged``; ``not suppressed`` (the LCO persists or grows).
+* ``slow decay``: the closed loop runs and decays (``wmax_after < 0.5 wmax_before`` and a decay rate
+  of at least :data:`MIN_RATE`) but stays above ``simulation.wmax_tol`` at the horizon;
+* ``reduced LCO``: ``wmax_after < 0.5 wmax_before`` but the response no longer decays (rate below
+  :data:`MIN_RATE`: a smaller oscillation that persists, a real failure);
+* ``diverged``; ``not suppressed`` (the LCO persists or grows); ``suppressed`` (the re-run suppresses:
+  the stored verdict is not reproduced, see ``reproduced``).
+
+``reproduced`` compares W_max/h after with the stored one (1 %): the saturated transients near a
+failure are chaotic, so a re-run on another process layout can end elsewhere.
 
 Usage: ``python -m studies.old_search_failures SWEEP_CACHE_DIR [FIGURE_JSON_DIR]`` (the artifacts'
 directory; the directory of the figures' JSON outputs, default ``studies/out``); the modal models
@@ -39,6 +45,8 @@ from panelflutter_cli.stages.sweep_plan import point_case, with_configurations
 
 #: Fraction of the open-loop LCO amplitude below which a run that misses the criterion counts as decaying.
 DECAY_FRACTION = 0.5
+#: Smallest fitted decay rate [1/s] of a "slow decay" (from W/h 0.05 it reaches 1e-3 within 8 s).
+MIN_RATE = 0.5
 FIGURES = {"fig08": ("fig08_lambda_max_isotropic", "isotropic_square_piezo"),
            "fig10": ("fig10_lambda_max_composite", "composite_rect_piezo")}
 
@@ -59,6 +67,8 @@ class Verdict:
         W_max/h after in the sweep artifact (the reproduction check).
     sets_lambda_max, first_grid_failure : bool
         The point is the upper end of the final bisection bracket / of the x1.3 grid bracket.
+    reproduced : bool
+        The re-run's W_max/h after matches the stored one within 1 % (or both are NaN).
     message : str
     """
 
@@ -73,6 +83,7 @@ class Verdict:
     stored_wmax_after: float
     sets_lambda_max: bool
     first_grid_failure: bool
+    reproduced: bool
     message: str
 
 
@@ -95,8 +106,8 @@ def classify(model, case_pt, lam: float, ol: OpenLoopLCO) -> tuple:
         kind = "diverged"
     elif r.suppressed:
         kind = "suppressed"
-    elif r.decay_rate > 0 and r.wmax_after < DECAY_FRACTION * r.wmax_before:
-        kind = "slow decay"
+    elif r.wmax_after < DECAY_FRACTION * r.wmax_before:
+        kind = "slow decay" if r.decay_rate >= MIN_RATE else "reduced LCO"
     else:
         kind = "not suppressed"
     return kind, r.wmax_before, r.wmax_after, r.decay_rate, r.message
@@ -145,8 +156,9 @@ def recount(sweep_cache, out_dir=None, progress=print, only=None) -> list[Verdic
                 t0 = time.perf_counter()
                 with stage_blas():
                     kind, wb, wa_new, rate, msg = classify(model, cp, float(lam), ol)
+                same = bool(np.isclose(wa_new, wa, rtol=0.01) or (np.isnan(wa_new) and np.isnan(wa)))
                 v = Verdict(fig, conf, yaw, float(lam), kind, wb, wa_new, rate, float(wa), bool(lam == hi),
-                            bool(lam == ghi), msg)
+                            bool(lam == ghi), same, msg)
                 verdicts.append(v)
                 progress(f"{fig} yaw {yaw:g} {conf} lambda {lam:.1f}: {kind} (W/h {wb:.3g} -> {wa_new:.3g}, "
                          f"stored {wa:.3g}, rate {rate:.3g}/s) [{time.perf_counter() - t0:.1f} s]")
@@ -154,13 +166,15 @@ def recount(sweep_cache, out_dir=None, progress=print, only=None) -> list[Verdic
 
 
 def counts(verdicts: list[Verdict]) -> dict:
-    """Per figure: class -> number of points, and the same for the points that set lambda_max / the grid bracket."""
+    """Per figure: class -> number of points, for all points, those that set lambda_max / the grid bracket,
+    and those whose stored verdict the re-run did not reproduce."""
     out = {}
     for fig in FIGURES:
         vs = [v for v in verdicts if v.figure == fig]
         out[fig] = {what: {k: sum(1 for v in sel if v.kind == k) for k in sorted({v.kind for v in sel})}
                     for what, sel in (("all", vs), ("sets_lambda_max", [v for v in vs if v.sets_lambda_max]),
-                                      ("first_grid_failure", [v for v in vs if v.first_grid_failure]))}
+                                      ("first_grid_failure", [v for v in vs if v.first_grid_failure]),
+                                      ("not_reproduced", [v for v in vs if not v.reproduced]))}
     return out
 
 
