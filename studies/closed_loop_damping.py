@@ -1,8 +1,9 @@
 """Why Fig. 8 dips at yaw 30 and 60 deg: the least-damped closed-loop eigenvalue against lambda.
 
-Configuration of the dips (the Fig. 8 sweep of ``configs/sweep_isotropic.yaml``: PZT5A layers over
-the whole panel, the ``grouped`` and ``opt0`` patches self-sensing, LQR/EKF with the secant
-linearisation, control on at 0.02 s). For each yaw and configuration:
+Configuration of the dips (the Fig. 8 sweep: ``configs/isotropic_square_piezo.yaml`` with PZT5A
+layers over the whole panel and the ``grouped`` and ``opt0`` patches of
+``configs/sweep_isotropic.yaml``, self-sensing, LQR/EKF with the secant linearisation, control on
+at 0.02 s). For each yaw and configuration:
 
 * sigma(lambda): the largest real part of the closed-loop linearisation about the equilibrium
   (:func:`panelflutter_cli.control.closedloop_modes.closed_loop_spectrum`), continuous and
@@ -10,10 +11,16 @@ linearisation, control on at 0.02 s). For each yaw and configuration:
   frequency and (m, n) content of that mode and the open-loop eigenvalue of the same mode (its
   real part; where it crosses 0) with its PBH controllability / observability margins
   (:func:`panelflutter_cli.control.pbh.pbh_report`);
+* the window of lambda around it where the loop decays slower than the old search needed (from the
+  LCO amplitude to ``simulation.wmax_tol`` within ``simulation.duration - control_on``);
 * the independent check: closed-loop simulations (:func:`panelflutter_cli.control.closedloop.simulate`,
-  horizon :data:`DURATION`) at :data:`SIM_LAMBDAS`, from the converged open-loop LCO (the search's
-  start) and from the same state scaled by :data:`SMALL` (the linear regime); their fitted decay
-  rates (second half of the controlled horizon) against ``-sigma``.
+  horizon :data:`DURATION`) at :data:`SIM_LAMBDAS` (:data:`RUNS`): the LQR/EKF loop from the
+  converged open-loop LCO (the search's start, voltage limit of the case) and from the same state
+  scaled by :data:`SMALL` without a voltage limit (the linear regime), and the LQR loop (true
+  state, the regulator part ``A - B K``) from the small state; their fitted decay rates (second half
+  of the controlled horizon) against ``-sigma``. The EKF starts from a zero estimate with
+  ``P = I``: where a mode is barely observable its covariance is far from the steady state the
+  spectrum assumes for longer than the horizon.
 
 Full: 10 x 10 mesh, 16 modes, grid 1000..1700 step 20; quick: the 6 x 6, 4-mode model with the
 patches mapped onto its cells, a coarse grid and 0.3 s runs.
@@ -65,9 +72,11 @@ def _remap(cells, n_from: int, n_to: int) -> list[int]:
 
 
 def setup(quick: bool) -> tuple:
-    """``(base case, {configuration: patches})`` of the old Fig. 8 sweep (patches mapped in quick mode)."""
-    base = common.case("sweep_isotropic", overrides(quick))
-    confs = {k: v for k, v in configurations(base).items() if k in CONFIGS}
+    """``(base case, {configuration: patches})`` of the old Fig. 8 sweep: its case
+    (``isotropic_square_piezo`` with the Fig. 8 overrides) and the configurations of
+    ``sweep_isotropic`` (mapped onto the quick mesh in quick mode)."""
+    base = common.case("isotropic_square_piezo", overrides(quick))
+    confs = {k: v for k, v in configurations(common.case("sweep_isotropic")).items() if k in CONFIGS}
     if quick:
         n = base.mesh.nx
         confs = {k: [dict(p, cells=_remap(p["cells"], N_FULL, n)) for p in v] for k, v in confs.items()}
@@ -83,9 +92,10 @@ class _Point:
         self.kw = sim_kwargs(self.model, self.case)
         self.yaw, self.ca = float(yaw), self.case.aero.ca
 
-    def spectrum(self, lam: float):
+    def spectrum(self, lam: float, controller: str | None = None):
+        """:func:`closed_loop_spectrum` at lam of the case's controller (or ``controller``)."""
         k = self.kw
-        return closed_loop_spectrum(self.model, lam, self.yaw, self.ca, self.case.control.controller,
+        return closed_loop_spectrum(self.model, lam, self.yaw, self.ca, controller or self.case.control.controller,
                                     k["actuators"], k["sensors"], k["r"], k["re_scale"], k["design_lam"],
                                     k["reduced_order"], k["sample_rate_hz"])
 
@@ -153,8 +163,14 @@ def closest_to_zero(pt: _Point, sc: dict) -> dict:
     return out
 
 
+#: The check runs: tag -> (controller or None for the case's, scale of the LCO start, voltage limit used).
+RUNS = {"lco": (None, 1.0, True), "small": (None, SMALL, False), "small_lqr": ("lqr", SMALL, False)}
+
+
 def check_runs(pt: _Point, lambdas, duration: float, on: float) -> list[dict]:
-    """Closed-loop runs from the converged LCO and from SMALL x the LCO; decay rates against -sigma."""
+    """The :data:`RUNS` at each lambda: the case's loop from the converged LCO (voltage limit of the case)
+    and from SMALL x the LCO (no limit), and the LQR loop (true state) from SMALL x the LCO; their
+    decay rates, ``sigma`` of the case's loop and ``sigma_lqr`` of ``A - B K`` (both sampled)."""
     ol = OpenLoopLCO(pt.model, pt.yaw, pt.ca)
     rows = []
     for lam in lambdas:
@@ -162,18 +178,55 @@ def check_runs(pt: _Point, lambdas, duration: float, on: float) -> list[dict]:
         try:
             x0 = ol(lam)
             s = pt.spectrum(lam)
-            row.update(sigma=s.sigma, sigma_sampled=s.sigma_sampled)
-            for tag, x in (("lco", x0), ("small", SMALL * x0)):
-                r = simulate(pt.model, lam, pt.yaw, pt.ca, controller=pt.case.control.controller, duration=duration,
-                             control_on=on, x0=x, **pt.kw)
+            row.update(sigma=s.sigma, sigma_sampled=s.sigma_sampled, sigma_lqr=pt.spectrum(lam, "lqr").sigma_sampled)
+            for tag, (ctl, scale, limited) in RUNS.items():
+                kw = dict(pt.kw, v_max=pt.kw["v_max"] if limited else np.inf)
+                r = simulate(pt.model, lam, pt.yaw, pt.ca, controller=ctl or pt.case.control.controller,
+                             duration=duration, control_on=on, x0=scale * x0, **kw)
                 row.update({f"{tag}_wmax_before": r.wmax_before, f"{tag}_wmax_after": r.wmax_after,
                             f"{tag}_wmax_end": float(r.wmax_h[-1]), f"{tag}_decay_rate": r.decay_rate,
                             f"{tag}_suppressed": r.suppressed, f"{tag}_status": r.status})
-            row["rate_ratio_small"] = row["small_decay_rate"] / -row["sigma_sampled"]
-            row["rate_ratio_lco"] = row["lco_decay_rate"] / -row["sigma_sampled"]
         except NumericalError as exc:
             row["message"] = str(exc)
         rows.append(row)
+    return rows
+
+
+def slow_window(pt: _Point, star: dict, rate: float, reach: float = 60.0) -> list[float]:
+    """``[lo, hi]`` around ``star["lam"]`` where the sampled loop decays slower than ``rate`` [1/s]
+    (NaN for an end not within ``reach``)."""
+    lam0 = star["lam"]
+
+    def g(x: float) -> float:
+        return pt.spectrum(x).sigma_sampled + rate
+
+    ends = []
+    for a in (lam0 - reach, lam0 + reach):
+        ends.append(brentq(g, min(a, lam0), max(a, lam0), xtol=0.01) if g(a) < 0 < g(lam0) else float("nan"))
+    return ends
+
+
+def _summary(tag: str, star: dict, runs: list, duration: float) -> list:
+    rows = [(f"{tag}: lambda of the least-damped closed-loop mode", star["lam"], None),
+            (f"{tag}: its sigma [1/s] (sampled)", star["sigma_sampled"], None),
+            (f"{tag}: its frequency [Hz]", star["frequency_hz"], None),
+            (f"(info) {tag}: its mode", star["mode"], None),
+            (f"{tag}: lambda window decaying slower than {star['rate_needed']:.3g} 1/s", star["window"], None)]
+    if "open_loop_crossing" in star:
+        rows += [(f"{tag}: open-loop crossing of the same mode", star["open_loop_crossing"], None),
+                 (f"(info) {tag}: PBH ctrb / obsv margin of that mode", [star["ctrb"], star["obsv"]], None),
+                 (f"(info) {tag}: PBH ctrb / obsv margin of the flutter mode",
+                  [star["flutter_ctrb"], star["flutter_obsv"]], None)]
+    for r in runs:
+        if "small_decay_rate" not in r:
+            continue
+        at = f"{tag} lambda {r['lam']:g}"
+        rows += [(f"{at}: -sigma of A - B K, sampled [1/s]", -r["sigma_lqr"], None),
+                 (f"{at}: decay rate, LQR, linear regime [1/s]", r["small_lqr_decay_rate"], None),
+                 (f"(info) {at}: -sigma of the LQR/EKF loop, sampled [1/s]", -r["sigma_sampled"], None),
+                 (f"(info) {at}: decay rate, LQR/EKF, linear regime [1/s]", r["small_decay_rate"], None),
+                 (f"(info) {at}: decay rate, LQR/EKF, from the LCO [1/s]", r["lco_decay_rate"], None),
+                 (f"(info) {at}: W/h from the LCO at {duration:g} s", r["lco_wmax_end"], None)]
     return rows
 
 
@@ -189,26 +242,14 @@ def main(quick: bool = False) -> dict:
                 pt = _Point(base, yaw, patches)
                 sc = scan(pt, grid)
                 star = closest_to_zero(pt, sc)
-                runs = check_runs(pt, lambdas, duration, base.simulation.control_on)
+                # the rate the old search needed: from the LCO to wmax_tol within its horizon
+                sim = base.simulation
+                amp = OpenLoopLCO(pt.model, yaw, pt.ca).amplitude(star["lam"])
+                star["rate_needed"] = float(np.log(amp / sim.wmax_tol) / (sim.duration - sim.control_on))
+                star["window"] = slow_window(pt, star, star["rate_needed"])
+                runs = check_runs(pt, lambdas, duration, sim.control_on)
                 res[f"{conf}@{yaw:g}"] = dict(yaw_deg=yaw, configuration=conf, scan=sc, closest=star, runs=runs)
-                tag = f"yaw {yaw:g} {conf}"
-                summary += [(f"{tag}: lambda of the least-damped closed-loop mode", star["lam"], None),
-                            (f"{tag}: its sigma [1/s] (sampled)", star["sigma_sampled"], None),
-                            (f"{tag}: its frequency [Hz]", star["frequency_hz"], None),
-                            (f"(info) {tag}: its mode", star["mode"], None)]
-                if "open_loop_crossing" in star:
-                    summary += [(f"{tag}: open-loop crossing of the same mode", star["open_loop_crossing"], None),
-                                (f"(info) {tag}: PBH ctrb / obsv margin of that mode",
-                                 [star["ctrb"], star["obsv"]], None)]
-                for r in runs:
-                    if "small_decay_rate" in r:
-                        summary += [(f"{tag} lambda {r['lam']:g}: -sigma sampled [1/s]", -r["sigma_sampled"], None),
-                                    (f"{tag} lambda {r['lam']:g}: decay rate, linear regime [1/s]",
-                                     r["small_decay_rate"], None),
-                                    (f"(info) {tag} lambda {r['lam']:g}: decay rate from the LCO [1/s]",
-                                     r["lco_decay_rate"], None),
-                                    (f"(info) {tag} lambda {r['lam']:g}: W/h from the LCO at {duration:g} s",
-                                     r["lco_wmax_end"], None)]
+                summary += _summary(f"yaw {yaw:g} {conf}", star, runs, duration)
     out = {"quick": quick, "grid": grid.tolist(), "sim_lambdas": list(lambdas), "duration_s": duration,
            "small_scale": SMALL, "controller": base.control.controller, "sample_rate_hz": base.control.sample_rate_hz,
            "configurations": {k: v for k, v in confs.items()}, "results": res, "summary": summary}

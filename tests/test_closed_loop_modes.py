@@ -28,7 +28,7 @@ def test_least_damped_real_part_is_the_decay_rate_of_a_small_closed_loop_respons
     sim = simulate(model, LAM, 0.0, 0.01, controller=controller, r=R, re_scale=1e-6, duration=4.0,
                    x0=[1e-6 * model.h, 0.0, 0.0, 0.0], sample_rate_hz=RATE, record_every=REC)
     assert sim.status == "ok" and sim.wmax_after < 0.05 * sim.wmax_h[0]
-    assert sim.decay_rate == pytest.approx(-s.sigma_sampled, rel=0.03)
+    assert sim.decay_rate == pytest.approx(-s.sigma_sampled, rel=0.01)     # measured: 0.02 .. 0.05 %
     assert s.least_damped.frequency_hz == pytest.approx(abs(s.least_damped.eigenvalue.imag) / (2 * np.pi))
     # hopf_model has no (m, n) labels; the coalescing pair shares the mode
     assert {lab for lab, _ in s.least_damped.content} == {"mode 0 (unlabelled)", "mode 1 (unlabelled)"}

@@ -34,7 +34,7 @@ import numpy as np
 from scipy.linalg import solve_discrete_are
 
 from panelflutter_cli.control.design import ControllerDesign, design_gains, lqg_closed_loop_matrix
-from panelflutter_cli.control.ekf import discretize_filter, taylor4_transition
+from panelflutter_cli.control.ekf import DEFAULT_SAMPLE_RATE_HZ, discretize_filter, taylor4_transition
 from panelflutter_cli.control.pbh import _label_strings
 from panelflutter_cli.control.statespace import design_model
 from panelflutter_cli.rom.model import ModalModel
@@ -184,24 +184,15 @@ def _to_error_coordinates(M: np.ndarray, N: int) -> np.ndarray:
 def closed_loop_spectrum(model: ModalModel, lam: float, yaw_deg: float, ca: float, controller: str,
                          actuators=None, sensors="charge", r: float = 1.0, re_scale: float = 1.0,
                          design_lam: float | None = None, reduced_order: bool = True,
-                         sample_rate_hz: float = 10_000.0) -> ClosedLoopSpectrum:
+                         sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ) -> ClosedLoopSpectrum:
     """Continuous and sampled-data closed-loop eigenvalues at ``lam`` and the least-damped mode (module notes).
 
     Parameters
     ----------
-    model : ModalModel
-    lam, yaw_deg, ca : float
-        Plant dynamic pressure, yaw [deg], aerodynamic damping coefficient.
-    controller : {"lqr", "lqg", "lqr-ekf"}
-    actuators, sensors : see :func:`panelflutter_cli.control.statespace.design_model`
-    r, re_scale : float
-        LQR weight and ``R_e`` factor (:func:`panelflutter_cli.control.design.design_gains`).
-    design_lam : float, optional
-        Lambda of the design (default `lam`).
-    reduced_order : bool
-        Allow the reduced-order design where the full one has no stabilising solution.
+    model, lam, yaw_deg, ca, controller, actuators, sensors, r, re_scale, design_lam, reduced_order
+        As :func:`panelflutter_cli.control.stabilizability.cap_point` (``lam`` is the plant's lambda).
     sample_rate_hz : float
-        Controller rate [Hz] of the sampled-data loop.
+        Controller rate [Hz] of the sampled-data loop (default that of the simulations).
 
     Returns
     -------
