@@ -118,19 +118,22 @@ def _same_mode_open(pt: _Point, lam: float, s: complex) -> complex:
 
 
 def scan(pt: _Point, grid) -> dict:
-    """sigma(lambda) (continuous, sampled), the least-damped mode per lambda and its open-loop twin."""
+    """sigma(lambda) (continuous, sampled), the least-damped mode per lambda and its open-loop twin (the
+    open-loop eigenvalue nearest to it: real part and frequency)."""
     rows = []
     for lam in grid:
         try:
             s = pt.spectrum(float(lam))
         except NumericalError as exc:
             rows.append(dict(lam=float(lam), sigma=float("nan"), sigma_sampled=float("nan"), frequency_hz=float("nan"),
-                             damping_ratio=float("nan"), sigma_open=float("nan"), mode=f"no design: {exc}"))
+                             damping_ratio=float("nan"), sigma_open=float("nan"), frequency_open_hz=float("nan"),
+                             mode=f"no design: {exc}"))
             continue
         m = s.least_damped
+        twin = _same_mode_open(pt, lam, m.eigenvalue)
         rows.append(dict(lam=float(lam), sigma=s.sigma, sigma_sampled=s.sigma_sampled, frequency_hz=m.frequency_hz,
-                         damping_ratio=m.damping_ratio, sigma_open=_same_mode_open(pt, lam, m.eigenvalue).real,
-                         mode=m.describe(), design=s.design))
+                         damping_ratio=m.damping_ratio, sigma_open=twin.real,
+                         frequency_open_hz=abs(twin.imag) / (2 * np.pi), mode=m.describe(), design=s.design))
     return {k: [r.get(k) for r in rows] for k in rows[0]}
 
 
