@@ -25,6 +25,7 @@ come from :func:`studies.common.cache_dir`.
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import json
 import sys
 import time
@@ -138,7 +139,7 @@ def recount(sweep_cache, out_dir=None, progress=print, only=None) -> list[Verdic
     for fig, (name, config) in FIGURES.items():
         out = json.loads((out_dir / f"{name}.json").read_text())
         yaws = out["yaw_deg"]
-        mod = __import__(f"studies.{name}", fromlist=["overrides"])
+        mod = importlib.import_module(f"studies.{name}")
         case = with_configurations(common.case(config, mod.overrides(False)), out["configurations"], yaws)
         for a in arts:
             yaw = float(a["task"].split()[1])
