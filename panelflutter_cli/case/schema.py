@@ -234,6 +234,11 @@ class Control(_Model):
     actuators: tuple[str, ...] | None = None
     re_scale: PosReal = 1.0
     reduced_order: StrictBool = True
+    estimator_start: Literal["t0", "switch_on"] = Field(
+        "t0", description="When the LQG / LQR-EKF estimator starts from x_hat = 0: 't0' (default) at "
+        "t = 0 of the closed-loop run, running through the open-loop phase [0, simulation.control_on) s "
+        "on the measurements; 'switch_on' at simulation.control_on [s], the open-loop phase running "
+        "without estimator.")
 
 
 def _point_in_panel(v: tuple[float, float], info: ValidationInfo) -> tuple[float, float]:

@@ -8,7 +8,9 @@ Protocol of `simulate`:
 * controller: sampled at ``sample_rate_hz`` (default 10 kHz, about 10 x the highest retained mode frequency of the 16-mode panel), zero-order hold, switched on
   at ``control_on`` (``u = 0`` before), ``u = clip(-K x, -v_max, v_max)``; ``x`` is the true
   state for ``"lqr"``, the estimate for ``"lqg"`` / ``"lqr-ekf"``;
-* estimators run from t = 0 (they converge on the open-loop LCO before switch-on):
+* estimators start from ``x_hat = 0`` (prior covariance ``I``, scaled frame) at t = 0 and run
+  through the open-loop phase (``estimator_start="t0"``, default), or start from zero at
+  switch-on, the open-loop phase running without estimator (``"switch_on"``):
   ``"lqg"``: the fixed-gain continuous Kalman filter, exact ZOH discretisation;
   ``"lqr-ekf"``: the discrete EKF of `panelflutter_cli.control.ekf` (information-form
   update when there are more sensors than states);
@@ -34,11 +36,13 @@ from panelflutter_cli.control.statespace import design_model
 from panelflutter_cli.dynamics.linear import lco_period
 from panelflutter_cli.rom.model import ModalModel
 
-__all__ = ["CONTROLLERS", "Controller", "SimResult", "decay_rate", "simulate", "substeps"]
+__all__ = ["CONTROLLERS", "ESTIMATOR_STARTS", "Controller", "SimResult", "decay_rate", "simulate", "substeps"]
 
 
 CONTROLLERS = {"none": Controller.NONE, "lqr": Controller.LQR, "lqg": Controller.LQG,
                "lqr-ekf": Controller.LQR_EKF}
+#: When the estimator starts from ``x_hat = 0``: at t = 0 of the run, or at switch-on.
+ESTIMATOR_STARTS = ("t0", "switch_on")
 
 
 @dataclass(frozen=True)
@@ -140,7 +144,8 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
              sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ, linearization: str = "secant",
              wmax_tol: float = 1e-3, record_every: int = 4, max_omega_dt: float = 0.5,
              noise_frame: str = "scaled", re_mode: str = "diag", re_scale: float = 1.0, design_lam: float | None = None,
-             design: ControllerDesign | None = None, reduced_order: bool = False) -> SimResult:
+             design: ControllerDesign | None = None, reduced_order: bool = False,
+             estimator_start: str = "t0") -> SimResult:
     """Simulate the nonlinear panel with a sampled, saturated controller.
 
     Parameters
@@ -178,6 +183,12 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
         Where the full design has no stabilising solution, design on the controllable and
         observable part (:mod:`panelflutter_cli.control.reduced`) instead of failing; the full
         design is used whenever it exists (``control.reduced_order`` of the case).
+    estimator_start : {"t0", "switch_on"}
+        ``"t0"``: the estimator starts from zero at t = 0 and runs through the open-loop phase
+        ``[0, control_on)`` on the measurements; ``"switch_on"``: the open-loop phase runs without
+        estimator and the estimator starts from zero at `control_on` (the same run as ``"t0"``
+        when ``control_on`` is below one sample). With ``"switch_on"`` the record times follow
+        the two phases (a partial record window at the switch) and `est_error` is 0 before it.
 
     Returns
     -------
@@ -189,6 +200,8 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
         raise ValueError("`duration` and `sample_rate_hz` must be positive.")
     if v_max <= 0:
         raise ValueError("`v_max` must be positive.")
+    if estimator_start not in ESTIMATOR_STARTS:
+        raise ValueError(f"`estimator_start` must be one of {ESTIMATOR_STARTS}, got {estimator_start!r}.")
     wall0 = time.perf_counter()
     h = float(model.h if h is None else h)
     ctrl = CONTROLLERS[controller]
@@ -235,10 +248,21 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
                         K=c(design.K), vmax=float(v_max), C=c(ss.C), Qd=c(design.Qe * dt), Rd=c(Rd),
                         mode=LINEARIZATIONS[linearization], info=bool(info), CtRi=CtRi, CtRiC=CtRiC,
                         F=c(F), Gu=c(Gu), Gy=c(Gy), Wh=c(model.w_modes / h), qlim=100.0 * h)
-        Tq, Tu, Te, Tw, peak, nsat, st, kend, xend, _ = run_loop(c(xs0), np.zeros(N), P0, pl, args)
-    nr = (kend + record_every - 1) // record_every
-    t = np.arange(nr) * record_every * dt
-    Tq, Tu, Te, Tw = Tq[:nr], Tu[:nr], Te[:nr], Tw[:nr]
+        k_est = k_on if estimator_start == "switch_on" and 0 < k_on < ns else 0
+        phases = [(0, args._replace(ctrl=int(Controller.NONE), ns=k_est)), (k_est, args._replace(
+            ns=ns - k_est, k_on=k_on - k_est))] if k_est else [(0, args)]
+        t, recs, peak, nsat, x_run = [], [], 0.0, 0, c(xs0)
+        for k0, a in phases:     # switch_on: open loop without estimator, then the estimator from zero
+            Tq, Tu, Te, Tw, pk, ns_at, st, kend, x_run, _ = run_loop(x_run, np.zeros(N), P0, pl, a)
+            nr = (kend + record_every - 1) // record_every
+            t.append((k0 + np.arange(nr) * record_every) * dt)
+            recs.append((Tq[:nr], Tu[:nr], Te[:nr], Tw[:nr]))
+            peak, nsat, kend = max(peak, pk), nsat + ns_at, k0 + kend
+            if st != 0:
+                break
+    t = np.concatenate(t)
+    Tq, Tu, Te, Tw = (np.concatenate(r) for r in zip(*recs))
+    xend = x_run
     t_stop = kend * dt
     status = "ok" if st == 0 else "diverged"
     period = lco_period(plant_ss.A)
@@ -259,6 +283,7 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
                     decay_rate_window="second half of [control_on, duration], LSQ fit of ln(W_max/h)",
                     wmax_before_window_s=period, r=float(r), linearization=linearization,
                     noise_frame=noise_frame, re_mode=re_mode, re_scale=float(re_scale), Q_kind=ss.Q_kind,
+                    estimator_start=estimator_start,
                     lqr_residual=design.lqr_residual, kalman_residual=design.kalman_residual)
     return SimResult(
         t=t, q=Tq, voltages=Tu, est_error=Te, wmax_h=Tw, status=status, message=message,

@@ -2,7 +2,8 @@
 
 Protocol (stated in every output): the open-loop LCO at lambda is first converged by
 :func:`panelflutter_cli.dynamics.lco_time.lco_time` (peak-amplitude criterion); the closed-loop run starts
-from that state, runs open loop until ``simulation.control_on`` (the estimator runs from t = 0),
+from that state, runs open loop until ``simulation.control_on`` (the estimator runs from t = 0,
+or from switch-on with ``control.estimator_start: switch_on``),
 then applies the controller with |V| <= ``piezo.v_max``; the LCO counts as suppressed when
 W_max/h over the last 10 % of ``simulation.duration`` is below ``simulation.wmax_tol``.
 """
@@ -74,7 +75,7 @@ def sim_kwargs(model, case) -> dict:
     return dict(actuators=act, sensors=sensors, r=c.r, v_max=float(case.v_max() or np.inf),
                 sample_rate_hz=c.sample_rate_hz, linearization=c.ekf_linearization,
                 wmax_tol=case.simulation.wmax_tol, re_scale=c.re_scale, design_lam=c.design_lambda,
-                reduced_order=c.reduced_order)
+                reduced_order=c.reduced_order, estimator_start=c.estimator_start)
 
 
 class OpenLoopLCO:
