@@ -1,0 +1,50 @@
+"""The LQG gap: estimator error on the open-loop LCO and lambda_max per tuning (studies/lqg_gap.py)."""
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+
+def lqg_gap_figure(res: dict, paper_lqg: float):
+    """Left: relative estimation error against the true W_max/h (LQG filter and EKF, each model);
+    right: lambda_max of every setting on the study grid, with the paper's LQG value and lambda_lin.
+
+    Parameters
+    ----------
+    res : dict
+        ``estimator`` (model name -> list of ``{lam, wmax_true, rel_lqg, rel_ekf, ...}``),
+        ``scans`` and ``others`` (label -> ``{lambda_max, lambda_fail, ...}``), ``lambda_lin``
+        (the output of ``studies/lqg_gap.py``).
+    paper_lqg : float
+        The paper's LQG lambda_max.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1, 1.4]})
+    for i, (name, rows) in enumerate(res["estimator"].items()):
+        w = [r["wmax_true"] for r in rows]
+        for key, ls, lab in (("rel_lqg", "-", "LQG (linear Kalman filter)"), ("rel_ekf", "--", "EKF")):
+            ax.semilogy(w, [r[key] for r in rows], ls, marker="os"[i], color=f"C{i}", label=f"{lab}, {name}")
+        for r in rows:
+            ax.annotate(f"{r['lam']:g}", (r["wmax_true"], r["rel_lqg"]), fontsize=7, xytext=(3, 3),
+                        textcoords="offset points")
+    ax.set_xlabel("open-loop LCO W_max/h (labels: lambda)")
+    ax.set_ylabel("||x_hat - x|| / ||x|| (open loop, 2nd half of 0.5 s)")
+    ax.legend(fontsize=7)
+    ax.grid(True, which="both", alpha=0.3)
+    rows = list(res["scans"].items()) + list(res["others"].items())
+    y = np.arange(len(rows))
+    vals = [s["lambda_max"] if s["lambda_max"] is not None else np.nan for _, s in rows]
+    colors = ["C0"] * len(res["scans"]) + ["C2"] * len(res["others"])
+    bx.barh(y, vals, color=colors)
+    bx.axvline(paper_lqg, color="k", ls="--", label=f"paper LQG {paper_lqg:g}")
+    if res.get("lambda_lin") is not None:
+        bx.axvline(res["lambda_lin"], color="C3", ls=":", label=f"lambda_lin {res['lambda_lin']:.0f}")
+    bx.set_yticks(y, [k for k, _ in rows], fontsize=7)
+    bx.invert_yaxis()
+    bx.set_xlabel("lambda_max on the study grid (lambda_cr (1 + 0.02 k))")
+    bx.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    return fig

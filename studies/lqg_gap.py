@@ -1,0 +1,345 @@
+"""The LQG gap: why the LQG's lambda_max with the yaw-0 LE/TE patches stays far below the paper's 920.
+
+Four measurements on ``configs/isotropic_le_te_patches.yaml`` (PZT5A only in the patch cells; for
+comparison the same patches with PZT over the whole panel, ``configs/isotropic_piezo_le_te.yaml``):
+
+1. the estimators open loop on the converged LCO (no control): steady relative error
+   ``||x_hat - x|| / ||x||`` (omega-scaled state, RMS over the second half of the run) and the
+   estimated against the true W_max/h, for the linear Kalman filter of the LQG and for the EKF;
+2. LQG lambda_max on this study's fixed grid (below) for one-at-a-time variations of the documented
+   tuning around the case's: ``control.re_scale``, ``control.design_lambda``, ``control.r``;
+3. the estimator's start: ``control.estimator_start`` and a longer open-loop warm-up
+   (``simulation.control_on``; the controlled span after switch-on is kept at 0.98 s);
+4. the candidate causes side by side: the LQR with the true state and the LQG without a voltage
+   limit on the same grid, the linear cap lambda_lin, the peak voltage and saturated fraction at
+   the first failure.
+
+Grid of this study (not the lambda_max protocol of ``flutter simulate --find-lambda-max``):
+``lambda_k = lambda_cr (1 + 0.02 k)``, coarse pass over every 8th k from k = 8, then every k between
+the last coarse success and the first coarse failure; the first failure is the first lambda whose
+closed loop, started from the converged open-loop LCO, is not suppressed (W_max/h over the last 10 %
+of the horizon >= simulation.wmax_tol, diverged or no design); lambda_max is the grid lambda below
+it. A failure window narrower than 8 grid steps below the first coarse failure is not seen.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+try:
+    from studies import common
+except ImportError:  # run as a script from studies/
+    import common
+
+from panelflutter_cli.control.closedloop import simulate, substeps
+from panelflutter_cli.control.design import design_gains
+from panelflutter_cli.control.ekf import build_plant, discretize_filter, ekf_filter
+from panelflutter_cli.control.stabilizability import linear_cap
+from panelflutter_cli.dynamics.integrate import rk4_steps
+from panelflutter_cli.dynamics.lco_time import lco_time
+from panelflutter_cli.dynamics.linear import flutter_boundary
+from panelflutter_cli.errors import NumericalError
+from panelflutter_cli.plots.estimator import lqg_gap_figure
+from panelflutter_cli.stages.control import OpenLoopLCO, sim_kwargs
+
+NAME = "lqg_gap"
+CASE = "isotropic_le_te_patches"
+CASE_PZT_EVERYWHERE = "isotropic_piezo_le_te"
+GRID_STEP = 0.02      # grid step as a fraction of lambda_cr
+COARSE = 8            # coarse pass: every COARSE-th grid point
+K_MAX = 72            # last grid point 2.44 lambda_cr (above the n-even cap ~2.3 lambda_cr)
+CONTROLLED_S = 0.98   # horizon after switch-on [s] (the case: control_on 0.02 s, duration 1 s)
+ESTIMATOR_LAMBDAS = (500.0, 600.0, 700.0, 900.0)
+RE_SCALES = (1e-4, 1e-3, 1e-2, 1e-1, 1.0, 1e1, 1e2)
+PAPER_LQG = 920.0
+
+
+@dataclasses.dataclass(frozen=True)
+class EstimatorError:
+    """Open-loop estimator error on the converged LCO at one lambda.
+
+    Attributes
+    ----------
+    lam : float
+    wmax_true, wmax_lqg, wmax_ekf : float
+        W_max/h over the second half of the run: of the plant, of the linear Kalman filter's
+        estimate and of the EKF's estimate.
+    rel_lqg, rel_ekf : float
+        ``sqrt(sum ||x_hat - x||^2 / sum ||x||^2)`` over the second half (omega-scaled state).
+    """
+
+    lam: float
+    wmax_true: float
+    wmax_lqg: float
+    wmax_ekf: float
+    rel_lqg: float
+    rel_ekf: float
+
+
+@dataclasses.dataclass(frozen=True)
+class GridPoint:
+    """One closed-loop verdict of the study grid.
+
+    Attributes
+    ----------
+    lam : float
+    outcome : str
+        ``"suppressed"``, ``"not suppressed"``, ``"diverged"`` or ``"no design"``.
+    wmax_before, wmax_after : float
+        W_max/h of the open-loop LCO and over the last 10 % of the horizon.
+    peak_voltage : float
+        [V].
+    saturated_fraction : float
+        Fraction of controlled samples with an actuator at the voltage limit.
+    """
+
+    lam: float
+    outcome: str
+    wmax_before: float
+    wmax_after: float
+    peak_voltage: float
+    saturated_fraction: float
+
+    @property
+    def suppressed(self) -> bool:
+        return self.outcome == "suppressed"
+
+
+@dataclasses.dataclass(frozen=True)
+class GridScan:
+    """Coarse-to-fine scan of :func:`grid_scan`.
+
+    Attributes
+    ----------
+    lambda_max : float
+        Grid lambda below the first failure (the last grid point when nothing fails).
+    lambda_fail : float
+        First failing grid lambda (NaN when nothing fails up to ``K_MAX``).
+    points : tuple of GridPoint
+        Every evaluated point, in evaluation order.
+    """
+
+    lambda_max: float
+    lambda_fail: float
+    points: tuple
+
+    def at(self, lam: float) -> GridPoint | None:
+        """The evaluated point at `lam` (None when it was not evaluated)."""
+        return next((p for p in self.points if np.isclose(p.lam, lam)), None)
+
+
+def grid_scan(verdict, lambda_cr: float, k_max: int = K_MAX, coarse: int = COARSE,
+              step: float = GRID_STEP) -> GridScan:
+    """First failure on ``lambda_cr (1 + step k)``: every `coarse`-th k from `coarse`, then each k above
+    the last coarse success up to the first coarse failure.
+
+    Parameters
+    ----------
+    verdict : callable
+        ``verdict(lam) -> GridPoint``.
+    lambda_cr : float
+    k_max, coarse : int
+    step : float
+
+    Returns
+    -------
+    GridScan
+    """
+    lam = lambda k: lambda_cr * (1.0 + step * k)  # noqa: E731
+    points, k_ok, k_fail = [], 0, None
+    for k in range(coarse, k_max + 1, coarse):
+        points.append(verdict(lam(k)))
+        if not points[-1].suppressed:
+            k_fail = k
+            break
+        k_ok = k
+    if k_fail is None:
+        return GridScan(lam(k_ok), float("nan"), tuple(points))
+    for k in range(k_ok + 1, k_fail):
+        points.append(verdict(lam(k)))
+        if not points[-1].suppressed:
+            k_fail = k
+            break
+    return GridScan(lam(k_fail - 1), lam(k_fail), tuple(points))
+
+
+def estimator_error(model, lam: float, yaw_deg: float, ca: float, x0, actuators, sensors,
+                    duration: float = 0.5, sample_rate_hz: float = 1e4, re_scale: float = 1.0,
+                    linearization: str = "secant", nonlinear: bool = True) -> EstimatorError:
+    """Run the LQG's fixed-gain Kalman filter and the EKF open loop (u = 0) on the plant from `x0`.
+
+    Both start from ``x_hat = 0`` (EKF prior covariance I) and see the same samples ``y = C x``;
+    the design is that of :func:`panelflutter_cli.control.design.design_gains` at `lam`.
+
+    Parameters
+    ----------
+    model : ModalModel
+    lam, yaw_deg, ca : float
+    x0 : ndarray, shape (2n,)
+        Physical initial state ``[q, q']``.
+    actuators, sensors
+        As :func:`panelflutter_cli.control.statespace.design_model`.
+    duration : float
+        Run length [s]; the error is measured over its second half.
+    sample_rate_hz : float
+    re_scale : float
+        Factor on R_e.
+    linearization : {"secant", "jacobian"}
+        EKF covariance linearisation.
+    nonlinear : bool
+        False: the plant and the EKF's model without the nonlinear stiffness (the plant is then the
+        linear filter's model exactly: the linear-regime reference).
+
+    Returns
+    -------
+    EstimatorError
+    """
+    d = design_gains(model, lam, yaw_deg, ca, actuators, sensors, re_scale=re_scale, reduced_order=True)
+    ss = d.ss
+    plant = build_plant(model, ss, nonlinear=nonlinear)
+    dt = 1.0 / sample_rate_hz
+    ns, nsub, N = int(round(duration / dt)), substeps(ss.A, dt), ss.A.shape[0]
+    X = np.empty((ns, N))
+    x, b = ss.to_scaled(np.asarray(x0, float)), np.zeros(model.n)
+    for k in range(ns):
+        X[k] = x
+        x = rk4_steps(x, b, dt / nsub, nsub, plant)
+    Y = X @ ss.C.T
+    F, _, Gy = discretize_filter(ss.A, ss.B, ss.C, d.Ke, dt)
+    X_lqg, xh = np.empty_like(X), np.zeros(N)
+    for k in range(ns):   # the loop's order: record x_hat[k], then x_hat[k+1] = F x_hat[k] + Gy y[k]
+        X_lqg[k] = xh
+        xh = F @ xh + Gy @ Y[k]
+    X_ekf, _, _ = ekf_filter(plant, ss.C, d.Qe, d.Re, dt, np.zeros((ns, ss.B.shape[1])), Y, np.zeros(N),
+                             np.eye(N), nsub, linearization)
+    tail = slice(ns // 2, ns)
+    den = float((X[tail] ** 2).sum())
+    rel = lambda Z: float(np.sqrt(((Z[tail] - X[tail]) ** 2).sum() / den))  # noqa: E731
+    wmax = lambda Z: float(np.abs((Z[tail, :model.n] / ss.omega) @ model.w_modes.T).max() / model.h)  # noqa: E731
+    return EstimatorError(float(lam), wmax(X), wmax(X_lqg), wmax(X_ekf), rel(X_lqg), rel(X_ekf))
+
+
+def verdict_fn(model, case, ol: OpenLoopLCO, controller: str, control_on: float,
+               design_factor: float | None = None, **over):
+    """``verdict(lam) -> GridPoint``: the closed loop from the converged LCO, horizon
+    ``control_on + CONTROLLED_S``, the case's settings with `over` replacing simulate's keywords
+    and, with `design_factor`, the linear design at ``design_factor lam``."""
+    kw = dict(sim_kwargs(model, case), **over)
+    yaw, ca = case.aero.yaw_deg, case.aero.ca
+
+    def verdict(lam: float) -> GridPoint:
+        if design_factor is not None:
+            kw["design_lam"] = design_factor * lam
+        try:
+            x0 = ol(lam)
+        except NumericalError:   # no periodic LCO by t_max: the state after the transient, as it is
+            x0 = lco_time(model, lam, yaw, ca, t_max=ol.t_max).x_final
+        try:
+            r = simulate(model, lam, yaw, ca, controller=controller, duration=control_on + CONTROLLED_S,
+                         control_on=control_on, x0=x0, **kw)
+        except NumericalError:
+            return GridPoint(float(lam), "no design", float("nan"), float("nan"), 0.0, 0.0)
+        outcome = "diverged" if r.status != "ok" else ("suppressed" if r.suppressed else "not suppressed")
+        return GridPoint(float(lam), outcome, float(r.wmax_before), float(r.wmax_after), float(r.peak_voltage),
+                         float(r.saturated_fraction))
+    return verdict
+
+
+def tuning_settings(lambda_cr: float, control_on: float) -> dict:
+    """One-at-a-time variations around the case: label -> keywords of :func:`verdict_fn`."""
+    base = {"control_on": control_on}
+    s = {f"case (re_scale 1, design at lambda, r 1, t0, control_on {control_on:g} s)": base}
+    s.update({f"re_scale {v:g}": dict(base, re_scale=v) for v in RE_SCALES if v != 1.0})
+    s.update({f"design_lambda {f:g} lambda": dict(base, design_factor=f) for f in (0.8, 1.2)})
+    s[f"design_lambda lambda_cr ({lambda_cr:.1f})"] = dict(base, design_lam=float(lambda_cr))
+    s.update({f"r {v:g}": dict(base, r=v) for v in (0.1, 10.0)})
+    s["sample_rate_hz 40000"] = dict(base, sample_rate_hz=4e4)
+    s["estimator_start switch_on"] = dict(base, estimator_start="switch_on")
+    s.update({f"control_on {t:g} s": {"control_on": t} for t in (0.0, 0.1, 0.3)})
+    s["estimator_start switch_on, re_scale 1e-4"] = dict(base, estimator_start="switch_on", re_scale=1e-4)
+    return s
+
+
+def main(quick: bool = False) -> dict:
+    mesh = common.mesh_overrides(quick, full=10, coarse=6)
+    case = common.case(CASE, mesh + ["control.controller=lqg"])
+    model = common.model_of(case)
+    yaw, ca = case.aero.yaw_deg, case.aero.ca
+    lam_cr = float(flutter_boundary(model, yaw, ca).lambda_cr)
+    ol = OpenLoopLCO(model, yaw, ca)
+    kw = sim_kwargs(model, case)
+    act, sens = kw["actuators"], kw["sensors"]
+    # 1. estimators open loop on the LCO, both models
+    est = {CASE: [estimator_error(model, lam, yaw, ca, ol(lam), act, sens) for lam in ESTIMATOR_LAMBDAS]}
+    x_small = np.zeros(2 * model.n)
+    x_small[0] = 1e-8 * model.h
+    linear = {f: estimator_error(model, ESTIMATOR_LAMBDAS[1], yaw, ca, x_small, act, sens, nonlinear=False,
+                                 sample_rate_hz=f, duration=0.3) for f in (1e4, 2e4)}
+    re_est = {v: estimator_error(model, ESTIMATOR_LAMBDAS[1], yaw, ca, ol(ESTIMATOR_LAMBDAS[1]), act, sens,
+                                 re_scale=v) for v in RE_SCALES}
+    case_pz = common.case(CASE_PZT_EVERYWHERE, mesh)
+    m_pz = common.model_of(case_pz)
+    ol_pz = OpenLoopLCO(m_pz, yaw, ca)
+    kw_pz = sim_kwargs(m_pz, case_pz)
+    lam_cr_pz = float(flutter_boundary(m_pz, yaw, ca).lambda_cr)
+    est[CASE_PZT_EVERYWHERE] = [estimator_error(m_pz, lam, yaw, ca, ol_pz(lam), kw_pz["actuators"],
+                                                kw_pz["sensors"]) for lam in ESTIMATOR_LAMBDAS
+                                if lam > 1.1 * lam_cr_pz]   # an LCO that converges within 3 s
+    # 2 + 3. LQG lambda_max per setting
+    on = case.simulation.control_on
+    scans = {label: grid_scan(verdict_fn(model, case, ol, "lqg", **setting), lam_cr)
+             for label, setting in tuning_settings(lam_cr, on).items()}
+    # 4. the other readings on the same grid
+    others = {"lqr (true state)": grid_scan(verdict_fn(model, case, ol, "lqr", on), lam_cr),
+              "lqg, no voltage limit": grid_scan(verdict_fn(model, case, ol, "lqg", on, v_max=np.inf), lam_cr),
+              "lqr-ekf": grid_scan(verdict_fn(model, case, ol, "lqr-ekf", on), lam_cr)}
+    pz_case = common.case(CASE_PZT_EVERYWHERE, mesh + ["control.controller=lqg"])
+    others[f"lqg, {CASE_PZT_EVERYWHERE}"] = grid_scan(verdict_fn(m_pz, pz_case, ol_pz, "lqg", on), lam_cr_pz)
+    cap = linear_cap(model, lam_cr, yaw, ca, "lqg", act, sens, kw["r"], kw["re_scale"], None, True)
+    base = scans[next(iter(scans))]
+    best = max(scans, key=lambda k: scans[k].lambda_max)
+    fail = base.at(base.lambda_fail)
+    summary = [("lambda_cr, PZT in the LE/TE patch cells (host D110)", lam_cr, 449.0)]
+    for name, rows in est.items():
+        for e in rows:
+            summary += [(f"{name} lambda {e.lam:g}: W_max/h true / LQG estimate / EKF estimate",
+                         f"{e.wmax_true:.3f} / {e.wmax_lqg:.3f} / {e.wmax_ekf:.3f}", None),
+                        (f"{name} lambda {e.lam:g}: rel. estimation error LQG", e.rel_lqg, None),
+                        (f"{name} lambda {e.lam:g}: rel. estimation error EKF", e.rel_ekf, None)]
+    summary += [(f"{CASE} lambda {e.lam:g}, plant without nonlinear stiffness (1e-8 h in mode 1), {f:g} Hz: "
+                 "rel. estimation error LQG (ZOH bias, O(dt))", e.rel_lqg, None) for f, e in linear.items()]
+    summary += [(f"{CASE} lambda {ESTIMATOR_LAMBDAS[1]:g}, re_scale {v:g}: rel. estimation error LQG / "
+                 "W_max/h estimate", f"{e.rel_lqg:.3f} / {e.wmax_lqg:.3f}", None) for v, e in re_est.items()]
+    summary += [(f"LQG lambda_max (study grid), {k}", s.lambda_max, PAPER_LQG) for k, s in scans.items()]
+    summary += [(f"lambda_max (study grid), {k}", s.lambda_max, None) for k, s in others.items()]
+    summary += [(f"best LQG lambda_max: {best}", scans[best].lambda_max, PAPER_LQG),
+                ("linear cap lambda_lin (LQG, reduced-order designs)", cap.lambda_lin, None),
+                ("LQG first failure (case settings)", base.lambda_fail, None),
+                ("LQG first failure: outcome", None if fail is None else fail.outcome, None),
+                ("LQG first failure: peak |V| [V]", None if fail is None else fail.peak_voltage, 152.0),
+                ("LQG first failure: saturated fraction", None if fail is None else fail.saturated_fraction, None)]
+    out = {"quick": quick, "lambda_cr": lam_cr, "grid": {"step": GRID_STEP, "coarse": COARSE, "k_max": K_MAX,
+                                                         "controlled_s": CONTROLLED_S},
+           "estimator": {k: [dataclasses.asdict(e) for e in v] for k, v in est.items()},
+           "estimator_linear_plant": {f"{f:g}": dataclasses.asdict(e) for f, e in linear.items()},
+           "estimator_re_scale": {f"{v:g}": dataclasses.asdict(e) for v, e in re_est.items()},
+           "scans": {k: _scan_dict(s) for k, s in scans.items()},
+           "others": {k: _scan_dict(s) for k, s in others.items()},
+           "lambda_lin": cap.lambda_lin, "lambda_lin_cause": cap.cause, "best": best, "summary": summary}
+    out["files"] = {"json": str(common.save_json(NAME, out))}
+    return out
+
+
+def _scan_dict(s: GridScan) -> dict:
+    return {"lambda_max": s.lambda_max, "lambda_fail": s.lambda_fail,
+            "points": [dict(dataclasses.asdict(p)) for p in s.points]}
+
+
+def plot(res):
+    """Estimation error against W_max/h and lambda_max per setting."""
+    return common.save_png(lqg_gap_figure(res, PAPER_LQG), NAME)
+
+
+if __name__ == "__main__":
+    plot(common.cli_main(main))
