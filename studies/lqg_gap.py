@@ -7,7 +7,10 @@ comparison the same patches with PZT over the whole panel, ``configs/isotropic_p
    ``||x_hat - x|| / ||x||`` (omega-scaled state, RMS over the second half of the run) and the
    estimated against the true W_max/h, for the linear Kalman filter of the LQG and for the EKF;
 2. LQG lambda_max on this study's fixed grid (below) for one-at-a-time variations of the documented
-   tuning around the case's: ``control.re_scale``, ``control.design_lambda``, ``control.r``;
+   tuning around the case's: ``control.re_scale``, ``control.design_lambda``, ``control.r``,
+   ``control.sample_rate_hz``. There is no Q_e knob and none is needed: scaling Q_e and R_e by the
+   same factor scales the Riccati solution P_e by it and leaves K_e = P_e C^T R_e^-1 unchanged, so
+   the factor on R_e is the Q_e / R_e ratio that sets the Kalman gain;
 3. the estimator's start: ``control.estimator_start`` and a longer open-loop warm-up
    (``simulation.control_on``; the controlled span after switch-on is kept at 0.98 s);
 4. the candidate causes side by side: the LQR with the true state and the LQG without a voltage
@@ -51,7 +54,10 @@ COARSE = 8            # coarse pass: every COARSE-th grid point
 K_MAX = 72            # last grid point 2.44 lambda_cr (above the n-even cap ~2.3 lambda_cr)
 CONTROLLED_S = 0.98   # horizon after switch-on [s] (the case: control_on 0.02 s, duration 1 s)
 ESTIMATOR_LAMBDAS = (500.0, 600.0, 700.0, 900.0)
-RE_SCALES = (1e-4, 1e-3, 1e-2, 1e-1, 1.0, 1e1, 1e2)
+#: R_e factors: the documented decades 1e-4 .. 1e2 and, below them, faster filters down to 1e-8, where
+#: the Kalman design fails the Riccati residual check of panelflutter_cli.control.riccati (a
+#: conditioning limit of the solve: the observability margin of the unstable mode is 0.039)
+RE_SCALES = (1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1.0, 1e1, 1e2)
 PAPER_LQG = 920.0
 
 
@@ -92,6 +98,8 @@ class GridPoint:
         [V].
     saturated_fraction : float
         Fraction of controlled samples with an actuator at the voltage limit.
+    note : str
+        Why there is no design (the design error's message), else "".
     """
 
     lam: float
@@ -100,6 +108,7 @@ class GridPoint:
     wmax_after: float
     peak_voltage: float
     saturated_fraction: float
+    note: str = ""
 
     @property
     def suppressed(self) -> bool:
@@ -238,8 +247,8 @@ def verdict_fn(model, case, ol: OpenLoopLCO, controller: str, control_on: float,
         try:
             r = simulate(model, lam, yaw, ca, controller=controller, duration=control_on + CONTROLLED_S,
                          control_on=control_on, x0=x0, **kw)
-        except NumericalError:
-            return GridPoint(float(lam), "no design", float("nan"), float("nan"), 0.0, 0.0)
+        except NumericalError as exc:
+            return GridPoint(float(lam), "no design", float("nan"), float("nan"), 0.0, 0.0, str(exc))
         outcome = "diverged" if r.status != "ok" else ("suppressed" if r.suppressed else "not suppressed")
         return GridPoint(float(lam), outcome, float(r.wmax_before), float(r.wmax_after), float(r.peak_voltage),
                          float(r.saturated_fraction))
@@ -258,6 +267,8 @@ def tuning_settings(lambda_cr: float, control_on: float) -> dict:
     s["estimator_start switch_on"] = dict(base, estimator_start="switch_on")
     s.update({f"control_on {t:g} s": {"control_on": t} for t in (0.0, 0.1, 0.3)})
     s["estimator_start switch_on, re_scale 1e-4"] = dict(base, estimator_start="switch_on", re_scale=1e-4)
+    s["estimator_start switch_on, re_scale 1e-7"] = dict(base, estimator_start="switch_on", re_scale=1e-7)
+    s["control_on 0.1 s, re_scale 1e-7"] = {"control_on": 0.1, "re_scale": 1e-7}
     return s
 
 
@@ -276,8 +287,13 @@ def main(quick: bool = False) -> dict:
     x_small[0] = 1e-8 * model.h
     linear = {f: estimator_error(model, ESTIMATOR_LAMBDAS[1], yaw, ca, x_small, act, sens, nonlinear=False,
                                  sample_rate_hz=f, duration=0.3) for f in (1e4, 2e4)}
-    re_est = {v: estimator_error(model, ESTIMATOR_LAMBDAS[1], yaw, ca, ol(ESTIMATOR_LAMBDAS[1]), act, sens,
-                                 re_scale=v) for v in RE_SCALES}
+    re_est = {}
+    for v in RE_SCALES:
+        try:
+            re_est[v] = estimator_error(model, ESTIMATOR_LAMBDAS[1], yaw, ca, ol(ESTIMATOR_LAMBDAS[1]), act, sens,
+                                        re_scale=v)
+        except NumericalError:   # no stabilising Kalman design
+            continue
     case_pz = common.case(CASE_PZT_EVERYWHERE, mesh)
     m_pz = common.model_of(case_pz)
     ol_pz = OpenLoopLCO(m_pz, yaw, ca)
@@ -303,14 +319,14 @@ def main(quick: bool = False) -> dict:
     summary = [("lambda_cr, PZT in the LE/TE patch cells (host D110)", lam_cr, 449.0)]
     for name, rows in est.items():
         for e in rows:
-            summary += [(f"{name} lambda {e.lam:g}: W_max/h true / LQG estimate / EKF estimate",
-                         f"{e.wmax_true:.3f} / {e.wmax_lqg:.3f} / {e.wmax_ekf:.3f}", None),
+            summary += [(f"{name} lambda {e.lam:g}: W_max/h [true, LQG estimate, EKF estimate]",
+                         [e.wmax_true, e.wmax_lqg, e.wmax_ekf], None),
                         (f"{name} lambda {e.lam:g}: rel. estimation error LQG", e.rel_lqg, None),
                         (f"{name} lambda {e.lam:g}: rel. estimation error EKF", e.rel_ekf, None)]
     summary += [(f"{CASE} lambda {e.lam:g}, plant without nonlinear stiffness (1e-8 h in mode 1), {f:g} Hz: "
                  "rel. estimation error LQG (ZOH bias, O(dt))", e.rel_lqg, None) for f, e in linear.items()]
-    summary += [(f"{CASE} lambda {ESTIMATOR_LAMBDAS[1]:g}, re_scale {v:g}: rel. estimation error LQG / "
-                 "W_max/h estimate", f"{e.rel_lqg:.3f} / {e.wmax_lqg:.3f}", None) for v, e in re_est.items()]
+    summary += [(f"{CASE} lambda {ESTIMATOR_LAMBDAS[1]:g}, re_scale {v:g}: [rel. estimation error LQG, "
+                 "W_max/h estimate]", [e.rel_lqg, e.wmax_lqg], None) for v, e in re_est.items()]
     summary += [(f"LQG lambda_max (study grid), {k}", s.lambda_max, PAPER_LQG) for k, s in scans.items()]
     summary += [(f"lambda_max (study grid), {k}", s.lambda_max, None) for k, s in others.items()]
     summary += [(f"best LQG lambda_max: {best}", scans[best].lambda_max, PAPER_LQG),

@@ -76,3 +76,15 @@ def test_grid_scan_coarse_to_fine_first_failure():
     s = grid_scan(ok, 1.0)
     assert s.lambda_fail == pytest.approx(1.32) and s.lambda_max == pytest.approx(1.30)
     assert [round(p.lam, 2) for p in s.points] == [1.16, 1.32, 1.18, 1.2, 1.22, 1.24, 1.26, 1.28, 1.3]
+
+
+def test_lqg_gap_figure_writes_png(tmp_path):
+    from panelflutter_cli.plots.common import save_figure
+    from panelflutter_cli.plots.estimator import lqg_gap_figure
+    est = [{"lam": 600.0, "wmax_true": 0.8, "rel_lqg": 0.84, "rel_ekf": 3e-6}]
+    pts = [{"lam": 527.0, "outcome": "suppressed"}, {"lam": 600.0, "outcome": "no design"}]
+    scan = {"lambda_max": 527.0, "lambda_fail": 600.0, "points": pts}
+    res = {"estimator": {"a": est}, "scans": {"x": scan}, "others": {"y": scan}, "lambda_cr": 454.4,
+           "lambda_lin": 954.2}
+    path = save_figure(lqg_gap_figure(res, 920.0), tmp_path / "g.png")
+    assert path.stat().st_size > 10_000

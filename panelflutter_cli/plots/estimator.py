@@ -13,7 +13,8 @@ def lqg_gap_figure(res: dict, paper_lqg: float):
     ----------
     res : dict
         ``estimator`` (model name -> list of ``{lam, wmax_true, rel_lqg, rel_ekf, ...}``),
-        ``scans`` and ``others`` (label -> ``{lambda_max, lambda_fail, ...}``), ``lambda_lin``
+        ``scans`` and ``others`` (label -> ``{lambda_max, lambda_fail, points}``, each point with
+        ``lam`` and ``outcome``), ``lambda_cr``, ``lambda_lin``
         (the output of ``studies/lqg_gap.py``).
     paper_lqg : float
         The paper's LQG lambda_max.
@@ -37,14 +38,23 @@ def lqg_gap_figure(res: dict, paper_lqg: float):
     rows = list(res["scans"].items()) + list(res["others"].items())
     y = np.arange(len(rows))
     vals = [s["lambda_max"] if s["lambda_max"] is not None else np.nan for _, s in rows]
-    colors = ["C0"] * len(res["scans"]) + ["C2"] * len(res["others"])
-    bx.barh(y, vals, color=colors)
+    colors = ["C7" if _fails_by(s, "no design") else c for (_, s), c in
+              zip(rows, ["C0"] * len(res["scans"]) + ["C2"] * len(res["others"]))]
+    left = 0.9 * res["lambda_cr"]
+    bx.barh(y, np.asarray(vals) - left, left=left, color=colors)
+    bx.set_xlim(left=left)
+    bx.plot([], [], "s", color="C7", label="first failure: no design")
     bx.axvline(paper_lqg, color="k", ls="--", label=f"paper LQG {paper_lqg:g}")
     if res.get("lambda_lin") is not None:
         bx.axvline(res["lambda_lin"], color="C3", ls=":", label=f"lambda_lin {res['lambda_lin']:.0f}")
     bx.set_yticks(y, [k for k, _ in rows], fontsize=7)
     bx.invert_yaxis()
-    bx.set_xlabel("lambda_max on the study grid (lambda_cr (1 + 0.02 k))")
-    bx.legend(fontsize=7, loc="lower right")
+    bx.set_xlabel("lambda_max on the study grid (lambda_cr (1 + 0.02 k)); blue LQG settings, green other loops")
+    bx.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     fig.tight_layout()
     return fig
+
+
+def _fails_by(scan: dict, outcome: str) -> bool:
+    """Whether the first failing point of a scan (``lambda_fail``) has `outcome`."""
+    return any(p["lam"] == scan["lambda_fail"] and p["outcome"] == outcome for p in scan["points"])
