@@ -59,6 +59,8 @@ ESTIMATOR_LAMBDAS = (500.0, 600.0, 700.0, 900.0)
 #: conditioning limit of the solve: the observability margin of the unstable mode is 0.039)
 RE_SCALES = (1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1.0, 1e1, 1e2)
 PAPER_LQG = 920.0
+#: Verdicts of the case's and the best setting at these lambdas, off the grid
+PROBES = (620.0, 700.0, 800.0, 920.0, 1000.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -315,6 +317,9 @@ def main(quick: bool = False) -> dict:
     cap = linear_cap(model, lam_cr, yaw, ca, "lqg", act, sens, kw["r"], kw["re_scale"], None, True)
     base = scans[next(iter(scans))]
     best = max(scans, key=lambda k: scans[k].lambda_max)
+    settings = tuning_settings(lam_cr, on)
+    probes = {k: [verdict_fn(model, case, ol, "lqg", **settings[k])(lam) for lam in PROBES]
+              for k in dict.fromkeys((next(iter(scans)), best))}
     fail = base.at(base.lambda_fail)
     summary = [("lambda_cr, PZT in the LE/TE patch cells (host D110)", lam_cr, 449.0)]
     for name, rows in est.items():
@@ -331,6 +336,7 @@ def main(quick: bool = False) -> dict:
     summary += [(f"lambda_max (study grid), {k}", s.lambda_max, None) for k, s in others.items()]
     summary += [(f"best LQG lambda_max: {best}", scans[best].lambda_max, PAPER_LQG),
                 ("linear cap lambda_lin (LQG, reduced-order designs)", cap.lambda_lin, None),
+                *((f"LQG {k}: verdict at lambda {p.lam:g}", p.outcome, None) for k, v in probes.items() for p in v),
                 ("LQG first failure (case settings)", base.lambda_fail, None),
                 ("LQG first failure: outcome", None if fail is None else fail.outcome, None),
                 ("LQG first failure: peak |V| [V]", None if fail is None else fail.peak_voltage, 152.0),
@@ -342,6 +348,7 @@ def main(quick: bool = False) -> dict:
            "estimator_re_scale": {f"{v:g}": dataclasses.asdict(e) for v, e in re_est.items()},
            "scans": {k: _scan_dict(s) for k, s in scans.items()},
            "others": {k: _scan_dict(s) for k, s in others.items()},
+           "probes": {k: [dataclasses.asdict(p) for p in v] for k, v in probes.items()},
            "lambda_lin": cap.lambda_lin, "lambda_lin_cause": cap.cause, "best": best, "summary": summary}
     out["files"] = {"json": str(common.save_json(NAME, out))}
     return out
