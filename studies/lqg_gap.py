@@ -57,6 +57,8 @@ ESTIMATOR_LAMBDAS = (500.0, 600.0, 700.0, 900.0)
 #: R_e factors: the documented decades 1e-4 .. 1e2 and, below them, faster filters down to 1e-8, where
 #: the Kalman design fails the Riccati residual check of panelflutter_cli.control.riccati (a
 #: conditioning limit of the solve: the observability margin of the unstable mode is 0.039)
+#: The fastest R_e factor with a Kalman design (measured: the best LQG lambda_max of the sweep)
+FAST_RE = 1e-7
 RE_SCALES = (1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1.0, 1e1, 1e2)
 PAPER_LQG = 920.0
 #: Verdicts of the case's and the best setting at these lambdas, off the grid
@@ -285,6 +287,8 @@ def main(quick: bool = False) -> dict:
     act, sens = kw["actuators"], kw["sensors"]
     # 1. estimators open loop on the LCO, both models
     est = {CASE: [estimator_error(model, lam, yaw, ca, ol(lam), act, sens) for lam in ESTIMATOR_LAMBDAS]}
+    est[f"{CASE}, re_scale {FAST_RE:g}"] = [estimator_error(model, lam, yaw, ca, ol(lam), act, sens, re_scale=FAST_RE)
+                                         for lam in ESTIMATOR_LAMBDAS]
     x_small = np.zeros(2 * model.n)
     x_small[0] = 1e-8 * model.h
     linear = {f: estimator_error(model, ESTIMATOR_LAMBDAS[1], yaw, ca, x_small, act, sens, nonlinear=False,

@@ -27,13 +27,13 @@ def lqg_gap_figure(res: dict, paper_lqg: float):
     for i, (name, rows) in enumerate(res["estimator"].items()):
         w = [r["wmax_true"] for r in rows]
         for key, ls, lab in (("rel_lqg", "-", "LQG (linear Kalman filter)"), ("rel_ekf", "--", "EKF")):
-            ax.semilogy(w, [r[key] for r in rows], ls, marker="os"[i], color=f"C{i}", label=f"{lab}, {name}")
+            ax.semilogy(w, [r[key] for r in rows], ls, marker="osd"[i % 3], color=f"C{i}", label=f"{lab}, {name}")
         for r in rows:
             ax.annotate(f"{r['lam']:g}", (r["wmax_true"], r["rel_lqg"]), fontsize=7, xytext=(3, 3),
                         textcoords="offset points")
     ax.set_xlabel("open-loop LCO W_max/h (labels: lambda)")
     ax.set_ylabel("||x_hat - x|| / ||x|| (open loop, 2nd half of 0.5 s)")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=6, loc="center right")
     ax.grid(True, which="both", alpha=0.3)
     rows = list(res["scans"].items()) + list(res["others"].items())
     y = np.arange(len(rows))
