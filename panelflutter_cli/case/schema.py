@@ -255,13 +255,25 @@ class Sensors(_Model):
 
 
 class Simulation(_Model):
-    """Closed-loop time simulation."""
+    """Closed-loop time simulation and the lambda_max protocol (:mod:`panelflutter_cli.control.lambda_max`)."""
 
     duration: Annotated[PosReal, Field(le=MAX_DURATION_S)] = 0.5
     control_on: NonNegReal = 0.25
     wmax_tol: PosReal = 1e-3
+    #: grid range [lo, hi] of the lambda_max protocol instead of the grid from lambda_cr
     search_lambda: tuple[PosReal, PosReal] | None = None
+    #: accepted for the tools that read it; the lambda_max protocol (a fixed grid) does not use it
     search_tol: PosReal = 10.0
+    lambda_step: Annotated[PosReal, Field(le=1.0, description=(
+        "grid step of the lambda_max protocol as a fraction of lambda_cr (dimensionless, 0 < step <= 1)"))] = 0.02
+    coarse_factor: Annotated[Int, Field(ge=1, le=1000, description=(
+        "coarse grid of the lambda_max protocol: every this many grid points (integer 1..1000; 1 = plain "
+        "fine scan)"))] = 8
+    recheck_duration: Annotated[PosReal, Field(le=MAX_DURATION_S, description=(
+        "horizon [s] of the re-check of the lambda_max point and the first failure (0 < T <= 100)"))] = 2.0
+    early_exit: Annotated[StrictBool, Field(description=(
+        "lambda_max protocol runs may stop early as suppressed (true/false; "
+        ":mod:`panelflutter_cli.control.early_exit`)"))] = True
 
 
 class Placement(_Model):

@@ -114,4 +114,10 @@ def _cross_checks(case: Case) -> list[str]:
                    f"at most {MAX_CONTROL_SAMPLES:.0e} (shorten the duration or lower the rate)")
     if not case.simulation.control_on < case.simulation.duration:
         out.append(f"simulation.control_on: must be < simulation.duration = {case.simulation.duration}")
+    rs = case.simulation.recheck_duration * case.control.sample_rate_hz
+    if rs > MAX_CONTROL_SAMPLES:
+        out.append(f"simulation.recheck_duration x control.sample_rate_hz = {rs:.3g} controller samples; allowed: "
+                   f"at most {MAX_CONTROL_SAMPLES:.0e}")
+    if not case.simulation.control_on < case.simulation.recheck_duration:
+        out.append(f"simulation.recheck_duration: must be > simulation.control_on = {case.simulation.control_on}")
     return out

@@ -11,18 +11,24 @@ from panelflutter_cli.stages.base import load_or_run
 
 
 @cli.command("simulate")
-@click.option("--find-lambda-max", is_flag=True, help="Search the largest lambda at which the controller suppresses the LCO.")
+@click.option("--find-lambda-max", is_flag=True,
+              help="Run the lambda_max protocol (grid, initial-condition family, suppression map).")
+@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="--find-lambda-max: loky worker processes for the runs of one lambda (results do not depend on it).")
 @case_options
-def simulate(run: Run, find_lambda_max: bool) -> None:
+def simulate(run: Run, find_lambda_max: bool, jobs: int) -> None:
     """Nonlinear closed-loop simulation (keys control.*, simulation.*, sensors.*, piezo.*)."""
-    (_lambda_max if find_lambda_max else _simulation)(run, time.perf_counter())
+    if find_lambda_max:
+        _lambda_max(run, time.perf_counter(), jobs)
+    else:
+        _simulation(run, time.perf_counter())
 
 
-def _lambda_max(run: Run, t0: float) -> None:
+def _lambda_max(run: Run, t0: float, jobs: int) -> None:
     from panelflutter_cli.stages.lambda_max import LAMBDA_MAX, LINEAR_CAP_KEYS
 
     case = run.case
-    res, path, cached = load_or_run(LAMBDA_MAX, case, run.cache_dir, run.no_cache, run.progress)
+    res, path, cached = load_or_run(LAMBDA_MAX, case, run.cache_dir, run.no_cache, run.progress, jobs=jobs)
     out, at = res.to_dict(), res.at_lambda_max()
     payload = {"artifact": None if path is None else str(path), "cached": cached,
                "controller": case.control.controller, "lambda": out["lambda_max"],
@@ -30,22 +36,36 @@ def _lambda_max(run: Run, t0: float) -> None:
                "wmax_over_h_before": at.wmax_before if at else None,
                "wmax_over_h_after": at.wmax_after if at else None, "peak_voltage": at.peak_voltage if at else None,
                **{k: out[k] for k in ("lambda_max", "lambda_suppressed_max", "lambda_cr", "bracket", "grid_bracket",
-                                      "monotone_ok", "message", "protocol", *LINEAR_CAP_KEYS)},
+                                      "monotone_ok", "message", "protocol", *LINEAR_CAP_KEYS, "first_failure",
+                                      "first_failure_outcome", "counts", "recheck", "suppression_map",
+                                      "slow_decay", "history")},
                "wall_s": time.perf_counter() - t0}
-    lines = [f"controller {case.control.controller}, yaw {case.aero.yaw_deg:g} deg",
-             f"{'lambda':>10} {'suppressed':>11} {'W/h before':>11} {'W/h after':>10} {'peak V':>8}"]
-    for h in res.search.history:
-        lines.append(f"{h.lam:10.1f} {str(bool(h.suppressed)):>11} {h.wmax_before:11.4f} "
-                     f"{h.wmax_after:10.2e} {h.peak_voltage:8.1f}")
-    lines += [f"lambda_cr  = {out['lambda_cr']:.1f}",
-              f"highest suppressed lambda evaluated = {out['lambda_suppressed_max']:.1f}",
-              f"lambda_max = {out['lambda_max']:.1f}  bracket {out['bracket']}"
-              f"  ({out['message']})",
-              f"x1.3 search-grid bracket {out['grid_bracket']} (robust to round-off; the bisection "
-              f"endpoint inside it is not)",
-              f"lambda_lin = {out['lambda_lin']:.1f} (linear cap, grid step {out['lambda_lin_step']:.1f}; "
-              f"{out['lambda_lin_cause']})", f"protocol: {out['protocol']}"]
-    run.emit(payload, "\n".join(lines))
+    run.emit(payload, "\n".join(_map_table(res, case)))
+
+
+def _map_table(res, case) -> list[str]:
+    """The suppression map as a table and the headline numbers."""
+    out, lcr = res.to_dict(), res.search.lambda_cr
+    lines = [f"controller {case.control.controller}, yaw {case.aero.yaw_deg:g} deg; suppression map "
+             f"(horizon {case.simulation.duration:g} s)",
+             f"{'lambda':>9} {'/l_cr':>6} {'outcome':<19} {'open loop':<12} {'W/h before -> after':>21} "
+             f"{'peak V':>7} {'decay 1/s':>9}  ICs run"]
+    for p in sorted({h.lam: h for h in res.search.history}.values(), key=lambda h: h.lam):
+        lines.append(f"{p.lam:9.1f} {p.lam / lcr:6.3f} {p.outcome:<19} {p.open_loop:<12} "
+                     f"{p.wmax_before:9.4f} -> {p.wmax_after:9.2e} {p.peak_voltage:7.1f} {p.decay_rate:9.3g}  "
+                     f"{','.join(r.ic for r in p.runs) or '-'}")
+    counts = ", ".join(f"{k} {v}" for k, v in out["counts"].items() if v)
+    rc = "; ".join(f"{r['lambda']:.1f}: {r['outcome']}" for r in out["recheck"]) or "none"
+    slow = "; ".join(f"{d['lambda']:.1f} (rate {d['decay_rate']:.3g} 1/s, W/h reaches the criterion at "
+                     f"t = {d['time_to_tol']:.3g} s)" for d in out["slow_decay"]) or "none"
+    return lines + [f"lambda_cr  = {lcr:.1f}",
+                    f"lambda_max = {out['lambda_max']:.1f}  first failure {out['first_failure']:.1f} "
+                    f"({out['first_failure_outcome'] or '-'})",
+                    f"lambda_suppressed_max = {out['lambda_suppressed_max']:.1f}  monotone_ok {out['monotone_ok']}",
+                    f"counts: {counts}", f"re-check ({case.simulation.recheck_duration:g} s): {rc}",
+                    f"decaying slowly: {slow}", f"({out['message']})",
+                    f"lambda_lin = {out['lambda_lin']:.1f} (linear cap, grid step {out['lambda_lin_step']:.1f}; "
+                    f"{out['lambda_lin_cause']})", f"protocol: {out['protocol']}"]
 
 
 def _simulation(run: Run, t0: float) -> None:

@@ -17,10 +17,14 @@ Protocol of `simulate`:
   ``R_e = diag(C C^T)`` by default;
 * ``W_max/h`` = max over nodes of ``|w_modes @ q| / h`` at every sample; recorded as the
   maximum over each decimation window;
-* divergence guard: non-finite state or ``max|q| > 100 h`` stops the run.
+* divergence guard: non-finite state or ``max|q| > 100 h`` stops the run;
+* early exit (off unless ``early_exit`` is given): the run stops as suppressed once W_max/h and
+  the estimation error have stayed below a small level for a few LCO periods after switch-on
+  (:mod:`panelflutter_cli.control.early_exit`, which also states when it is allowed).
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -28,6 +32,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from panelflutter_cli.control.design import ControllerDesign, design_gains
+from panelflutter_cli.control.early_exit import EarlyExit
 from panelflutter_cli.control.ekf import DEFAULT_SAMPLE_RATE_HZ, LINEARIZATIONS, build_plant, discretize_filter
 from panelflutter_cli.control.loop import Controller, LoopArgs, run_loop
 from panelflutter_cli.control.statespace import design_model
@@ -65,11 +70,12 @@ class SimResult:
     x_stop : ndarray, shape (2n,)
         Physical state ``[q, q']`` at `t_stop`.
     suppressed : bool
-        ``status == "ok"`` and `wmax_after` < ``wmax_tol``.
+        ``status == "ok"`` and `wmax_after` < ``wmax_tol``, or an early exit.
     wmax_before : float
         ``W_max/h`` over the last LCO period before `control_on`.
     wmax_after : float
-        ``W_max/h`` over the last 10 % of the horizon (inf if diverged).
+        ``W_max/h`` over the last 10 % of the horizon (inf if diverged; over the calm window of an
+        early exit).
     peak_voltage : float
         Largest applied ``|V|`` [V].
     saturated_fraction : float
@@ -82,6 +88,9 @@ class SimResult:
         horizon (see :func:`decay_rate`); positive when the response decays, nan if diverged.
         Unlike peaks of the saturated transient it is set by the slowest closed-loop mode once
         the response is small, so it is a smooth function of the model for suppressed runs.
+        After an early exit the window is the second half of [control_on, t_stop].
+    early_exit : bool
+        The run stopped early as suppressed (`t_stop` < horizon).
     """
 
     t: np.ndarray
@@ -101,6 +110,7 @@ class SimResult:
     wall_s: float
     protocol: dict = field(default_factory=dict)
     decay_rate: float = float("nan")
+    early_exit: bool = False
 
 
 def decay_rate(t: np.ndarray, wmax_h: np.ndarray, t_from: float) -> float:
@@ -140,7 +150,8 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
              sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ, linearization: str = "secant",
              wmax_tol: float = 1e-3, record_every: int = 4, max_omega_dt: float = 0.5,
              noise_frame: str = "scaled", re_mode: str = "diag", re_scale: float = 1.0, design_lam: float | None = None,
-             design: ControllerDesign | None = None, reduced_order: bool = False) -> SimResult:
+             design: ControllerDesign | None = None, reduced_order: bool = False,
+             early_exit: EarlyExit | None = None) -> SimResult:
     """Simulate the nonlinear panel with a sampled, saturated controller.
 
     Parameters
@@ -178,6 +189,9 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
         Where the full design has no stabilising solution, design on the controllable and
         observable part (:mod:`panelflutter_cli.control.reduced`) instead of failing; the full
         design is used whenever it exists (``control.reduced_order`` of the case).
+    early_exit : EarlyExit, optional
+        Stop early as suppressed (:mod:`panelflutter_cli.control.early_exit`; the caller checks
+        that the sampled closed loop is stable); default: run the whole horizon.
 
     Returns
     -------
@@ -207,6 +221,10 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
     ns = int(round(duration / dt))
     nsub = substeps(plant_ss.A, dt, max_omega_dt)
     k_on = int(round(control_on / dt))
+    period = lco_period(plant_ss.A)
+    ee_n = 0 if early_exit is None else int(np.ceil(early_exit.periods * period / dt))
+    ee_w = 0.0 if early_exit is None else early_exit.level
+    ee_e = ee_w * float(np.min(model.omega)) * h
 
     if x0 is None:
         xp = np.zeros(N)
@@ -234,17 +252,23 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
         args = LoopArgs(ctrl=int(ctrl), ns=ns, nsub=nsub, k_on=k_on, rec=int(record_every), dt=dt,
                         K=c(design.K), vmax=float(v_max), C=c(ss.C), Qd=c(design.Qe * dt), Rd=c(Rd),
                         mode=LINEARIZATIONS[linearization], info=bool(info), CtRi=CtRi, CtRiC=CtRiC,
-                        F=c(F), Gu=c(Gu), Gy=c(Gy), Wh=c(model.w_modes / h), qlim=100.0 * h)
+                        F=c(F), Gu=c(Gu), Gy=c(Gy), Wh=c(model.w_modes / h), qlim=100.0 * h,
+                        ee_n=ee_n, ee_w=float(ee_w), ee_e=float(ee_e))
         Tq, Tu, Te, Tw, peak, nsat, st, kend, xend, _ = run_loop(c(xs0), np.zeros(N), P0, pl, args)
     nr = (kend + record_every - 1) // record_every
     t = np.arange(nr) * record_every * dt
     Tq, Tu, Te, Tw = Tq[:nr], Tu[:nr], Te[:nr], Tw[:nr]
     t_stop = kend * dt
-    status = "ok" if st == 0 else "diverged"
-    period = lco_period(plant_ss.A)
+    status = "diverged" if st == 1 else "ok"
+    early = st == 2
     before = (t < control_on) & (t >= control_on - period - record_every * dt)
     wmax_before = float(Tw[before].max()) if before.any() else float("nan")
-    if st == 0:
+    if early:
+        wmax_after = float(Tw[t >= t_stop - ee_n * dt].max())
+        message = (f"stopped early at t = {t_stop:.6g} s: W_max/h and the estimation error below "
+                   f"{ee_w:.3g} for {early_exit.periods:g} LCO periods (sampled closed loop spectral radius "
+                   f"{early_exit.radius:.6f})")
+    elif st == 0:
         after = t >= 0.9 * duration
         wmax_after = float(Tw[after].max()) if after.any() else float(Tw[-1])
         message = "completed"
@@ -259,11 +283,13 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
                     decay_rate_window="second half of [control_on, duration], LSQ fit of ln(W_max/h)",
                     wmax_before_window_s=period, r=float(r), linearization=linearization,
                     noise_frame=noise_frame, re_mode=re_mode, re_scale=float(re_scale), Q_kind=ss.Q_kind,
-                    lqr_residual=design.lqr_residual, kalman_residual=design.kalman_residual)
+                    lqr_residual=design.lqr_residual, kalman_residual=design.kalman_residual,
+                    **({} if early_exit is None else {"early_exit": dataclasses.asdict(early_exit)}))
     return SimResult(
         t=t, q=Tq, voltages=Tu, est_error=Te, wmax_h=Tw, status=status, message=message,
-        t_stop=t_stop, x_stop=plant_ss.from_scaled(xend), suppressed=bool(st == 0 and wmax_after < wmax_tol),
+        t_stop=t_stop, x_stop=plant_ss.from_scaled(xend), suppressed=bool(early or (st == 0 and wmax_after < wmax_tol)),
         wmax_before=wmax_before, wmax_after=wmax_after, peak_voltage=float(peak),
         saturated_fraction=float(nsat / n_ctrl) if n_ctrl else 0.0,
         wall_s=time.perf_counter() - wall0, protocol=protocol,
-        decay_rate=(decay_rate(t, Tw, control_on + 0.5 * (duration - control_on)) if st == 0 else float("nan")))
+        decay_rate=(decay_rate(t, Tw, control_on + 0.5 * ((t_stop if early else duration) - control_on))
+                    if st != 1 else float("nan")), early_exit=early)

@@ -1,42 +1,64 @@
-"""The lambda_max search: the largest dynamic pressure at which a controller suppresses the LCO.
+"""The lambda_max protocol: a fixed lambda grid, scanned coarse-to-fine, with the boundary re-checked.
 
-Pure: the verdict at one lambda comes from a callable ``verdict(lam) -> record`` (any object with
-``lam`` and ``suppressed``), so the same search runs on closed-loop simulations
-(:mod:`panelflutter_cli.stages.control`) and on synthetic suppression functions
-(tests/test_lambda_max_search.py).
+Pure: the outcome at one lambda comes from a callable ``verdict(lam) -> record`` (any object with
+``lam`` and ``outcome``, one of :data:`panelflutter_cli.control.suppression.OUTCOMES` or
+``"open-loop diverged"``), and the re-check from ``recheck(lam) -> outcome``, so the same protocol
+runs on closed-loop simulations (:mod:`panelflutter_cli.stages.lambda_max`) and on synthetic
+suppression functions (tests/test_lambda_max_search.py, tests/test_lambda_max_protocol.py).
+The rules (also returned by :func:`protocol_rules`, part of every output):
 
-Algorithm: start at 1.1 lambda_cr (or at the given bracket ``search_lambda``), multiply lambda by
-:data:`GRID_FACTOR` until the LCO is not suppressed, then bisect to ``search_tol``. ``lambda_max`` is
-the lower end of the first failing bracket (failure windows narrower than the x1.3 search grid can
-be missed); ``lambda_suppressed_max`` the largest evaluated lambda that was suppressed (the two
-differ when suppression is not monotone). The bracket ends are checked (suppressed at the low end,
-not at the high end) and two probes at :data:`PROBES` times the first failure must fail too, else
-``monotone_ok`` is False and the message names the lambdas suppressed again.
-
-Well-posedness: near lambda_max the saturated closed-loop transient is chaotic, so the verdict at a
-lambda inside the final bisection bracket can flip with round-off (another machine, another BLAS
-thread count), and the bisection endpoints move by up to the search grid step. The result therefore
-also carries ``grid_bracket`` = [last suppressed, first failing] lambda of the expanding grid
-(1.1 lambda_cr x 1.3^k, or ``search_lambda``): its ends are fixed numbers and only the verdicts at
-them, made with W_max/h far from the suppression threshold except by chance, can change.
+* grid: ``lambda_k = lambda_cr (1 + step k)``, k = 1, 2, ... (``step`` = ``simulation.lambda_step``,
+  a fraction of lambda_cr, default :data:`STEP`); with ``simulation.search_lambda`` [lo, hi]:
+  ``lambda_k = lo + step lambda_cr k``, k = 0, 1, ... while ``lambda_k <= hi``;
+* pass / failure: ``"not suppressed"``, ``"diverged"`` and ``"no design"`` are failures;
+  ``"suppressed"`` and ``"decaying slowly"`` pass; ``"open-loop diverged"`` is neither (the scan
+  goes on past it);
+* coarse-to-fine: first every ``coarse``-th grid point (the first grid point, then every
+  ``coarse`` steps; ``simulation.coarse_factor``, default :data:`COARSE`) up to the first coarse
+  failure; then the fine points between the last coarse pass and that failure, upward, until the
+  first fine failure (that coarse failure when no fine point fails). A failure window narrower
+  than the coarse step below the first coarse failure can be missed; ``coarse = 1`` is the plain
+  fine scan;
+* ``first_failure`` is that lambda; ``lambda_max`` the grid point just below it (lambda_cr itself when
+  k = 1 fails; NaN when the first point of ``search_lambda`` fails);
+* re-check: the first failure and the lambda_max point are re-run with the re-check horizon
+  (``simulation.recheck_duration``); a first failure that passes its re-check is not the first
+  failure: the fine scan continues upward from it, each new first failure re-checked the same way;
+* suppressed again: above the first failure the coarse grid continues up to :data:`AGAIN_FACTOR`
+  x first_failure; ``lambda_suppressed_max`` is the highest passing evaluated grid lambda and
+  ``monotone_ok`` says that none passes above the first failure;
+* stop: a grid lambda above :data:`LAMBDA_LIMIT` without a failure is a NumericalError; with
+  ``search_lambda`` the grid ends at hi (``first_failure`` NaN when nothing fails there).
 """
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, Callable, Sequence
 
+from panelflutter_cli.control.suppression import OPEN_LOOP_DIVERGED, PASSES, is_failure
 from panelflutter_cli.errors import NumericalError
 
-#: Factor between the lambdas of the expanding search grid.
-GRID_FACTOR = 1.3
-#: The expanding search starts at this multiple of lambda_cr.
-START_FACTOR = 1.1
-#: Monotonicity probes, as multiples of the first failing lambda.
-PROBES = (1.15, 1.3)
-#: The expanding search gives up (NumericalError) beyond this lambda.
+#: Grid step as a fraction of lambda_cr (default of ``simulation.lambda_step``).
+STEP = 0.02
+#: Coarse grid: every this many fine grid points (default of ``simulation.coarse_factor``).
+COARSE = 8
+#: Above the first failure the coarse grid runs up to this multiple of it.
+AGAIN_FACTOR = 1.3
+#: The scan gives up (NumericalError) beyond this lambda.
 LAMBDA_LIMIT = 2e4
-#: At most this many bisection steps.
-MAX_BISECTIONS = 40
+
+
+@dataclasses.dataclass(frozen=True)
+class Recheck:
+    """One re-check: lambda, horizon [s] and outcome."""
+
+    lam: float
+    horizon_s: float
+    outcome: str
+
+    def to_dict(self) -> dict:
+        return {"lambda": self.lam, "horizon_s": self.horizon_s, "outcome": self.outcome}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,55 +68,101 @@ class LambdaMaxSearch:
     Attributes
     ----------
     lambda_max : float
-        Lower end of the bisection bracket (NaN when undefined).
-    bracket : tuple of float
-        Bisection bracket [suppressed, not suppressed].
-    grid_bracket : tuple of float
-        [last suppressed, first failing] lambda of the expanding grid.
+        Grid point just below ``first_failure`` (NaN when undefined).
+    first_failure : float
+        First failing grid lambda that its re-check confirms (NaN when none).
+    first_failure_outcome : str
+        Its outcome at the protocol horizon (empty when none).
     lambda_cr : float
-        Linear flutter boundary the search started from.
+    lambda_suppressed_max : float
+        Highest passing evaluated grid lambda (NaN when none passes).
     monotone_ok : bool
-        False when the bracket ends or the probes contradict monotone suppression.
+        No evaluated lambda above ``first_failure`` passes.
     message : str
     history : tuple
         Every verdict record, in evaluation order.
-    lambda_suppressed_max : float
-        Largest evaluated suppressed lambda (NaN unless the bisection ran).
+    recheck : tuple of Recheck
+        In evaluation order.
+    step, coarse : float, int
+        Grid step [lambda units] and coarse factor used.
     lambda_cr_note : str or None
         Why there is no flutter boundary (only when lambda_max is undefined).
     """
 
     lambda_max: float
-    bracket: tuple
-    grid_bracket: tuple
+    first_failure: float
+    first_failure_outcome: str
     lambda_cr: float
+    lambda_suppressed_max: float
     monotone_ok: bool
     message: str
     history: tuple
-    lambda_suppressed_max: float = float("nan")
+    recheck: tuple = ()
+    step: float = float("nan")
+    coarse: int = COARSE
     lambda_cr_note: str | None = None
 
+    @property
+    def bracket(self) -> tuple:
+        """``(lambda_max, first_failure)``."""
+        return (self.lambda_max, self.first_failure)
 
-def search_lambda_max(verdict: Callable[[float], Any], lambda_cr: float, search_tol: float, *,
-                      found: bool = True, note: str = "",
-                      search_lambda: Sequence[float] | None = None) -> LambdaMaxSearch:
-    """Expanding search then bisection for lambda_max (module docstring).
+    @property
+    def grid_bracket(self) -> tuple:
+        """The same as :attr:`bracket` (the protocol has a single grid)."""
+        return self.bracket
+
+
+def protocol_rules(step: float, coarse: int, recheck_s: float) -> dict:
+    """The grid, coarse-to-fine, re-check and suppressed-again rules as text (module docstring)."""
+    return {"grid": f"lambda_k = lambda_cr (1 + {step:g} k), k = 1, 2, ...; with simulation.search_lambda "
+                    f"[lo, hi]: lo + {step:g} lambda_cr k, k = 0, 1, ... up to hi",
+            "coarse_factor": int(coarse),
+            "coarse_to_fine": (f"every {coarse}-th grid point up to the first coarse failure, then the fine points "
+                               "between the last coarse pass and it, upward, to the first fine failure; a failure "
+                               "window narrower than the coarse step below the first coarse failure can be missed"),
+            "failures": "not suppressed, diverged, no design; 'decaying slowly' passes; 'open-loop diverged' "
+                        "is neither pass nor failure",
+            "lambda_max": "the grid point just below the first failure (lambda_cr when k = 1 fails)",
+            "recheck": (f"the first failure and the lambda_max point re-run with a {recheck_s:g} s horizon; a first "
+                        "failure that passes at that horizon is not one: the fine scan continues upward from it"),
+            "suppressed_again": (f"the coarse grid continues up to {AGAIN_FACTOR:g} x first_failure; "
+                                 "lambda_suppressed_max = highest passing grid lambda, monotone_ok = none passes "
+                                 "above first_failure"),
+            "stop": f"no failure up to lambda = {LAMBDA_LIMIT:g}: error; with search_lambda the grid ends at hi"}
+
+
+def _passes(rec) -> bool:
+    return rec.outcome in PASSES
+
+
+def search_lambda_max(verdict: Callable[[float], Any], lambda_cr: float, *, found: bool = True, note: str = "",
+                      search_lambda: Sequence[float] | None = None, step: float = STEP, coarse: int = COARSE,
+                      recheck: Callable[[float], str] | None = None,
+                      recheck_s: float = float("nan")) -> LambdaMaxSearch:
+    """The protocol of the module docstring.
 
     Parameters
     ----------
     verdict : callable(float) -> record
-        The record of one lambda; ``record.suppressed`` is the verdict.
+        ``record.lam``, ``record.outcome``.
     lambda_cr : float
         Linear flutter boundary.
-    search_tol : float
-        Bisection stops when the bracket is narrower than this.
     found : bool
         Whether a flutter boundary exists; without one (and without ``search_lambda``) lambda_max
         is undefined and nothing is evaluated.
     note : str
-        Why there is no flutter boundary (from :class:`panelflutter_cli.dynamics.linear` results).
+        Why there is no flutter boundary.
     search_lambda : (lo, hi), optional
-        Start bracket instead of the expanding grid.
+        Grid range instead of the grid from lambda_cr.
+    step : float
+        Grid step as a fraction of lambda_cr.
+    coarse : int
+        Coarse factor (>= 1).
+    recheck : callable(float) -> str, optional
+        Outcome at the re-check horizon (none: no re-check).
+    recheck_s : float
+        That horizon [s] (recorded).
 
     Returns
     -------
@@ -103,53 +171,89 @@ def search_lambda_max(verdict: Callable[[float], Any], lambda_cr: float, search_
     Raises
     ------
     NumericalError
-        Suppressed up to :data:`LAMBDA_LIMIT` (no upper bracket).
+        No failure up to :data:`LAMBDA_LIMIT`.
     """
-    history = []
-
-    def ok(lam) -> bool:
-        rec = verdict(float(lam))
-        history.append(rec)
-        return bool(rec.suppressed)
+    nan = float("nan")
+    ds = step * lambda_cr
+    records: dict[int, Any] = {}
+    history: list = []
+    checks: dict[int, str] = {}
+    rechecks: list = []
 
     def result(**kw) -> LambdaMaxSearch:
-        return LambdaMaxSearch(lambda_cr=lambda_cr, history=tuple(history), **kw)
+        return LambdaMaxSearch(lambda_cr=lambda_cr, history=tuple(history), recheck=tuple(rechecks),
+                               step=ds, coarse=int(coarse), **kw)
 
-    nan = float("nan")
     if search_lambda is None and not found:
-        return result(lambda_max=nan, bracket=(nan, nan), grid_bracket=(nan, nan), monotone_ok=True,
-                      lambda_cr_note=note,
+        return result(lambda_max=nan, first_failure=nan, first_failure_outcome="", lambda_suppressed_max=nan,
+                      monotone_ok=True, lambda_cr_note=note,
                       message=f"lambda_max undefined: {note}; give simulation.search_lambda to search anyway")
-    if search_lambda is not None:
-        lo, hi = map(float, search_lambda)
-        ok_lo, ok_hi = ok(lo), ok(hi)
-        if not ok_lo or ok_hi:
-            msg = (f"monotonicity violated at the bracket: suppressed({lo:g}) = {ok_lo}, "
-                   f"suppressed({hi:g}) = {ok_hi}")
-            return result(lambda_max=hi if ok_hi else nan, bracket=(lo, hi), grid_bracket=(lo, hi),
-                          monotone_ok=False, message=msg)
+    if search_lambda is None:
+        k0, k_end = 1, math.inf
+        grid = lambda k: float(lambda_cr * (1.0 + step * k))  # noqa: E731
     else:
-        lo = START_FACTOR * lambda_cr
-        if not ok(lo):
-            return result(lambda_max=float(lambda_cr), bracket=(float(lambda_cr), lo),
-                          grid_bracket=(float(lambda_cr), lo), monotone_ok=True,
-                          message="not suppressed at 1.1 lambda_cr")
-        hi = lo * GRID_FACTOR
-        while ok(hi):
-            lo, hi = hi, hi * GRID_FACTOR
-            if hi > LAMBDA_LIMIT:
-                raise NumericalError("stage lambda_max: suppressed up to lambda = 2e4; no upper bracket")
-    grid = (float(lo), float(hi))
-    steps = 0
-    while hi - lo > search_tol and steps < MAX_BISECTIONS:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-        steps += 1
-    msg = f"expanding search + bisection: {steps} steps, bracket width {hi - lo:.4g}"
-    # the bisection assumes suppression is monotone in lambda: probe above the bracket
-    again = [lam for lam in (PROBES[0] * hi, PROBES[1] * hi) if ok(lam)]
+        lo, hi = map(float, search_lambda)
+        k0, k_end = 0, math.floor((hi - lo) / ds + 1e-9)
+        grid = lambda k: float(lo + ds * k)  # noqa: E731
+
+    def at(k: int):
+        if k not in records:
+            lam = grid(k)
+            if lam > LAMBDA_LIMIT:
+                raise NumericalError(f"stage lambda_max: suppressed up to lambda = {LAMBDA_LIMIT:g}; no failure")
+            records[k] = verdict(lam)
+            history.append(records[k])
+        return records[k]
+
+    def fails(k: int) -> bool:
+        return is_failure(at(k).outcome)
+
+    def scan_up(k: int) -> int | None:
+        """First failing grid index from k upward (None: the range ends first)."""
+        while k <= k_end:
+            if fails(k):
+                return k
+            k += 1
+        return None
+
+    def confirmed(k: int) -> bool:
+        if recheck is None:
+            return True
+        if k not in checks:
+            checks[k] = recheck(grid(k))
+            rechecks.append(Recheck(grid(k), float(recheck_s), checks[k]))
+        return is_failure(checks[k])
+
+    last_pass, k = k0 - 1, k0
+    while k <= k_end and not fails(k):
+        last_pass, k = k, k + coarse
+    k_ff = scan_up(last_pass + 1)
+    while k_ff is not None and not confirmed(k_ff):
+        k_ff = scan_up(k_ff + 1)
+    if k_ff is None:
+        top = grid(k_end)
+        passing = [r.lam for r in records.values() if _passes(r)]
+        return result(lambda_max=top, first_failure=nan, first_failure_outcome="",
+                      lambda_suppressed_max=max(passing) if passing else nan, monotone_ok=True,
+                      message=f"no failure on the grid of simulation.search_lambda up to {top:.1f}")
+    if recheck is not None and k_ff - 1 >= k0:
+        confirmed(k_ff - 1)
+    ff = grid(k_ff)
+    k = k0 + coarse * math.ceil((k_ff + 1 - k0) / coarse)
+    while k <= k_end and grid(k) <= AGAIN_FACTOR * ff * (1 + 1e-12) and grid(k) <= LAMBDA_LIMIT:
+        at(k)
+        k += coarse
+    again = sorted(r.lam for j, r in records.items() if j > k_ff and _passes(r))
+    passing = [r.lam for r in records.values() if _passes(r)]
+    lmax = grid(k_ff - 1) if k_ff >= 1 else nan
+    msg = (f"grid step {step:g} lambda_cr = {ds:.4g}, coarse factor {coarse}: {len(records)} lambdas evaluated; "
+           f"first failure {ff:.1f} ({records[k_ff].outcome}), lambda_max {lmax:.1f}")
+    if rechecks:
+        msg += "; re-checked at " + ", ".join(f"{r.lam:.1f}: {r.outcome}" for r in rechecks)
+    excluded = sorted(r.lam for r in records.values() if r.outcome == OPEN_LOOP_DIVERGED)
+    if excluded:
+        msg += f"; open loop diverged at {', '.join(f'{x:.1f}' for x in excluded)} (excluded)"
     if again:
-        msg += (f"; NOT monotone: suppressed again at lambda = {', '.join(f'{x:.1f}' for x in again)} "
-                f"above the first failure at {hi:.1f}")
-    return result(lambda_max=lo, bracket=(lo, hi), grid_bracket=grid, monotone_ok=not again, message=msg,
-                  lambda_suppressed_max=max(r.lam for r in history if r.suppressed))
+        msg += f"; NOT monotone: suppressed again at lambda = {', '.join(f'{x:.1f}' for x in again)}"
+    return result(lambda_max=lmax, first_failure=ff, first_failure_outcome=records[k_ff].outcome,
+                  lambda_suppressed_max=max(passing) if passing else nan, monotone_ok=not again, message=msg)

@@ -4,7 +4,9 @@ Per sample k: measure ``y = C x``; EKF update (``"lqr-ekf"``); ``u = clip(-K x_c
 from sample ``k_on`` on (``x_c`` the true state for ``"lqr"``, the estimate otherwise); record
 ``q``, ``u``, the estimation error and ``W_max/h``; advance the plant by RK4 substeps with u
 held, then the estimator (EKF prediction or the discretised fixed-gain filter); stop when the
-state is not finite or ``max|q|`` exceeds the bound.
+state is not finite or ``max|q|`` exceeds the bound (status 1). With the early exit on
+(``ee_n > 0``, :mod:`panelflutter_cli.control.early_exit`): stop (status 2) once, from sample
+``k_on`` on, ``W_max/h < ee_w`` and ``||x_hat - x|| < ee_e`` have held for ``ee_n`` consecutive samples.
 """
 from __future__ import annotations
 
@@ -60,6 +62,10 @@ class LoopArgs(NamedTuple):
         ``w_modes / h`` [1/m].
     qlim : float
         Divergence bound on ``max|q|`` [m].
+    ee_n : int
+        Early exit: consecutive calm samples that stop the run (0: never).
+    ee_w, ee_e : float
+        Early exit: bounds on W_max/h and on the scaled estimation error norm [m/s].
     """
 
     ctrl: int
@@ -82,6 +88,9 @@ class LoopArgs(NamedTuple):
     Gy: np.ndarray
     Wh: np.ndarray
     qlim: float
+    ee_n: int = 0
+    ee_w: float = 0.0
+    ee_e: float = 0.0
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -128,6 +137,7 @@ def run_loop(x, xh, P, pl, a):
     nsat = 0
     status = 0
     k = 0
+    calm = 0
     ekf = ctrl == Controller.LQR_EKF
     for k in range(a.ns):
         if k % POLL_SAMPLES == 0:
@@ -170,6 +180,12 @@ def run_loop(x, xh, P, pl, a):
             Tw[i] = wk
         elif wk > Tw[i]:
             Tw[i] = wk
+        if a.ee_n > 0 and k >= a.k_on:
+            e2 = 0.0
+            if ctrl == Controller.LQG or ekf:
+                for j in range(N):
+                    e2 += (xh[j] - x[j]) ** 2
+            calm = calm + 1 if (wk < a.ee_w and e2 < a.ee_e * a.ee_e) else 0
         _mv(MB, u, b, False)
         x = rk4_steps(x, b, a.dt / a.nsub, a.nsub, pl)
         if ekf:
@@ -185,5 +201,8 @@ def run_loop(x, xh, P, pl, a):
                 bad = True
         if bad:
             status = 1
+            break
+        if a.ee_n > 0 and calm >= a.ee_n:
+            status = 2
             break
     return Tq, Tu, Te, Tw, peak, nsat, status, k + 1, x, xh

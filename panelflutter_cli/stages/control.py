@@ -14,7 +14,9 @@ import json
 import numpy as np
 
 from panelflutter_cli.control.closedloop import simulate as _simulate
+from panelflutter_cli.dynamics.integrate import ModalODE, integrate_fixed
 from panelflutter_cli.dynamics.lco_time import lco_time
+from panelflutter_cli.dynamics.linear import lco_period, state_matrix
 from panelflutter_cli.errors import CaseError, NumericalError
 from panelflutter_cli.stages.base import Stage, StageRun, stage_blas
 from panelflutter_cli.stages.modal import MODAL
@@ -77,27 +79,98 @@ def sim_kwargs(model, case) -> dict:
                 reduced_order=c.reduced_order)
 
 
+#: Initial conditions of the lambda_max protocol at one lambda: the open-loop state at 4 phases of
+#: the LCO period and a small disturbance.
+IC_NAMES = ("phase0", "phase1", "phase2", "phase3", "small")
+#: The ``small`` initial condition: this many h in every modal displacement, zero velocity.
+SMALL_IC_H = 1e-6
+
+
+@dataclasses.dataclass(frozen=True)
+class OpenLoopStart:
+    """The initial-condition family at one lambda (:meth:`OpenLoopLCO.family`).
+
+    Attributes
+    ----------
+    open_loop : {"periodic", "non-periodic", "decayed", "diverged"}
+        The open-loop LCO converged, did not converge by ``t_max``, decayed to rest, diverged.
+    period : float
+        Period T of the phases [s] (nan without states).
+    states : tuple of (str, ndarray of shape (2n,))
+        ``(name, [q, q'])`` in :data:`IC_NAMES` order; empty when the open loop decays or diverges.
+    amplitude : float
+        Open-loop W_max/h of the last period (0 when decayed).
+    message : str
+        The open-loop integration's message.
+    """
+
+    open_loop: str
+    period: float
+    states: tuple
+    amplitude: float
+    message: str
+
+
 class OpenLoopLCO:
-    """Memoised converged open-loop LCO states of one model and flight condition (yaw, ca)."""
+    """Memoised open-loop LCOs (:func:`panelflutter_cli.dynamics.lco_time.lco_time`) of one model
+    and flight condition (yaw, ca), and the initial-condition family of the lambda_max protocol."""
 
     def __init__(self, model, yaw_deg, ca, t_max=3.0, progress=None):
         self.model, self.yaw, self.ca, self.t_max, self.progress = model, yaw_deg, ca, t_max, progress
         self._memo = {}
+        self._family = {}
 
-    def __call__(self, lam: float) -> np.ndarray:
+    def result(self, lam: float):
+        """The open-loop :class:`panelflutter_cli.dynamics.lco_time.LCOTimeResult` at ``lam``, any status."""
         lam = float(lam)
         if lam not in self._memo:
             r = lco_time(self.model, lam, self.yaw, self.ca, t_max=self.t_max)
-            if r.status in ("diverged", "not_converged"):
-                raise NumericalError(f"stage simulate: open-loop LCO at lambda={lam:.2f} {r.status}: {r.message}")
             self._memo[lam] = r
             if self.progress:
                 self.progress(f"open-loop LCO lambda={lam:.1f}: W/h={r.amplitude:.4f} ({r.status}, {r.t_final:.2f} s)")
-        return self._memo[lam].x_final
+        return self._memo[lam]
+
+    def __call__(self, lam: float) -> np.ndarray:
+        """The converged LCO state ``[q, q']`` at ``lam``; NumericalError unless it converged or decayed."""
+        r = self.result(lam)
+        if r.status in ("diverged", "not_converged"):
+            raise NumericalError(f"stage simulate: open-loop LCO at lambda={float(lam):.2f} {r.status}: {r.message}")
+        return r.x_final
 
     def amplitude(self, lam: float) -> float:
         self(lam)
         return self._memo[float(lam)].amplitude
+
+    def family(self, lam: float) -> OpenLoopStart:
+        """The initial conditions at ``lam``: the open-loop state x at the end of the LCO integration
+        (the converged LCO, or the state after the transient at ``t_max`` when it did not converge)
+        and the states after k T/4 more of open-loop integration (``phase0`` .. ``phase3``; T the
+        LCO period, :func:`panelflutter_cli.dynamics.linear.lco_period` of the linear model when
+        there is none), then ``small`` (:data:`SMALL_IC_H` h in every mode, q' = 0). No states when
+        the open loop decays or diverges."""
+        lam = float(lam)
+        if lam not in self._family:
+            self._family[lam] = self._start(lam, self.result(lam))
+        return self._family[lam]
+
+    def _start(self, lam: float, r) -> OpenLoopStart:
+        if r.status in ("decayed", "diverged"):
+            return OpenLoopStart(r.status, float("nan"), (), float(r.amplitude), r.message)
+        periodic = r.status == "converged" and np.isfinite(r.period)
+        T = float(r.period) if periodic else lco_period(state_matrix(self.model, lam, self.yaw, self.ca))
+        ode = ModalODE.from_model(self.model, lam, self.yaw, self.ca)
+        x, t0, states = r.x_final, r.t_final, [("phase0", r.x_final)]
+        for k in range(1, 4):
+            step = integrate_fixed(ode, x, t0 + k * T / 4, dt=r.dt, t0=t0 + (k - 1) * T / 4,
+                                   q_bound=100.0 * self.model.h)
+            if step.status != 0:
+                return OpenLoopStart("diverged", T, (), float("nan"), f"open loop diverged in phase {k}: {step.message}")
+            x = step.x_final
+            states.append((f"phase{k}", x))
+        n = self.model.n
+        states.append(("small", np.concatenate([np.full(n, SMALL_IC_H * self.model.h), np.zeros(n)])))
+        return OpenLoopStart("periodic" if periodic else "non-periodic", T, tuple(states), float(r.amplitude),
+                             r.message)
 
 
 def protocol_text(case) -> dict:

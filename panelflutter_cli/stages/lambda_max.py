@@ -1,75 +1,161 @@
-"""lambda_max stage: the search of :mod:`panelflutter_cli.control.lambda_max` on closed-loop simulations.
+"""lambda_max stage: the protocol of :mod:`panelflutter_cli.control.lambda_max` on closed-loop simulations.
 
-Every evaluated lambda is its own artifact (kind ``lambda_max_point``), so an interrupted search
-resumes from its finished points; the whole search is the ``lambda_max`` artifact. The verdict at
-one lambda follows the protocol of :mod:`panelflutter_cli.stages.control`; a lambda whose open-loop
-response decays (no LCO) counts as suppressed and says so in its status, and a failed controller
-design counts as not suppressed. The search runs with the stage BLAS thread count
-(:func:`panelflutter_cli.stages.base.stage_blas`). The result also carries the linear cap lambda_lin of
-the case's controller (:func:`panelflutter_cli.control.stabilizability.linear_cap`, eigenvalues only),
-computed once per search.
+At each grid lambda (one artifact per lambda and horizon, kind ``lambda_max_point``, holding a
+:class:`panelflutter_cli.control.suppression.MapPoint`, so an interrupted search resumes):
+
+* the open loop (:meth:`panelflutter_cli.stages.control.OpenLoopLCO.family`): converged LCO ->
+  ``open_loop = "periodic"``; not converged by its integration limit -> ``"non-periodic"``, the state
+  after the transient and the states k T/4 later are the initial conditions, evaluated like the
+  periodic case (a chaotic open loop is a flight condition, never a control failure by itself);
+  decayed -> ``"decayed"``, outcome ``"suppressed"`` without a simulation; diverged ->
+  ``"diverged"``, outcome ``"open-loop diverged"``, excluded from the search (neither pass nor failure);
+* the controller is designed once per lambda; a NumericalError is the outcome ``"no design"`` (its
+  message the cause) without a simulation;
+* the initial-condition family ``phase0`` .. ``phase3``, ``small``: each run starts from its state,
+  the estimator from zero at t = 0 of the run, control on at ``simulation.control_on``, horizon
+  ``simulation.duration`` (``simulation.recheck_duration`` for re-checks), classified by
+  :func:`panelflutter_cli.control.suppression.classify`; the runs stop at the first failing run
+  (the rest are recorded as not run);
+* early exit (``simulation.early_exit``, :mod:`panelflutter_cli.control.early_exit`) where the sampled
+  linear closed loop at that lambda is stable.
+
+With ``jobs > 1`` the runs of one lambda go to joblib loky workers in batches of ``jobs`` in
+initial-condition order, and the runs after the first failing one are dropped, so the result does
+not depend on ``jobs``. Every run uses the stage BLAS thread count
+(:func:`panelflutter_cli.stages.base.stage_blas`). The result also carries the linear cap lambda_lin
+(:func:`panelflutter_cli.control.stabilizability.linear_cap`, eigenvalues only).
 """
 from __future__ import annotations
 
 import dataclasses
 import json
+import math
+from contextlib import nullcontext
 
 import numpy as np
 
+from panelflutter_cli.control.closedloop import CONTROLLERS, Controller
 from panelflutter_cli.control.closedloop import simulate as _simulate
-from panelflutter_cli.control.lambda_max import LambdaMaxSearch, search_lambda_max
+from panelflutter_cli.control.design import design_gains
+from panelflutter_cli.control.early_exit import early_exit_for
+from panelflutter_cli.control.lambda_max import LambdaMaxSearch, Recheck, protocol_rules, search_lambda_max
 from panelflutter_cli.control.stabilizability import linear_cap
+from panelflutter_cli.control.statespace import design_model
+from panelflutter_cli.control.suppression import (FAILURES, OPEN_LOOP_DIVERGED, OUTCOME_CODES, MapPoint,
+                                                  RunOutcome, SuppressionMap, classify_run, map_point)
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.errors import NumericalError
 from panelflutter_cli.stages.base import Stage, StageRun, load_or_run, stage_blas
-from panelflutter_cli.stages.control import CONTROL_SECTIONS, OpenLoopLCO, protocol_text, sim_kwargs
+from panelflutter_cli.stages.control import CONTROL_SECTIONS, IC_NAMES, OpenLoopLCO, protocol_text, sim_kwargs
 from panelflutter_cli.stages.modal import MODAL, ModalResult
-
-
-@dataclasses.dataclass(frozen=True)
-class LambdaMaxPoint:
-    """Verdict of one closed-loop run in the search.
-
-    Attributes
-    ----------
-    lam : float
-    suppressed : bool
-    wmax_before, wmax_after : float
-        W_max/h of the open-loop LCO and over the last 10 % of the horizon (NaN after a failed design).
-    peak_voltage : float
-        [V].
-    status : str
-    """
-
-    lam: float
-    suppressed: bool
-    wmax_before: float
-    wmax_after: float
-    peak_voltage: float
-    status: str
-
-    def to_h5(self):
-        return {"lam": np.array([self.lam])}, {"summary": json.dumps(dataclasses.asdict(self), default=float)}, None
-
-    @classmethod
-    def from_h5(cls, datasets, attrs) -> "LambdaMaxPoint":
-        return cls(**json.loads(attrs["summary"]))
-
 
 #: The linear-cap fields of :class:`LambdaMaxResult` (and of its dict / JSON).
 LINEAR_CAP_KEYS = ("lambda_lin", "lambda_lin_cause", "lambda_lin_first_failure", "lambda_lin_step")
 
 
+def protocol(case) -> dict:
+    """Every rule of the protocol (:func:`panelflutter_cli.stages.control.protocol_text` of the case,
+    :func:`panelflutter_cli.control.lambda_max.protocol_rules`, initial conditions, classification,
+    early exit)."""
+    s = case.simulation
+    return dict(protocol_text(case), **protocol_rules(s.lambda_step, s.coarse_factor, s.recheck_duration),
+                initial_conditions=("phase0..phase3: the open-loop LCO state at the end of its integration and "
+                                    "k T/4 later (T its period; the linear lco_period when it did not converge: "
+                                    "the state after the transient, open_loop non-periodic, evaluated, never a "
+                                    "failure by itself); small: 1e-6 h in every mode, zero velocity; open loop "
+                                    "decayed: suppressed without simulation; open loop diverged: excluded"),
+                estimator_start="estimator from zero at t = 0 of each run, control on at simulation.control_on",
+                classification=(f"suppressed: W_max/h over the last 10% of the horizon < {s.wmax_tol:g}; decaying "
+                                "slowly: not suppressed, fitted decay rate over the second half of the controlled "
+                                "horizon > 0 and W_max/h after < 0.5 W_max/h before; not suppressed: the LCO "
+                                "persists or grows; diverged: divergence guard; no design: the design failed. "
+                                "A lambda takes the worst outcome of its runs, which stop at the first failing one"),
+                recheck_s=s.recheck_duration,
+                early_exit=(("on: a run stops as suppressed when W_max/h and the scaled estimation error / "
+                             "(omega_1 h) stay below 1e-3 wmax_tol for 3 LCO periods after switch-on and the "
+                             "sampled linear closed loop is stable (spectral radius < 1; LQR/EKF: with the "
+                             "steady-state Kalman gain)") if s.early_exit else "off"),
+                search_tol="accepted, not used by the protocol")
+
+
+def design_for(model, lam: float, case, kw: dict):
+    """The controller design of :func:`panelflutter_cli.control.closedloop.simulate` at ``lam`` (its
+    defaults: scaled noise frame, diagonal R_e); NumericalError when there is none."""
+    ctrl = CONTROLLERS[case.control.controller]
+    d_lam = lam if kw["design_lam"] is None else kw["design_lam"]
+    return design_gains(model, d_lam, case.aero.yaw_deg, case.aero.ca, kw["actuators"], kw["sensors"], kw["r"],
+                        re_scale=kw["re_scale"], with_kalman=ctrl in (Controller.LQG, Controller.LQR_EKF),
+                        with_lqr=ctrl != Controller.NONE, reduced_order=kw["reduced_order"])
+
+
+def run_ic(model, lam, yaw, ca, controller, kw, design, ic, x0, duration, control_on, early) -> RunOutcome:
+    """One run of the family (a joblib task; stage BLAS threads)."""
+    with stage_blas():
+        r = _simulate(model, lam, yaw, ca, controller=controller, duration=duration, control_on=control_on,
+                      x0=x0, design=design, early_exit=early, **kw)
+    return classify_run(ic, r, kw["wmax_tol"])
+
+
+def evaluate(model, case, lam: float, ol: OpenLoopLCO, kw: dict, horizon: float, parallel=None) -> MapPoint:
+    """The :class:`MapPoint` at ``lam`` with horizon ``horizon`` [s] (module docstring).
+
+    ``parallel``: a joblib ``Parallel`` (its ``n_jobs`` runs per batch) or None (in this process).
+    """
+    start = ol.family(lam)
+    if start.open_loop == "diverged":
+        return map_point(lam, "diverged", (), IC_NAMES, horizon, OPEN_LOOP_DIVERGED, start.message)
+    if start.open_loop == "decayed":
+        return map_point(lam, "decayed", (), IC_NAMES, horizon, "suppressed",
+                         "open-loop response decays (no LCO): suppressed without simulation")
+    try:
+        design = design_for(model, lam, case, kw)
+    except NumericalError as exc:
+        return map_point(lam, start.open_loop, (), IC_NAMES, horizon, "no design", str(exc))
+    ctl, sim, yaw, ca = case.control.controller, case.simulation, case.aero.yaw_deg, case.aero.ca
+    early = None
+    if sim.early_exit:
+        plant = design.ss if kw["design_lam"] in (None, lam) else design_model(model, lam, yaw, ca, kw["actuators"],
+                                                                                kw["sensors"])
+        early = early_exit_for(design, plant, ctl, 1.0 / kw["sample_rate_hz"], kw["wmax_tol"])
+    args = [(model, lam, yaw, ca, ctl, kw, design, name, x0, horizon, sim.control_on, early)
+            for name, x0 in start.states]
+    batch = 1 if parallel is None else parallel.n_jobs
+    runs: list[RunOutcome] = []
+    for i in range(0, len(args), batch):
+        if parallel is None:
+            got = [run_ic(*a) for a in args[i:i + batch]]
+        else:
+            from joblib import delayed
+
+            got = parallel(delayed(run_ic)(*a) for a in args[i:i + batch])
+        for r in got:
+            runs.append(r)
+            if r.outcome in FAILURES:
+                break
+        if runs[-1].outcome in FAILURES:
+            break
+    return map_point(lam, start.open_loop, tuple(runs), tuple(IC_NAMES[len(runs):]), horizon)
+
+
+def _compute_point(run: StageRun, modal: ModalResult) -> MapPoint:
+    o = run.options
+    return evaluate(modal.model, run.case, run.params["lam"], o["ol"], o["kw"], run.params["horizon_s"],
+                    o.get("parallel"))
+
+
+LAMBDA_MAX_POINT = Stage("lambda_max_point", CONTROL_SECTIONS, _compute_point, MapPoint, MODAL)
+
+
 @dataclasses.dataclass(frozen=True)
 class LambdaMaxResult:
-    """The search and the protocol it ran under.
+    """The protocol's result and the rules it ran under.
 
     Attributes
     ----------
     search : LambdaMaxSearch
-        ``history`` holds :class:`LambdaMaxPoint` records.
+        ``history`` holds :class:`MapPoint` records at the protocol horizon.
     protocol : dict
-        :func:`panelflutter_cli.stages.control.protocol_text` of the case.
+        :func:`protocol`.
     lambda_lin, lambda_lin_cause, lambda_lin_first_failure, lambda_lin_step : float, str, float, float
         The linear cap of :func:`panelflutter_cli.control.stabilizability.linear_cap` (last grid lambda
         with a stabilising design and a stable closed-loop linearisation), why the next grid point
@@ -83,91 +169,122 @@ class LambdaMaxResult:
     lambda_lin_first_failure: float = float("nan")
     lambda_lin_step: float = float("nan")
 
+    def suppression_map(self) -> SuppressionMap:
+        """The evaluated lambdas, ascending, with their outcomes."""
+        return SuppressionMap.from_points(self.search.history)
+
+    def counts(self) -> dict:
+        """Evaluated lambdas per outcome (every outcome, zeros included)."""
+        out = dict.fromkeys(OUTCOME_CODES, 0)
+        for o in self.suppression_map().outcome:
+            out[o] += 1
+        return out
+
+    def slow_decay(self) -> list:
+        """``{lambda, decay_rate, time_to_tol}`` of the lambdas "decaying slowly" (slowest run)."""
+        pts = {p.lam: p for p in self.search.history if p.outcome == "decaying slowly"}
+        return [{"lambda": lam, "decay_rate": p.decay_rate,
+                 "time_to_tol": max((r.time_to_tol for r in p.runs if not math.isnan(r.time_to_tol)),
+                                    default=float("nan"))} for lam, p in sorted(pts.items())]
+
     def to_dict(self) -> dict:
         """``lambda_cr, protocol, lambda_suppressed_max, lambda_max, bracket, grid_bracket, monotone_ok,
-        history`` (list of dicts), ``lambda_cr_note`` (only when lambda_max is undefined), ``message``,
-        ``lambda_lin``, ``lambda_lin_cause``, ``lambda_lin_first_failure``, ``lambda_lin_step``."""
+        history`` (one dict per evaluated lambda), ``lambda_cr_note`` (only when lambda_max is
+        undefined), ``message``, the linear cap keys, ``first_failure, first_failure_outcome, counts,
+        recheck, suppression_map, slow_decay``."""
         s = self.search
         out = {"lambda_cr": s.lambda_cr, "protocol": self.protocol, "lambda_suppressed_max": s.lambda_suppressed_max,
                "lambda_max": s.lambda_max, "bracket": list(s.bracket), "grid_bracket": list(s.grid_bracket),
-               "monotone_ok": s.monotone_ok, "history": [dataclasses.asdict(h) for h in s.history]}
+               "monotone_ok": s.monotone_ok, "history": [_history_entry(h) for h in s.history]}
         if s.lambda_cr_note is not None:
             out["lambda_cr_note"] = s.lambda_cr_note
         out["message"] = s.message
         out.update({k: getattr(self, k) for k in LINEAR_CAP_KEYS})
+        out.update(first_failure=s.first_failure, first_failure_outcome=s.first_failure_outcome,
+                   counts=self.counts(), recheck=[r.to_dict() for r in s.recheck],
+                   suppression_map=self.suppression_map().to_json(), slow_decay=self.slow_decay())
         return out
 
-    def at_lambda_max(self) -> LambdaMaxPoint | None:
+    def at_lambda_max(self) -> MapPoint | None:
         """The last record evaluated at ``lambda_max`` (None if it was not evaluated)."""
         at = [h for h in self.search.history if h.lam == self.search.lambda_max]
         return at[-1] if at else None
 
     def to_h5(self):
         hist = self.search.history
-        ds = {"lam": np.array([h.lam for h in hist], float), "suppressed": np.array([h.suppressed for h in hist], bool)}
-        return ds, {"summary": json.dumps(self.to_dict(), default=float)}, None
+        ds = {"lam": np.array([h.lam for h in hist], float), "suppressed": np.array([h.suppressed for h in hist], bool),
+              **self.suppression_map().datasets()}
+        points = [dataclasses.asdict(h) for h in hist]
+        return ds, {"summary": json.dumps(self.to_dict(), default=float), "points": json.dumps(points, default=float),
+                    "map_codes": SuppressionMap.code_table()}, None
 
     @classmethod
-    def from_h5(cls, datasets, attrs) -> "LambdaMaxResult":
+    def from_h5(cls, datasets, attrs) -> "LambdaMaxResult | None":
+        if "points" not in attrs:
+            return None
         d = json.loads(attrs["summary"])
+        hist = tuple(MapPoint.from_h5({}, {"summary": json.dumps(p)}) for p in json.loads(attrs["points"]))
         search = LambdaMaxSearch(
-            lambda_max=d["lambda_max"], bracket=tuple(d["bracket"]), grid_bracket=tuple(d["grid_bracket"]),
-            lambda_cr=d["lambda_cr"], monotone_ok=d["monotone_ok"], message=d["message"],
-            history=tuple(LambdaMaxPoint(**h) for h in d["history"]),
-            lambda_suppressed_max=d["lambda_suppressed_max"], lambda_cr_note=d.get("lambda_cr_note"))
+            lambda_max=d["lambda_max"], first_failure=d["first_failure"],
+            first_failure_outcome=d["first_failure_outcome"], lambda_cr=d["lambda_cr"],
+            lambda_suppressed_max=d["lambda_suppressed_max"], monotone_ok=d["monotone_ok"], message=d["message"],
+            history=hist, recheck=tuple(Recheck(r["lambda"], r["horizon_s"], r["outcome"]) for r in d["recheck"]),
+            step=d["protocol"].get("grid_step", float("nan")), coarse=d["protocol"]["coarse_factor"],
+            lambda_cr_note=d.get("lambda_cr_note"))
         return cls(search, d["protocol"], **{k: d[k] for k in LINEAR_CAP_KEYS})
 
 
-def evaluate(model, case, lam: float, ol: OpenLoopLCO, kw: dict) -> LambdaMaxPoint:
-    """The closed-loop verdict at ``lam`` (``kw``: :func:`panelflutter_cli.stages.control.sim_kwargs`)."""
-    sim = case.simulation
-    try:
-        x0 = ol(lam)
-        if ol.amplitude(lam) == 0.0:
-            return LambdaMaxPoint(lam, True, 0.0, 0.0, 0.0, "no open-loop LCO (decayed)")
-        r = _simulate(model, lam, case.aero.yaw_deg, case.aero.ca, controller=case.control.controller,
-                      duration=sim.duration, control_on=sim.control_on, x0=x0, **kw)
-    except NumericalError as exc:
-        return LambdaMaxPoint(lam, False, float("nan"), float("nan"), 0.0, f"design failed: {exc}")
-    return LambdaMaxPoint(lam, bool(r.suppressed), float(r.wmax_before), float(r.wmax_after),
-                          float(r.peak_voltage), r.status)
+def _history_entry(p: MapPoint) -> dict:
+    return {"lam": p.lam, "suppressed": p.suppressed, "wmax_before": p.wmax_before, "wmax_after": p.wmax_after,
+            "peak_voltage": p.peak_voltage, "status": p.status, "outcome": p.outcome, "open_loop": p.open_loop,
+            "decay_rate": p.decay_rate, "ics_run": [r.ic for r in p.runs]}
 
 
-def _compute_point(run: StageRun, modal: ModalResult) -> LambdaMaxPoint:
-    o = run.options
-    return evaluate(modal.model, run.case, run.params["lam"], o["ol"], o["kw"])
+def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, cache_dir=None,
+                    jobs: int = 1) -> LambdaMaxResult:
+    """The protocol of :func:`panelflutter_cli.control.lambda_max.search_lambda_max` on the closed loop of
+    ``case`` (module docstring); with ``cache_dir`` every evaluated lambda is read from or written to
+    its ``lambda_max_point`` artifact; ``jobs`` loky workers run the runs of one lambda."""
+    from panelflutter_cli.interrupt import ctrl_c_to_this_process_only
 
-
-LAMBDA_MAX_POINT = Stage("lambda_max_point", CONTROL_SECTIONS, _compute_point, LambdaMaxPoint, MODAL)
-
-
-def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, cache_dir=None) -> LambdaMaxResult:
-    """:func:`panelflutter_cli.control.lambda_max.search_lambda_max` on the closed loop of ``case``.
-
-    Starts at 1.1 lambda_cr (or ``simulation.search_lambda``) and bisects to ``simulation.search_tol``.
-    With ``cache_dir`` every evaluated lambda is read from or written to its ``lambda_max_point``
-    artifact. Records compare ``grid_bracket``; ``bracket`` / ``lambda_max`` are the bisection's.
-    """
-    yaw, ca = case.aero.yaw_deg, case.aero.ca
+    yaw, ca, sim = case.aero.yaw_deg, case.aero.ca, case.simulation
     modal = ModalResult(model, {})
     with stage_blas():
         ol = ol or OpenLoopLCO(model, yaw, ca, progress=progress)
         fl = flutter_boundary(model, yaw, ca)
         kw = sim_kwargs(model, case)
+        if jobs > 1:
+            from joblib import Parallel
 
-        def verdict(lam: float) -> LambdaMaxPoint:
-            h, _, _ = load_or_run(LAMBDA_MAX_POINT, case, cache_dir, params={"lam": lam}, upstream=modal,
-                                  ol=ol, kw=kw)
+            pool = Parallel(n_jobs=jobs, backend="loky")
+            guard = ctrl_c_to_this_process_only()
+        else:
+            pool, guard = None, nullcontext()
+
+        def point(lam: float, horizon: float) -> MapPoint:
+            return load_or_run(LAMBDA_MAX_POINT, case, cache_dir, params={"lam": lam, "horizon_s": horizon},
+                               upstream=modal, ol=ol, kw=kw, parallel=pool)[0]
+
+        def verdict(lam: float) -> MapPoint:
+            h = point(lam, sim.duration)
             if progress:
-                progress(f"lambda={lam:.1f}: {'suppressed' if h.suppressed else 'NOT suppressed'} ({h.status}; "
-                         f"W/h {h.wmax_before:.3f} -> {h.wmax_after:.2e}, peak {h.peak_voltage:.0f} V)")
+                progress(f"lambda={lam:.1f}: {h.outcome} (open loop {h.open_loop}; W/h {h.wmax_before:.3f} -> "
+                         f"{h.wmax_after:.2e}, peak {h.peak_voltage:.0f} V, runs {len(h.runs)}; {h.detail})")
             return h
 
-        sim = case.simulation
-        search = search_lambda_max(verdict, fl.lambda_cr, sim.search_tol, found=fl.found, note=fl.note,
-                                   search_lambda=sim.search_lambda)
+        def recheck(lam: float) -> str:
+            h = point(lam, sim.recheck_duration)
+            if progress:
+                progress(f"re-check lambda={lam:.1f} ({sim.recheck_duration:g} s): {h.outcome}")
+            return h.outcome
+
+        with guard:
+            search = search_lambda_max(verdict, fl.lambda_cr, found=fl.found, note=fl.note,
+                                       search_lambda=sim.search_lambda, step=sim.lambda_step,
+                                       coarse=sim.coarse_factor, recheck=recheck, recheck_s=sim.recheck_duration)
         cap = _linear_cap(model, case, fl, kw)
-    return LambdaMaxResult(search, protocol_text(case), **cap)
+    proto = dict(protocol(case), grid_step=search.step)
+    return LambdaMaxResult(search, proto, **cap)
 
 
 def _linear_cap(model, case, fl, kw: dict) -> dict:
@@ -182,7 +299,8 @@ def _linear_cap(model, case, fl, kw: dict) -> dict:
 
 
 def _compute(run: StageRun, modal: ModalResult) -> LambdaMaxResult:
-    return find_lambda_max(modal.model, run.case, run.progress, run.options.get("ol"), run.cache_dir)
+    return find_lambda_max(modal.model, run.case, run.progress, run.options.get("ol"), run.cache_dir,
+                           run.options.get("jobs", 1))
 
 
 LAMBDA_MAX = Stage("lambda_max", CONTROL_SECTIONS, _compute, LambdaMaxResult, MODAL)

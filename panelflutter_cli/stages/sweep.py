@@ -22,6 +22,7 @@ import numpy as np
 from panelflutter_cli.case.digest import case_to_dict
 from panelflutter_cli.case.schema import Case
 from panelflutter_cli.case.validate import validate_case
+from panelflutter_cli.control.suppression import MAP_FIELDS
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.errors import CaseError, NumericalError
 from panelflutter_cli.stages.base import Stage, StageRun, load_or_run, lookup, stage_blas
@@ -70,13 +71,23 @@ class SweepResult:
     wall_s: float
 
     def grid_brackets(self) -> dict:
-        """Per configuration, per yaw: the lambda_max bracket ``[last suppressed, first failing]`` on the
-        x1.3 search grid (robust to round-off, unlike the bisection value inside it); None if absent."""
+        """Per configuration, per yaw: the lambda_max bracket ``[lambda_max, first_failure]`` on the
+        protocol's grid (:mod:`panelflutter_cli.control.lambda_max`); None if absent."""
         yaws = self.yaw_deg.tolist()
         out = {k: [None] * len(yaws) for k in self.lambda_max}
         for p in self.points:
             if p.get("kind") == "lmax" and p.get("grid_bracket"):
                 out[p["configuration"]][yaws.index(p["yaw_deg"])] = [float(x) for x in p["grid_bracket"]]
+        return out
+
+    def suppression_maps(self) -> dict:
+        """Per configuration, per yaw: the point's suppression map (``lambda``, ``outcome``,
+        ``peak_voltage``, ``decay_rate``, ``wmax_after``, ``open_loop`` lists; None if absent)."""
+        yaws = self.yaw_deg.tolist()
+        out = {k: [None] * len(yaws) for k in self.lambda_max}
+        for p in self.points:
+            if p.get("kind") == "lmax" and p.get("suppression_map"):
+                out[p["configuration"]][yaws.index(p["yaw_deg"])] = {k: p["suppression_map"][k] for k in MAP_FIELDS}
         return out
 
     def to_h5(self):
@@ -106,11 +117,12 @@ class SweepResult:
 
     def to_json(self) -> dict:
         """``{"artifact", "yaw_deg", "lambda_cr", "lambda_max": {name: [...]}, "lambda_max_grid_bracket":
-        {name: [[lo, hi], ...]}}`` plus bookkeeping."""
+        {name: [[lo, hi], ...]}, "suppression_maps": {name: [per yaw {"lambda": [...], "outcome": [...],
+        ...}]}}`` plus bookkeeping."""
         return {"artifact": None if self.artifact is None else str(self.artifact),
                 "yaw_deg": self.yaw_deg.tolist(), "lambda_cr": self.lambda_cr.tolist(),
                 "lambda_max": {k: v.tolist() for k, v in self.lambda_max.items()},
-                "lambda_max_grid_bracket": self.grid_brackets(),
+                "lambda_max_grid_bracket": self.grid_brackets(), "suppression_maps": self.suppression_maps(),
                 "cached": self.cached, "n_computed": self.n_computed, "wall_s": self.wall_s}
 
 
@@ -129,6 +141,8 @@ def _compute_base(model, case_pt: Case, label: str) -> BasePoint:
 
 
 def _compute_lmax(model, case_pt: Case, label: str) -> LmaxPoint:
+    """The lambda_max protocol of one (yaw, configuration), with ``jobs = 1`` (the sweep runs its
+    tasks in parallel)."""
     try:
         res = find_lambda_max(model, case_pt)
         out, hist = res.to_dict(), res.search.history
@@ -136,10 +150,13 @@ def _compute_lmax(model, case_pt: Case, label: str) -> LmaxPoint:
         out = {"lambda_max": float("nan"), "lambda_cr": float("nan"), "bracket": [], "grid_bracket": [],
                "monotone_ok": False, "message": f"failed: {exc}", "protocol": {}}
         hist = ()
+    smap = SuppressionMap.from_points(hist)
     summ = {k: out.get(k) for k in LMAX_SUMMARY}
-    summ["n_simulations"] = len(hist)
+    summ["suppression_map"] = smap.to_json()
+    summ["n_simulations"] = sum(len(h.runs) for h in hist)
     return LmaxPoint(label, summ, np.array([h.lam for h in hist], float),
-                     np.array([bool(h.suppressed) for h in hist], bool), np.array([h.wmax_after for h in hist], float))
+                     np.array([bool(h.suppressed) for h in hist], bool), np.array([h.wmax_after for h in hist], float),
+                     smap)
 
 
 def compute_point(task: Task, modal: ModalResult):

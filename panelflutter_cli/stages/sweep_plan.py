@@ -14,6 +14,7 @@ import numpy as np
 from panelflutter_cli.case.digest import case_to_dict
 from panelflutter_cli.case.schema import Case
 from panelflutter_cli.case.validate import validate_case
+from panelflutter_cli.control.suppression import SuppressionMap
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,9 +90,11 @@ class BasePoint:
                    ds["lco_lambda"], ds["lco_wmax_over_h"], ds["lco_frequency_hz"])
 
 
-#: Summary entries of an ``lmax`` point (besides ``n_simulations``).
+#: Summary entries of an ``lmax`` point (besides ``n_simulations``), the fields of
+#: :meth:`panelflutter_cli.stages.lambda_max.LambdaMaxResult.to_dict` of those names.
 LMAX_SUMMARY = ("lambda_max", "lambda_cr", "bracket", "grid_bracket", "monotone_ok", "message", "protocol",
-                "lambda_suppressed_max")
+                "lambda_suppressed_max", "first_failure", "first_failure_outcome", "counts", "recheck",
+                "slow_decay", "suppression_map")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,10 +106,13 @@ class LmaxPoint:
     task : str
         :meth:`Task.label`.
     summary_ : dict
-        The search's scalars (:data:`LMAX_SUMMARY` and ``n_simulations``; ``message`` says why it
-        failed, if it did).
+        The protocol's summary (:data:`LMAX_SUMMARY` and ``n_simulations``, the closed-loop runs;
+        ``message`` says why it failed, if it did; ``suppression_map`` as in
+        :meth:`panelflutter_cli.control.suppression.SuppressionMap.to_json`).
     lam, suppressed, wmax_after : ndarray, shape (k,)
-        Every evaluated lambda, its verdict and W_max/h at the end of its run.
+        Every evaluated lambda in evaluation order, whether it passed and its W_max/h at the end.
+    smap : SuppressionMap
+        The suppression map (datasets ``map_*`` of the artifact).
     """
 
     task: str
@@ -114,19 +120,24 @@ class LmaxPoint:
     lam: np.ndarray
     suppressed: np.ndarray
     wmax_after: np.ndarray
+    smap: SuppressionMap
 
     def summary(self) -> dict:
         return dict(self.summary_)
 
     def datasets(self) -> dict:
-        return {"lam": self.lam, "suppressed": self.suppressed, "wmax_after": self.wmax_after}
+        return {"lam": self.lam, "suppressed": self.suppressed, "wmax_after": self.wmax_after, **self.smap.datasets()}
 
     def to_h5(self):
-        return self.datasets(), {"summary": json.dumps(self.summary_), "task": self.task}, None
+        return self.datasets(), {"summary": json.dumps(self.summary_, default=float), "task": self.task,
+                                 "map_codes": SuppressionMap.code_table()}, None
 
     @classmethod
-    def from_h5(cls, ds, attrs) -> "LmaxPoint":
-        return cls(attrs["task"], json.loads(attrs["summary"]), ds["lam"], ds["suppressed"], ds["wmax_after"])
+    def from_h5(cls, ds, attrs) -> "LmaxPoint | None":
+        if "map_lambda" not in ds:
+            return None
+        return cls(attrs["task"], json.loads(attrs["summary"]), ds["lam"], ds["suppressed"], ds["wmax_after"],
+                   SuppressionMap.from_datasets(ds))
 
 
 def configurations(case: Case) -> dict[str, list[dict]]:

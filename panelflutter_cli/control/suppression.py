@@ -1,0 +1,282 @@
+"""Outcome of closed-loop runs and the suppression map of the lambda_max protocol.
+
+Classification of one run (:func:`classify`), in order of severity (:data:`OUTCOMES`):
+
+* ``"suppressed"``: status ok and W_max/h over the last 10 % of the horizon < ``wmax_tol`` (or the
+  run stopped early as suppressed, :mod:`panelflutter_cli.control.early_exit`);
+* ``"decaying slowly"``: not suppressed, status ok, the fitted decay rate of W_max/h over the second
+  half of the controlled horizon (:func:`panelflutter_cli.control.closedloop.decay_rate`) > 0 and
+  W_max/h after < :data:`SLOW_DECAY_RATIO` x W_max/h before; the rate and the extrapolated time at
+  which W_max/h reaches ``wmax_tol`` are reported;
+* ``"not suppressed"``: the LCO persists or grows, bounded;
+* ``"diverged"``: the divergence guard of the simulation stopped it;
+* ``"no design"``: the controller design failed (NumericalError), its message is the cause.
+
+The outcome of a lambda (:class:`MapPoint`) is the worst over its runs; ``"decaying slowly"`` is not
+a failure (:data:`FAILURES`). Where the open loop diverges the point is ``"open-loop diverged"``:
+neither a pass nor a failure.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+
+from panelflutter_cli.control.closedloop import decay_rate
+
+#: Outcomes of a run, least to most severe; the point outcome is the most severe of its runs.
+OUTCOMES = ("suppressed", "decaying slowly", "not suppressed", "diverged", "no design")
+#: Outcome of a lambda whose open loop diverges (no closed-loop run; neither pass nor failure).
+OPEN_LOOP_DIVERGED = "open-loop diverged"
+#: Outcomes that end the scan of the lambda_max protocol.
+FAILURES = frozenset({"not suppressed", "diverged", "no design"})
+#: Outcomes that pass (the LCO is suppressed or decays).
+PASSES = frozenset({"suppressed", "decaying slowly"})
+#: Integer codes of the outcomes in the artifacts (``map_outcome``).
+OUTCOME_CODES = {name: i for i, name in enumerate(OUTCOMES + (OPEN_LOOP_DIVERGED,))}
+#: Open-loop behaviour at a lambda (``map_open_loop`` codes): converged LCO, LCO not converged by
+#: the integration limit, decayed to rest, diverged.
+OPEN_LOOP_CODES = {"periodic": 0, "non-periodic": 1, "decayed": 2, "diverged": 3}
+#: "decaying slowly" needs W_max/h after below this fraction of W_max/h before.
+SLOW_DECAY_RATIO = 0.5
+
+
+def is_failure(outcome: str) -> bool:
+    """Whether ``outcome`` ends the lambda_max scan."""
+    return outcome in FAILURES
+
+
+@dataclasses.dataclass(frozen=True)
+class RunOutcome:
+    """One closed-loop run of the initial-condition family at one lambda.
+
+    Attributes
+    ----------
+    ic : str
+        Initial condition (``phase0`` .. ``phase3``, ``small``).
+    outcome : str
+        One of :data:`OUTCOMES`.
+    wmax_before, wmax_after : float
+        W_max/h over the last LCO period before switch-on and over the last 10 % of the horizon
+        (over the calm window after an early exit; inf when diverged).
+    peak_voltage : float
+        Largest applied |V| [V].
+    decay_rate : float
+        Fitted decay rate of W_max/h over the second half of the controlled run [1/s] (nan if diverged).
+    time_to_tol : float
+        ``"decaying slowly"``: run time [s] at which the fitted exponential reaches ``wmax_tol``,
+        ``t_stop + ln(wmax_after / wmax_tol) / decay_rate``; nan otherwise.
+    t_stop : float
+        Simulated time [s] (below the horizon after an early exit or a divergence).
+    early_exit : bool
+        Whether the run stopped early as suppressed.
+    detail : str
+    """
+
+    ic: str
+    outcome: str
+    wmax_before: float
+    wmax_after: float
+    peak_voltage: float
+    decay_rate: float
+    time_to_tol: float
+    t_stop: float
+    early_exit: bool
+    detail: str
+
+
+def classify(t: np.ndarray, wmax_h: np.ndarray, status: str, wmax_before: float, wmax_after: float,
+             control_on: float, t_stop: float, wmax_tol: float, early_exit: bool = False) -> tuple:
+    """Outcome of one run from its W_max/h history (module docstring).
+
+    Parameters
+    ----------
+    t, wmax_h : ndarray, shape (nr,)
+        Record times [s] and W_max/h per record window.
+    status : {"ok", "diverged"}
+    wmax_before, wmax_after : float
+        W_max/h before switch-on and at the end of the run.
+    control_on, t_stop : float
+        Switch-on and end of the run [s]; the decay rate is fitted over the second half of
+        ``[control_on, t_stop]``.
+    wmax_tol : float
+        Suppression criterion.
+    early_exit : bool
+        The run stopped early as suppressed.
+
+    Returns
+    -------
+    outcome : str
+    rate : float
+        [1/s].
+    time_to_tol : float
+        [s] (nan unless ``"decaying slowly"``).
+    """
+    if status != "ok":
+        return "diverged", float("nan"), float("nan")
+    rate = decay_rate(t, wmax_h, control_on + 0.5 * (t_stop - control_on))
+    if early_exit or wmax_after < wmax_tol:
+        return "suppressed", rate, float("nan")
+    if rate > 0 and wmax_after < SLOW_DECAY_RATIO * wmax_before:
+        return "decaying slowly", rate, float(t_stop + math.log(wmax_after / wmax_tol) / rate)
+    return "not suppressed", rate, float("nan")
+
+
+def classify_run(ic: str, sim, wmax_tol: float) -> RunOutcome:
+    """:class:`RunOutcome` of a :class:`panelflutter_cli.control.closedloop.SimResult`."""
+    outcome, rate, t_tol = classify(sim.t, sim.wmax_h, sim.status, sim.wmax_before, sim.wmax_after,
+                                    sim.protocol["control_on_s"], sim.t_stop, wmax_tol, sim.early_exit)
+    return RunOutcome(ic, outcome, float(sim.wmax_before), float(sim.wmax_after), float(sim.peak_voltage),
+                      rate, t_tol, float(sim.t_stop), bool(sim.early_exit), sim.message)
+
+
+def _nan_max(values) -> float:
+    v = [x for x in values if not math.isnan(x)]
+    return float(max(v)) if v else float("nan")
+
+
+def _nan_min(values) -> float:
+    v = [x for x in values if not math.isnan(x)]
+    return float(min(v)) if v else float("nan")
+
+
+@dataclasses.dataclass(frozen=True)
+class MapPoint:
+    """The outcome of one lambda of the protocol (kind ``lambda_max_point``).
+
+    Attributes
+    ----------
+    lam : float
+    outcome : str
+        The most severe outcome of ``runs`` (:data:`OUTCOMES`), ``"suppressed"`` when the open loop
+        decays, ``"no design"`` when the design fails, :data:`OPEN_LOOP_DIVERGED`.
+    open_loop : str
+        A key of :data:`OPEN_LOOP_CODES`.
+    runs : tuple of RunOutcome
+        In initial-condition order, up to the first failing run.
+    not_run : tuple of str
+        Initial conditions not run (after a failing run, or all of them without a simulation).
+    horizon_s : float
+        Horizon of the runs [s].
+    peak_voltage : float
+        Max over runs [V] (0 without runs).
+    decay_rate : float
+        Min over runs [1/s] (nan without runs).
+    wmax_before, wmax_after : float
+        Max over runs (0 when the open loop decays, nan otherwise without runs).
+    detail : str
+        Why there was no run, or the detail of the most severe run.
+    """
+
+    lam: float
+    outcome: str
+    open_loop: str
+    runs: tuple
+    not_run: tuple
+    horizon_s: float
+    peak_voltage: float
+    decay_rate: float
+    wmax_before: float
+    wmax_after: float
+    detail: str
+
+    @property
+    def suppressed(self) -> bool:
+        """The outcome passes (suppressed or decaying slowly); False for failures and for an
+        open-loop divergence."""
+        return self.outcome in PASSES
+
+    @property
+    def status(self) -> str:
+        """``outcome: detail``."""
+        return f"{self.outcome}: {self.detail}"
+
+    def to_h5(self):
+        return {"lam": np.array([self.lam])}, {"summary": json.dumps(dataclasses.asdict(self), default=float)}, None
+
+    @classmethod
+    def from_h5(cls, datasets, attrs) -> "MapPoint":
+        d = json.loads(attrs["summary"])
+        if "runs" not in d:  # a record of another layout: recomputed
+            return None
+        d["runs"] = tuple(RunOutcome(**r) for r in d["runs"])
+        d["not_run"] = tuple(d["not_run"])
+        return cls(**d)
+
+
+def map_point(lam: float, open_loop: str, runs: tuple, not_run: tuple, horizon_s: float,
+              outcome: str | None = None, detail: str = "") -> MapPoint:
+    """The :class:`MapPoint` of ``runs`` (aggregates as in its docstring); ``outcome`` and ``detail``
+    are required without runs."""
+    if runs:
+        worst = max(runs, key=lambda r: OUTCOMES.index(r.outcome))
+        outcome, detail = worst.outcome, f"{worst.ic}: {worst.detail}"
+    decayed = open_loop == "decayed"
+    return MapPoint(float(lam), outcome, open_loop, tuple(runs), tuple(not_run), float(horizon_s),
+                    _nan_max([r.peak_voltage for r in runs]) if runs else 0.0,
+                    _nan_min([r.decay_rate for r in runs]),
+                    0.0 if decayed else _nan_max([r.wmax_before for r in runs]),
+                    0.0 if decayed else _nan_max([r.wmax_after for r in runs]), detail)
+
+
+#: Arrays of the suppression map: JSON name -> :class:`SuppressionMap` field.
+MAP_FIELDS = {"lambda": "lam", "outcome": "outcome", "peak_voltage": "peak_voltage", "decay_rate": "decay_rate",
+              "wmax_after": "wmax_after", "open_loop": "open_loop"}
+
+
+@dataclasses.dataclass(frozen=True)
+class SuppressionMap:
+    """lambda x outcome of one configuration and flight condition, ascending lambda.
+
+    Attributes
+    ----------
+    lam, peak_voltage, decay_rate, wmax_after : ndarray, shape (k,)
+        Evaluated lambdas and their :class:`MapPoint` aggregates ([V], [1/s], [-]).
+    outcome, open_loop : tuple of str, length k
+    """
+
+    lam: np.ndarray
+    outcome: tuple
+    peak_voltage: np.ndarray
+    decay_rate: np.ndarray
+    wmax_after: np.ndarray
+    open_loop: tuple
+
+    @classmethod
+    def from_points(cls, points) -> "SuppressionMap":
+        """From :class:`MapPoint` records (one per lambda; the first of repeated lambdas)."""
+        seen = {}
+        for p in points:
+            seen.setdefault(p.lam, p)
+        pts = [seen[k] for k in sorted(seen)]
+        arr = lambda f: np.array([getattr(p, f) for p in pts], float)  # noqa: E731
+        return cls(arr("lam"), tuple(p.outcome for p in pts), arr("peak_voltage"), arr("decay_rate"),
+                   arr("wmax_after"), tuple(p.open_loop for p in pts))
+
+    def to_json(self) -> dict:
+        """:data:`MAP_FIELDS` -> lists."""
+        return {k: (list(getattr(self, f)) if f in ("outcome", "open_loop") else getattr(self, f).tolist())
+                for k, f in MAP_FIELDS.items()}
+
+    def datasets(self) -> dict:
+        """``map_lambda``, ``map_outcome`` and ``map_open_loop`` (int codes, :data:`OUTCOME_CODES`,
+        :data:`OPEN_LOOP_CODES`), ``map_peak_voltage``, ``map_decay_rate``, ``map_wmax_after``."""
+        return {"map_lambda": self.lam, "map_outcome": np.array([OUTCOME_CODES[o] for o in self.outcome], np.int64),
+                "map_open_loop": np.array([OPEN_LOOP_CODES[o] for o in self.open_loop], np.int64),
+                "map_peak_voltage": self.peak_voltage, "map_decay_rate": self.decay_rate,
+                "map_wmax_after": self.wmax_after}
+
+    @staticmethod
+    def code_table() -> str:
+        """JSON of the integer codes of ``map_outcome`` and ``map_open_loop`` (an artifact attribute)."""
+        return json.dumps({"map_outcome": OUTCOME_CODES, "map_open_loop": OPEN_LOOP_CODES})
+
+    @classmethod
+    def from_datasets(cls, ds) -> "SuppressionMap":
+        out = {v: k for k, v in OUTCOME_CODES.items()}
+        ol = {v: k for k, v in OPEN_LOOP_CODES.items()}
+        return cls(np.asarray(ds["map_lambda"], float), tuple(out[int(c)] for c in ds["map_outcome"]),
+                   np.asarray(ds["map_peak_voltage"], float), np.asarray(ds["map_decay_rate"], float),
+                   np.asarray(ds["map_wmax_after"], float), tuple(ol[int(c)] for c in ds["map_open_loop"]))
