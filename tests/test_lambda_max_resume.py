@@ -28,7 +28,7 @@ def test_interrupted_search_resumes_with_the_same_result(tmp_path, monkeypatch):
     n_points = len(list((tmp_path / "ref").glob("lambda_max_point-*.h5")))
     assert n_points >= 4
 
-    real = lambda_max_stage._simulate
+    real = lambda_max_stage.evaluate     # one call per evaluated lambda (all its runs)
     calls = {"n": 0}
 
     def interrupt_after_two(*a, **k):
@@ -37,7 +37,7 @@ def test_interrupted_search_resumes_with_the_same_result(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return real(*a, **k)
 
-    monkeypatch.setattr(lambda_max_stage, "_simulate", interrupt_after_two)
+    monkeypatch.setattr(lambda_max_stage, "evaluate", interrupt_after_two)
     cut = _run(tmp_path, tmp_path / "cut")
     assert cut.exit_code == 130
     kept = list((tmp_path / "cut").glob("lambda_max_point-*.h5"))
@@ -49,10 +49,10 @@ def test_interrupted_search_resumes_with_the_same_result(tmp_path, monkeypatch):
         counted["n"] += 1
         return real(*a, **k)
 
-    monkeypatch.setattr(lambda_max_stage, "_simulate", counting)
+    monkeypatch.setattr(lambda_max_stage, "evaluate", counting)
     again = _run(tmp_path, tmp_path / "cut")
     assert again.exit_code == 0, again.output
     again = json.loads(again.stdout.strip().splitlines()[-1])
-    assert counted["n"] == n_points - 2         # only the missing points were simulated
+    assert counted["n"] == n_points - 2         # only the missing points were evaluated
     for k in ("lambda_max", "bracket", "monotone_ok"):
         assert again[k] == ref[k]

@@ -1,4 +1,8 @@
-"""The pure lambda_max search (panelflutter_cli.control.lambda_max) on synthetic suppression functions."""
+"""The pure lambda_max protocol (panelflutter_cli.control.lambda_max) on synthetic suppression functions.
+
+The grid is lambda_k = lambda_cr (1 + 0.02 k); with lambda_cr = 400 its points are 408, 416, ...
+(8 apart) and the coarse grid (factor 8) is k = 1, 9, 17, ... (64 apart).
+"""
 import dataclasses
 import math
 
@@ -7,88 +11,146 @@ import pytest
 from panelflutter_cli.control.lambda_max import search_lambda_max
 from panelflutter_cli.errors import NumericalError
 
+LCR = 400.0
+
 
 @dataclasses.dataclass(frozen=True)
 class Verdict:
     lam: float
-    suppressed: bool
+    outcome: str
 
 
 class Counting:
-    """verdict(lam) = suppressed(lam), counting the evaluations."""
+    """verdict(lam) = Verdict(lam, outcome(lam)), recording the evaluated lambdas."""
 
-    def __init__(self, suppressed):
-        self.suppressed, self.lams = suppressed, []
+    def __init__(self, outcome):
+        self.outcome, self.lams = outcome, []
 
     def __call__(self, lam):
         self.lams.append(lam)
-        return Verdict(lam, bool(self.suppressed(lam)))
+        return Verdict(lam, self.outcome(lam))
 
 
-def test_monotone_step_is_bracketed_to_the_tolerance():
-    step, lcr, tol = 873.4, 400.0, 5.0
-    f = Counting(lambda lam: lam < step)
-    r = search_lambda_max(f, lcr, tol)
-    lo, hi = r.bracket
-    assert lo < step <= hi and hi - lo <= tol and r.lambda_max == lo and r.monotone_ok
-    # grid: 1.1 lambda_cr x 1.3^k, the step lies between its last suppressed and first failing point
-    glo, ghi = r.grid_bracket
-    k = round(math.log(glo / (1.1 * lcr)) / math.log(1.3))
-    assert glo == pytest.approx(1.1 * lcr * 1.3 ** k) and ghi == pytest.approx(glo * 1.3)
-    assert glo < step <= ghi and glo <= lo < hi <= ghi
-    # evaluations: the grid up to the first failure, the bisection steps, the two probes
-    n_grid = k + 2
-    n_bisect = math.ceil(math.log2((ghi - glo) / tol))
-    assert len(f.lams) == n_grid + n_bisect + 2 == len(r.history)
-    assert f.lams[-2:] == [pytest.approx(1.15 * hi), pytest.approx(1.3 * hi)]
-    assert r.lambda_suppressed_max == lo
-    assert f"{n_bisect} steps" in r.message
+def below(threshold, fail="not suppressed"):
+    return lambda lam: "suppressed" if lam < threshold else fail
 
 
-def test_non_monotone_window_is_reported_with_its_lambdas():
-    step, lcr, tol = 873.4, 400.0, 5.0
-    # suppressed again in (990, 1020): between the grid points 966.68 and 1256.68, around the probe 1.15 hi
-    f = Counting(lambda lam: lam < step or 990.0 < lam < 1020.0)
-    r = search_lambda_max(f, lcr, tol)
-    hi = r.bracket[1]
-    assert not r.monotone_ok
-    assert "NOT monotone" in r.message and f"{1.15 * hi:.1f}" in r.message and f"{1.3 * hi:.1f}" not in r.message
-    assert r.lambda_suppressed_max == pytest.approx(1.15 * hi)
+def grid(k, lcr=LCR):
+    return lcr * (1 + 0.02 * k)
 
 
-def test_given_bracket_violating_monotonicity():
-    f = Counting(lambda lam: lam > 500.0)            # not suppressed at the low end
-    r = search_lambda_max(f, 300.0, 5.0, search_lambda=(400.0, 600.0))
-    assert not r.monotone_ok and r.lambda_max == 600.0 and f.lams == [400.0, 600.0]   # the high end suppressed
-    assert r.message == "monotonicity violated at the bracket: suppressed(400) = False, suppressed(600) = True"
+def test_plain_fine_scan_stops_at_the_first_failure():
+    f = Counting(below(873.4))
+    r = search_lambda_max(f, LCR, coarse=1)
+    k = math.ceil((873.4 / LCR - 1) / 0.02)            # first grid index at or above the step: 60 (880)
+    assert r.first_failure == pytest.approx(grid(k)) and r.lambda_max == pytest.approx(grid(k - 1))
+    assert r.bracket == r.grid_bracket == (r.lambda_max, r.first_failure)
+    assert r.first_failure_outcome == "not suppressed" and r.monotone_ok
+    assert r.lambda_suppressed_max == r.lambda_max and r.step == pytest.approx(8.0)
+    # every grid point up to the failure, then every point up to 1.3 x first failure (all failing)
+    n_again = math.floor((1.3 * grid(k) / LCR - 1) / 0.02 + 1e-9) - k
+    assert f.lams == pytest.approx([grid(j) for j in range(1, k + 1 + n_again)])
 
 
-def test_given_bracket_not_suppressed_at_either_end():
-    r = search_lambda_max(Counting(lambda lam: False), 300.0, 5.0, search_lambda=(400.0, 600.0))
-    assert not r.monotone_ok and math.isnan(r.lambda_max)
+def test_coarse_to_fine_finds_the_same_first_failure_on_a_step():
+    fine, coarse = Counting(below(873.4)), Counting(below(873.4))
+    rf = search_lambda_max(fine, LCR, coarse=1)
+    rc = search_lambda_max(coarse, LCR, coarse=8)
+    assert rc.first_failure == rf.first_failure and rc.lambda_max == rf.lambda_max
+    # coarse points 1, 9, ..., 57 pass, 65 fails; fine 58, 59, 60 (the first failure)
+    assert coarse.lams[:10] == pytest.approx([grid(k) for k in (1, 9, 17, 25, 33, 41, 49, 57, 65, 58)])
+    assert len(coarse.lams) < len(fine.lams) / 4
 
 
-def test_given_bracket_is_bisected():
-    r = search_lambda_max(Counting(lambda lam: lam < 555.0), 300.0, 2.0, search_lambda=(400.0, 600.0))
-    assert r.grid_bracket == (400.0, 600.0) and r.bracket[0] < 555.0 <= r.bracket[1]
-    assert r.bracket[1] - r.bracket[0] <= 2.0 and r.monotone_ok
+def test_failure_window_wider_than_the_coarse_step_is_found_by_both():
+    """Failing in [700, 800) (100 wide, more than the coarse step 64), suppressed again in [800, 1000)."""
+    def outcome(lam):
+        return "not suppressed" if 700 <= lam < 800 or lam >= 1000 else "suppressed"
+
+    rf = search_lambda_max(Counting(outcome), LCR, coarse=1)
+    rc = search_lambda_max(Counting(outcome), LCR, coarse=8)
+    assert rf.first_failure == rc.first_failure == pytest.approx(704.0)   # k = 38
+    assert rf.lambda_max == rc.lambda_max == pytest.approx(696.0)
+    # both see the suppression above the window (up to 1.3 x 704 = 915.2)
+    assert not rf.monotone_ok and not rc.monotone_ok
+    assert rf.lambda_suppressed_max == pytest.approx(912.0) and rc.lambda_suppressed_max == pytest.approx(856.0)
+    assert "NOT monotone" in rc.message
 
 
-def test_not_suppressed_above_the_boundary():
-    f = Counting(lambda lam: False)
-    r = search_lambda_max(f, 400.0, 5.0)
-    assert r.lambda_max == 400.0 and r.bracket == (400.0, pytest.approx(440.0)) and r.monotone_ok
-    assert r.message == "not suppressed at 1.1 lambda_cr" and len(f.lams) == 1
+def test_failure_window_narrower_than_the_coarse_step_can_be_missed():
+    """The documented limitation: a window of 10 between two coarse points (592, 664) is seen by the
+    fine scan only."""
+    def outcome(lam):
+        return "not suppressed" if 650 <= lam < 660 or lam >= 873.4 else "suppressed"
+
+    rf = search_lambda_max(Counting(outcome), LCR, coarse=1)
+    rc = search_lambda_max(Counting(outcome), LCR, coarse=8)
+    assert rf.first_failure == pytest.approx(656.0)
+    assert rc.first_failure == pytest.approx(880.0)
+
+
+def test_recheck_that_passes_moves_the_first_failure_up():
+    """At the protocol horizon [700, 720) fails, but its re-check (longer horizon) passes: the fine
+    scan goes on to the next failure, which the re-check confirms; the lambda_max point is re-checked."""
+    short = Counting(lambda lam: "not suppressed" if 700 <= lam < 720 or lam >= 801 else "suppressed")
+    checked = []
+
+    def recheck(lam):
+        checked.append(lam)
+        return "decaying slowly" if lam < 801 else "not suppressed"
+
+    r = search_lambda_max(short, LCR, coarse=1, recheck=recheck, recheck_s=2.0)
+    assert r.first_failure == pytest.approx(808.0) and r.lambda_max == pytest.approx(800.0)
+    assert checked == pytest.approx([704.0, 712.0, 808.0, 800.0])
+    assert [(c.lam, c.horizon_s, c.outcome) for c in r.recheck] == [
+        (pytest.approx(704.0), 2.0, "decaying slowly"), (pytest.approx(712.0), 2.0, "decaying slowly"),
+        (pytest.approx(808.0), 2.0, "not suppressed"), (pytest.approx(800.0), 2.0, "decaying slowly")]
+    # 704 and 712 fail at the protocol horizon but lie below the confirmed first failure
+    assert r.monotone_ok
+
+
+def test_decaying_slowly_passes_and_open_loop_divergence_is_excluded():
+    def outcome(lam):
+        if 500 <= lam < 520:
+            return "open-loop diverged"
+        return "decaying slowly" if lam < 600 else below(873.4)(lam)
+
+    f = Counting(outcome)
+    r = search_lambda_max(f, LCR, coarse=1)
+    assert r.first_failure == pytest.approx(880.0)
+    excluded = [h.lam for h in r.history if h.outcome == "open-loop diverged"]
+    assert excluded == pytest.approx([504.0, 512.0])       # evaluated, then passed over
+    assert "open loop diverged at 504.0, 512.0 (excluded)" in r.message
+
+
+def test_failure_at_k1_gives_lambda_cr():
+    f = Counting(lambda lam: "diverged")
+    r = search_lambda_max(f, LCR)
+    assert r.lambda_max == LCR and r.first_failure == pytest.approx(408.0) and r.first_failure_outcome == "diverged"
+    assert f.lams == pytest.approx([408.0, 472.0])      # then the coarse grid up to 1.3 x 408 = 530.4
+    assert math.isnan(r.lambda_suppressed_max) and r.monotone_ok
+
+
+def test_search_lambda_grid_runs_over_the_range_only():
+    f = Counting(below(601.0))
+    r = search_lambda_max(f, LCR, search_lambda=(500.0, 700.0))
+    assert r.first_failure == pytest.approx(604.0) and r.lambda_max == pytest.approx(596.0)
+    assert max(f.lams) <= 700.0 and min(f.lams) == 500.0
+    assert f.lams[:3] == pytest.approx([500.0, 564.0, 628.0])
+    everywhere = search_lambda_max(Counting(lambda lam: "suppressed"), LCR, search_lambda=(500.0, 700.0))
+    assert everywhere.lambda_max == pytest.approx(700.0) and math.isnan(everywhere.first_failure)
+    at_lo = search_lambda_max(Counting(lambda lam: "no design"), LCR, search_lambda=(500.0, 700.0))
+    assert math.isnan(at_lo.lambda_max) and at_lo.first_failure == 500.0
 
 
 def test_no_flutter_boundary_is_undefined_without_evaluations():
-    f = Counting(lambda lam: True)
-    r = search_lambda_max(f, math.inf, 5.0, found=False, note="no flutter up to lambda = 5000")
+    f = Counting(lambda lam: "suppressed")
+    r = search_lambda_max(f, math.inf, found=False, note="no flutter up to lambda = 5000")
     assert math.isnan(r.lambda_max) and all(math.isnan(x) for x in r.bracket + r.grid_bracket)
     assert f.lams == [] and r.monotone_ok and r.lambda_cr_note == "no flutter up to lambda = 5000"
     assert r.message.startswith("lambda_max undefined: no flutter up to lambda = 5000")
 
 
-def test_suppressed_everywhere_has_no_upper_bracket():
-    with pytest.raises(NumericalError, match="no upper bracket"):
-        search_lambda_max(Counting(lambda lam: True), 400.0, 5.0)
+def test_suppressed_everywhere_has_no_failure():
+    with pytest.raises(NumericalError, match="no failure"):
+        search_lambda_max(Counting(lambda lam: "suppressed"), LCR)

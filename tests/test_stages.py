@@ -8,7 +8,8 @@ import pytest
 from conftest import CONFIGS, random_modal_model
 from panelflutter_cli.case import load_case
 from panelflutter_cli.stages import base
-from panelflutter_cli.stages.lambda_max import LAMBDA_MAX_POINT, LambdaMaxPoint
+from panelflutter_cli.control.suppression import RunOutcome, map_point
+from panelflutter_cli.stages.lambda_max import LAMBDA_MAX_POINT
 from panelflutter_cli.stages.modal import MODAL, ModalResult
 from panelflutter_cli.stages.registry import STAGES, describe
 from panelflutter_cli.store.artifacts import ArtifactWarning
@@ -56,7 +57,8 @@ def test_load_or_run_computes_once_and_passes_options(tmp_path, fake_builder):
 
 
 def test_point_record_round_trip_and_a_foreign_layout(tmp_path):
-    rec = LambdaMaxPoint(900.0, True, 0.4, 1e-4, 120.0, "ok")
+    run = RunOutcome("phase0", "decaying slowly", 0.4, 2e-3, 120.0, 30.0, 0.33, 0.3, False, "ok")
+    rec = map_point(900.0, "periodic", (run,), ("phase1",), 0.5)
     base.store(tmp_path / "p.h5", "k", LAMBDA_MAX_POINT, rec)
     assert base.read(LAMBDA_MAX_POINT, tmp_path / "p.h5", "k") == rec
     base.store(tmp_path / "m.h5", "k", MODAL, ModalResult(random_modal_model(), {}))

@@ -66,8 +66,9 @@ class RunOutcome:
     decay_rate : float
         Fitted decay rate of W_max/h over the second half of the controlled run [1/s] (nan if diverged).
     time_to_tol : float
-        ``"decaying slowly"``: run time [s] at which the fitted exponential reaches ``wmax_tol``,
-        ``t_stop + ln(wmax_after / wmax_tol) / decay_rate``; nan otherwise.
+        ``"decaying slowly"``: run time [s] at which W_max/h, decaying at ``decay_rate`` from
+        ``wmax_after`` at the start of its window (0.9 x horizon), reaches ``wmax_tol``:
+        ``0.9 t_stop + ln(wmax_after / wmax_tol) / decay_rate``; nan otherwise.
     t_stop : float
         Simulated time [s] (below the horizon after an early exit or a divergence).
     early_exit : bool
@@ -120,7 +121,7 @@ def classify(t: np.ndarray, wmax_h: np.ndarray, status: str, wmax_before: float,
     if early_exit or wmax_after < wmax_tol:
         return "suppressed", rate, float("nan")
     if rate > 0 and wmax_after < SLOW_DECAY_RATIO * wmax_before:
-        return "decaying slowly", rate, float(t_stop + math.log(wmax_after / wmax_tol) / rate)
+        return "decaying slowly", rate, float(0.9 * t_stop + math.log(wmax_after / wmax_tol) / rate)
     return "not suppressed", rate, float("nan")
 
 
