@@ -25,7 +25,7 @@ TINY = {
     "piezo": {"patches": [{"name": "P", "cells": [14, 15, 20, 21]}], "v_max": 152.0},
     "control": {"controller": "lqr-ekf", "r": 1.0, "ekf_linearization": "secant"},
     "lco": {"amplitudes": [0.2, 0.5]},
-    "simulation": {"duration": 0.2, "control_on": 0.02, "search_tol": 100.0},
+    "simulation": {"duration": 0.2, "control_on": 0.02, "search_tol": 100.0, "recheck_duration": 0.4},
     "sweep": {"yaw_deg": [0.0, 45.0],
               "configurations": {
                   "lete": [{"name": "LE", "cells": [6, 12, 18, 24]}, {"name": "TE", "cells": [11, 17, 23, 29]}],
@@ -157,7 +157,7 @@ def test_configurations_need_a_controller(case_path):
 # separated --jobs 1 (main process, cpu_count BLAS threads) from --jobs 2 (loky workers, 1 thread each).
 SMALL8 = dict(TINY, mesh={"nx": 8, "ny": 8}, modes={"count": 9, "mn_max": [3, 3]},
               piezo={"patches": [{"name": "P", "cells": [27, 28, 35, 36]}], "v_max": 152.0},
-              simulation={"duration": 0.4, "control_on": 0.02, "search_tol": 60.0},
+              simulation={"duration": 0.4, "control_on": 0.02, "search_tol": 60.0, "recheck_duration": 0.6},
               sweep={"yaw_deg": [0.0, 45.0], "configurations": {
                   "lete": [{"name": "LE", "cells": [8 * j + 1 for j in range(2, 6)]},
                            {"name": "TE", "cells": [8 * j + 6 for j in range(2, 6)]}]}})
@@ -185,11 +185,13 @@ def test_jobs_1_and_2_bit_identical_on_8x8_points(tmp_path):
         for k in d1:
             np.testing.assert_array_equal(d1[k], d2[k], err_msg=k)
         n_eval += len(d1.get("lam", []))
-    assert n_eval >= 6                        # the bisections did run
-    for pt in r1.points:                      # grid bracket encloses the bisection bracket
+    assert n_eval >= 6                        # the grid scans did run
+    for pt in r1.points:                      # one grid: the bracket is [lambda_max, first failure]
         if pt["kind"] == "lmax":
             (glo, ghi), (lo, hi) = pt["grid_bracket"], pt["bracket"]
             assert glo <= lo < hi <= ghi and pt["lambda_max"] == lo
     gb = r1.to_json()["lambda_max_grid_bracket"]
     assert gb == r2n.to_json()["lambda_max_grid_bracket"]
     assert all(b is not None and b[0] < b[1] for b in gb["lete"])
+    maps = r1.to_json()["suppression_maps"]              # written for every configuration and yaw
+    assert maps == r2n.to_json()["suppression_maps"] and all(m is not None for m in maps["lete"])

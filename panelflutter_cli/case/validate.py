@@ -108,16 +108,12 @@ def _cross_checks(case: Case) -> list[str]:
     sl = case.simulation.search_lambda
     if sl is not None and not sl[0] < sl[1]:
         out.append(f"simulation.search_lambda: need [low, high] with low < high, got {list(sl)}")
-    samples = case.simulation.duration * case.control.sample_rate_hz
-    if samples > MAX_CONTROL_SAMPLES:
-        out.append(f"simulation.duration x control.sample_rate_hz = {samples:.3g} controller samples; allowed: "
-                   f"at most {MAX_CONTROL_SAMPLES:.0e} (shorten the duration or lower the rate)")
-    if not case.simulation.control_on < case.simulation.duration:
-        out.append(f"simulation.control_on: must be < simulation.duration = {case.simulation.duration}")
-    rs = case.simulation.recheck_duration * case.control.sample_rate_hz
-    if rs > MAX_CONTROL_SAMPLES:
-        out.append(f"simulation.recheck_duration x control.sample_rate_hz = {rs:.3g} controller samples; allowed: "
-                   f"at most {MAX_CONTROL_SAMPLES:.0e}")
-    if not case.simulation.control_on < case.simulation.recheck_duration:
-        out.append(f"simulation.recheck_duration: must be > simulation.control_on = {case.simulation.control_on}")
+    for key in ("duration", "recheck_duration"):  # the horizons of a run and of a lambda_max re-check
+        horizon = getattr(case.simulation, key)
+        samples = horizon * case.control.sample_rate_hz
+        if samples > MAX_CONTROL_SAMPLES:
+            out.append(f"simulation.{key} x control.sample_rate_hz = {samples:.3g} controller samples; allowed: "
+                       f"at most {MAX_CONTROL_SAMPLES:.0e} (shorten the duration or lower the rate)")
+        if not case.simulation.control_on < horizon:
+            out.append(f"simulation.control_on: must be < simulation.{key} = {horizon}")
     return out

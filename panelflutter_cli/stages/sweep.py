@@ -22,7 +22,7 @@ import numpy as np
 from panelflutter_cli.case.digest import case_to_dict
 from panelflutter_cli.case.schema import Case
 from panelflutter_cli.case.validate import validate_case
-from panelflutter_cli.control.suppression import MAP_FIELDS
+from panelflutter_cli.control.suppression import MAP_FIELDS, SuppressionMap
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.errors import CaseError, NumericalError
 from panelflutter_cli.stages.base import Stage, StageRun, load_or_run, lookup, stage_blas
