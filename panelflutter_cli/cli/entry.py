@@ -91,6 +91,8 @@ def main(argv: list[str] | None = None) -> int:
             sys.excepthook = old_excepthook
             if start_up_handler:
                 signal.signal(signal.SIGINT, signal.default_int_handler)
+        if _SIGNALLED[0]:  # an interrupt that a library swallowed during the imports (the run would go on)
+            raise KeyboardInterrupt
 
         try:
             rv = cli.main(args=argv, prog_name="flutter", standalone_mode=False)
