@@ -35,6 +35,8 @@ def main(quick: bool = False) -> dict:
     ol = OpenLoopLCO(model, base.aero.yaw_deg, base.aero.ca)
     runs, summary = {}, []
     for lam in LAMBDAS:
+        open_loop = ol.start(lam)[1]   # "not_converged": the run starts from the state after the transient
+        summary.append((f"(info) open loop at {lam:g}", open_loop, None))
         for ctl in CONTROLLERS:
             c = common.case("isotropic_le_te_patches", mesh + modes + extra + [f"control.controller={ctl}",
                                                                               f"aero.lambda={lam}"])
@@ -50,14 +52,16 @@ def main(quick: bool = False) -> dict:
                          "saturated_fraction": r.saturated_fraction, "t": r.t, "wmax_h": r.wmax_h,
                          "voltages": r.voltages, "est_error": r.est_error,
                          "q_dominant": r.q[:, np.argsort(-np.abs(r.q).max(axis=0))[:3]] / model.h,
-                         "design": r.protocol["design"], "left_out": r.protocol["left_out"],
+                         "design": r.protocol["design"], "left_out": r.protocol["left_out"], "open_loop": open_loop,
                          "protocol": r.protocol}
             # compared: the verdict, the open-loop LCO amplitude and (suppressed runs only) the decay rate
             # of the small-amplitude tail; the saturated transient in between is chaotic (measured: peak
             # |V| 44 -> 105 V and W/h after 0.58 -> 0.70 on another machine), so its peaks are "(info) "
             # rows that the regression record does not compare
             summary += [(f"{key}: suppressed", r.suppressed, _paper(lam, ctl)),
-                        (f"{key}: W_max/h before", r.wmax_before, None),
+                        # a non-periodic open loop's state after 3 s hinges on round-off: informational
+                        (("" if open_loop == "converged" else "(info) ") + f"{key}: W_max/h before",
+                         r.wmax_before, None),
                         (f"{key}: W_max/h decay rate [1/s] (suppressed runs)",
                          r.decay_rate if r.suppressed else None, None),
                         (f"{key}: design", r.protocol["design"], None),

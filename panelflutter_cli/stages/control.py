@@ -138,6 +138,16 @@ class OpenLoopLCO:
             raise NumericalError(f"stage simulate: open-loop LCO at lambda={float(lam):.2f} {r.status}: {r.message}")
         return r.x_final
 
+    def start(self, lam: float) -> tuple:
+        """``(x, status)``: the state a closed-loop run starts from at ``lam`` and the open loop's
+        status. The converged LCO; where the open loop does not settle on a periodic LCO by ``t_max``,
+        the state after the transient (``"not_converged"``: non-periodic motion is a flight condition
+        too); the state at rest when it decays. NumericalError only when the open loop diverges."""
+        r = self.result(lam)
+        if r.status == "diverged":
+            raise NumericalError(f"stage simulate: open-loop response at lambda={float(lam):.2f} diverged: {r.message}")
+        return r.x_final, r.status
+
     def amplitude(self, lam: float) -> float:
         self(lam)
         return self._memo[float(lam)].amplitude
@@ -176,7 +186,8 @@ class OpenLoopLCO:
 
 def protocol_text(case) -> dict:
     s = case.simulation
-    return {"open_loop": "LCO converged by time integration (relative change of W_max/h < 1e-4 over 3 periods)",
+    return {"open_loop": "LCO converged by time integration (relative change of W_max/h < 1e-4 over 3 periods); "
+                         "where it does not converge within 3 s, the state after the transient",
             "control_on_s": s.control_on, "duration_s": s.duration,
             "criterion": f"W_max/h over the last 10% of the horizon < {s.wmax_tol:g}",
             "v_max_V": float(case.v_max() or np.inf), "controller": case.control.controller,
@@ -184,7 +195,8 @@ def protocol_text(case) -> dict:
 
 
 def run_simulation(model, case, lam=None, progress=None, ol: OpenLoopLCO | None = None):
-    """Closed-loop simulation at ``lam`` (default ``aero.lambda``) from the converged LCO.
+    """Closed-loop simulation at ``lam`` (default ``aero.lambda``) from the converged LCO (from the
+    state after the transient where the open loop does not converge: :meth:`OpenLoopLCO.start`).
 
     Returns
     -------
@@ -195,7 +207,7 @@ def run_simulation(model, case, lam=None, progress=None, ol: OpenLoopLCO | None 
     ol = ol or OpenLoopLCO(model, yaw, ca, progress=progress)
     ctl = case.control.controller
     with stage_blas():
-        x0 = ol(lam)
+        x0, _ = ol.start(lam)
         try:
             return _simulate(model, lam, yaw, ca, controller=ctl, duration=case.simulation.duration,
                              control_on=case.simulation.control_on if ctl != "none" else case.simulation.duration,
