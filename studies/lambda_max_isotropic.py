@@ -1,6 +1,15 @@
-"""lambda_cr with and without piezo layers, lambda_max of LQG and LQR/EKF (LE/TE patches, yaw 0),
-the flutter boundary of the antisymmetric-in-y (n even) mode family that caps any controller
-with y-symmetric patches, and the variants behind our lambda_cr with piezo (~500) vs the paper's 449."""
+"""lambda_cr with PZT5A only in the patch cells against the paper's 449, lambda_max of LQG and LQR/EKF
+with the LE/TE patches at yaw 0 by the lambda_max protocol against the paper's 920 / 1750, and the
+measured causes of the gaps: the flutter boundary of the antisymmetric-in-y (n even) mode family
+that no y-symmetric patch pair can reach (PBH), and the linear cap lambda_lin.
+
+The panel is ``configs/isotropic_le_te_patches.yaml`` (aluminium 0.05 in, PZT5A in place of the
+outer aluminium only in the 24 LE/TE cells, lambda in the aluminium D110); the variants change one
+thing each: PZT in the grouped frame (``isotropic_grouped_patches.yaml``), on every cell, and the
+old model with PZT layers over the whole panel in its own D110 (``isotropic_square_piezo.yaml``).
+The n-even / n-odd split uses the mirror symmetry of each mode shape about y = b/2 (exact for a
+y-symmetric layout, whether or not a mode has an (m, n) label).
+"""
 from __future__ import annotations
 
 import dataclasses
@@ -17,10 +26,13 @@ from panelflutter_cli.stages.control import OpenLoopLCO, io_plan
 from panelflutter_cli.stages.lambda_max import LAMBDA_MAX
 from panelflutter_cli.stages.modal import ModalResult
 from panelflutter_cli.dynamics.linear import flutter_boundary
+from panelflutter_cli.control.pbh import pbh_report
 from panelflutter_cli.control.statespace import design_model
 from panelflutter_cli.plots.control import lambda_max_search
 
 NAME = "lambda_max_isotropic"
+CASE = "isotropic_le_te_patches"
+PAPER = {"lambda_cr_al": 512.0, "lambda_cr_pzt": 449.0, "lqg": 920.0, "lqr-ekf": 1750.0}
 
 
 def le_te_overrides(quick: bool) -> list[str]:
@@ -44,97 +56,88 @@ def sub_model(model, keep):
         omega=model.omega[k], mn=model.mn[k], w_modes=model.w_modes[:, k])
 
 
-def pbh_controllability(ss, lam_tol=0.0):
-    """For each eigenvalue of A with Re > lam_tol: sigma_min([A - s I, B]) / ||[A, B]||, and the
-    mode family (n odd/even) dominating its eigenvector."""
-    ev = np.linalg.eigvals(ss.A)
-    scale = np.linalg.norm(np.hstack([ss.A, ss.B]), 2)
-    N = ss.A.shape[0]
-    out = []
-    for s in ev[ev.real > lam_tol]:
-        sv = np.linalg.svd(np.hstack([ss.A - s * np.eye(N), ss.B]), compute_uv=False)
-        svo = np.linalg.svd(np.vstack([ss.A - s * np.eye(N), ss.C]), compute_uv=False)
-        out.append(dict(eig=complex(s), ctrb_sigma_min=float(sv[-1] / scale),
-                        obsv_sigma_min=float(svo[-1] / np.linalg.norm(np.vstack([ss.A, ss.C]), 2))))
-    return out
+def y_parity(model) -> np.ndarray:
+    """Per mode +1 (symmetric about y = b/2, the n-odd family) or -1 (antisymmetric, n even), from
+    the mode shape at mirrored nodes; 0 for a mode that is neither (to 1e-6 of its maximum)."""
+    x, y = model.nodes[:, 0], model.nodes[:, 1]
+    key = {(round(a, 9), round(b, 9)): i for i, (a, b) in enumerate(zip(x, y))}
+    mirror = np.array([key[(round(a, 9), round(model.b - b, 9))] for a, b in zip(x, y)])
+    W = model.w_modes
+    scale = np.abs(W).max(axis=0)
+    sym = np.abs(W - W[mirror]).max(axis=0) <= 1e-6 * scale
+    anti = np.abs(W + W[mirror]).max(axis=0) <= 1e-6 * scale
+    return np.where(sym, 1, np.where(anti, -1, 0))
 
 
 def main(quick: bool = False) -> dict:
     mesh = common.mesh_overrides(quick, full=10, coarse=6)
     modes = ["modes.count=9", "modes.mn_max=[3,3]"] if quick else []
-    al = common.case("isotropic_square", mesh + modes)
-    pz = common.case("isotropic_square_piezo", mesh + modes)
-    m_al, m_pz = common.model_of(al), common.model_of(pz)
-    yaw, ca = 0.0, al.aero.ca
+    ov = mesh + modes + le_te_overrides(quick)
+    al = common.case("isotropic_square", mesh + modes + ["damping.modal_zeta=0.01"])
+    le = common.case(CASE, ov)
+    m_al, m_le = common.model_of(al), common.model_of(le)
+    yaw, ca = 0.0, le.aero.ca
     fl = lambda m, c=ca: float(flutter_boundary(m, yaw, c).lambda_cr)  # noqa: E731
-    lam_al = fl(m_al)
-    lam_pz = fl(m_pz)
-    # variants behind 449 vs ours: each changes one thing, nothing tuned
-    var = {
-        "al_zeta0": lam_al,
-        "al_zeta0.01": fl(common.model_of(common.case("isotropic_square", mesh + modes + ["damping.modal_zeta=0.01"]))),
-        "piezo_zeta0.01": lam_pz,
-        "piezo_zeta0": fl(common.model_of(common.case("isotropic_square_piezo", mesh + modes + ["damping.modal_zeta=0.0"]))),
-        "piezo_ca0": fl(m_pz, 0.0),
-        "piezo_in_al_D110": lam_pz * m_pz.D110 / m_al.D110,
-    }
-    ratios = {"D110_piezo/D110_al": m_pz.D110 / m_al.D110, "rho_h_piezo/rho_h_al": m_pz.rho_h / m_al.rho_h}
-    # LE/TE case: lambda_max of both controllers
-    mesh = mesh + le_te_overrides(quick)
-    le = common.case("isotropic_piezo_le_te", mesh + modes)
-    m_le = common.model_of(le)
+    # lambda_cr of the variants: each changes one thing, nothing tuned
+    var = {"aluminium": fl(m_al), "PZT in the LE/TE cells": fl(m_le)}
+    if not quick:
+        var["PZT in the grouped frame"] = fl(common.model_of(common.case("isotropic_grouped_patches", ov)))
+    var["PZT on every cell"] = fl(common.model_of(common.case(CASE, ov + ["piezo.patches=all-cells"])))
+    old = common.case("isotropic_square_piezo", mesh + modes)
+    var["PZT layers over the whole panel, own D110 (old model)"] = fl(common.model_of(old))
     ol = OpenLoopLCO(m_le, yaw, ca)
     lm = {}
     for ctl in ("lqg", "lqr-ekf"):
-        c = common.case("isotropic_piezo_le_te", mesh + modes + [f"control.controller={ctl}"])
+        c = common.case(CASE, ov + [f"control.controller={ctl}"])
         res, _, _ = load_or_run(LAMBDA_MAX, c, common.cache_dir(), progress=print, upstream=ModalResult(m_le, {}), ol=ol)
         lm[ctl] = res.to_dict()
-    even = np.nonzero(m_le.mn[:, 1] % 2 == 0)[0]
-    lam_even = fl(sub_model(m_le, even))
-    lam_odd = fl(sub_model(m_le, np.nonzero(m_le.mn[:, 1] % 2 == 1)[0]))
+    parity = y_parity(m_le)
+    even, odd = np.nonzero(parity == -1)[0], np.nonzero(parity == 1)[0]
+    lam_even, lam_odd = fl(sub_model(m_le, even)), fl(sub_model(m_le, odd))
     act, sensors = io_plan(m_le, le)
     lam_pbh = 1.05 * lam_even
-    pbh = pbh_controllability(design_model(m_le, lam_pbh, yaw, ca, act, sensors))
+    ss = design_model(m_le, lam_pbh, yaw, ca, act, sensors)
+    rep = pbh_report(ss.A, ss.B, ss.C, m_le.mn)
+    crit_even = [c for c in rep.critical if "n even" in c.families]
     b_even = float(np.abs(m_le.Bv[even]).max() / np.abs(m_le.Bv).max())
-    r_lqg, r_ekf = lm["lqg"]["lambda_max"], lm["lqr-ekf"]["lambda_max"]
-    g_lqg, g_ekf = lm["lqg"]["grid_bracket"], lm["lqr-ekf"]["grid_bracket"]
-    pbh_min = min((p["ctrb_sigma_min"] for p in pbh), default=None)
-    tol = le.simulation.search_tol
     summary = [
-        ("lambda_cr aluminium (no piezo)", lam_al, 512.0),
-        ("lambda_cr with piezo layers", lam_pz, 449.0),
-        ("lambda_cr piezo, in the aluminium D110", var["piezo_in_al_D110"], 449.0),
-        ("lambda_cr piezo, zeta = 0", var["piezo_zeta0"], None),
-        ("D110 piezo / D110 aluminium", ratios["D110_piezo/D110_al"], None),
-        # lambda_max as its bracket on the fixed x1.3 search grid (1.1 lambda_cr x 1.3^k), compared by
-        # overlap. The bisection inside it is not well-posed: its endpoint moved 867.2 -> 874.6 on
-        # another machine, and under a 1e-13 relative perturbation of the modal matrices
-        # (tests.regression.portable, "matrix") the bisection brackets moved by 7 % (LQG) and 11 %
-        # (LQR/EKF) without overlapping, while the grid brackets did not move; so the bisection
-        # value, its bracket and the ratio are "(info) " rows the regression record does not compare
-        ("lambda_max LQG (LE/TE, yaw 0): x1.3 grid bracket [last suppressed, first failure]", g_lqg, 920.0),
-        ("lambda_max LQR/EKF (LE/TE, yaw 0): x1.3 grid bracket [last suppressed, first failure]", g_ekf, 1750.0),
-        (f"(info) lambda_max LQG (LE/TE, yaw 0): bisection bracket (to {tol:g})", lm["lqg"]["bracket"], 920.0),
-        (f"(info) lambda_max LQR/EKF (LE/TE, yaw 0): bisection bracket (to {tol:g})", lm["lqr-ekf"]["bracket"], 1750.0),
-        (f"(info) lambda_max LQG (LE/TE, yaw 0), bisection to {tol:g}", r_lqg, 920.0),
-        (f"(info) lambda_max LQR/EKF (LE/TE, yaw 0), bisection to {tol:g}", r_ekf, 1750.0),
-        ("(info) ratio LQR/EKF / LQG (bisection)", r_ekf / r_lqg, 1750.0 / 920.0),
-        ("lambda_cr of the n-even family (cap)", lam_even, None),
-        ("lambda_cr of the n-odd family", lam_odd, None),
+        ("lambda_cr aluminium (no PZT)", var["aluminium"], PAPER["lambda_cr_al"]),
+        ("lambda_cr with PZT5A only in the LE/TE cells (aluminium D110)", var["PZT in the LE/TE cells"],
+         PAPER["lambda_cr_pzt"]),
+        ("lambda_cr with PZT5A on every cell (aluminium D110)", var["PZT on every cell"], None),
+        ("lambda_cr old model: PZT layers over the whole panel (own D110)",
+         var["PZT layers over the whole panel, own D110 (old model)"], PAPER["lambda_cr_pzt"]),
+    ]
+    if "PZT in the grouped frame" in var:
+        summary.insert(2, ("lambda_cr with PZT5A only in the grouped frame (aluminium D110)",
+                           var["PZT in the grouped frame"], None))
+    for ctl, label in (("lqg", "LQG"), ("lqr-ekf", "LQR/EKF")):
+        d = lm[ctl]
+        # compared: the bracket [lambda_max, first failure] of two adjacent protocol grid points, by
+        # overlap (a verdict flip at either end under round-off moves it by one grid step)
+        summary += [(f"lambda_max {label} (LE/TE, yaw 0): [lambda_max, first failure]",
+                     [d["lambda_max"], d["first_failure"]], PAPER[ctl]),
+                    (f"(info) {label} first failure outcome", d["first_failure_outcome"], None),
+                    (f"{label} linear cap lambda_lin", d["lambda_lin"], None),
+                    (f"(info) {label} lambda_lin cause", d["lambda_lin_cause"], None),
+                    (f"(info) {label} evaluated lambdas per outcome", d["counts"], None)]
+    summary += [
+        ("lambda_cr of the n-even family (y-antisymmetric modes) alone", lam_even, None),
+        ("lambda_cr of the n-odd family (y-symmetric modes) alone", lam_odd, None),
+        ("modes neither symmetric nor antisymmetric about y = b/2", int(np.sum(parity == 0)), None),
         # zero in exact arithmetic (y-symmetric patches): compared as verdicts with a margin of 1e-8,
         # the round-off-sized numbers themselves are "(info) "
         ("n-even family not actuated (max |Bv| ratio < 1e-8)", bool(b_even < 1e-8), None),
-        ("unstable n-even mode uncontrollable (PBH sigma_min < 1e-8)",
-         None if pbh_min is None else bool(pbh_min < 1e-8), None),
+        ("unstable n-even eigenvalue uncontrollable and unobservable at 1.05 x its flutter (PBH margins < 1e-8)",
+         bool(crit_even) and all(c.ctrb < 1e-8 and c.obsv < 1e-8 for c in crit_even), None),
         ("(info) max |Bv| n-even / max |Bv|", b_even, None),
-        ("(info) PBH ctrb sigma_min, worst unstable eig", pbh_min, None),
+        ("(info) PBH margins (ctrb, obsv) of the unstable n-even eigenvalues",
+         [[c.ctrb, c.obsv] for c in crit_even], None),
     ]
-    return {"quick": quick, "lambda_cr_variants": var, "ratios": ratios, "lambda_max": lm,
-            "lambda_cr_n_even": lam_even, "lambda_cr_n_odd": lam_odd, "pbh_lambda": lam_pbh, "pbh": pbh,
-            "summary": summary, "files": {"json": str(common.save_json(NAME, {"quick": quick, "variants": var,
-                                                                             "ratios": ratios, "lambda_max": lm,
-                                                                             "n_even": lam_even, "n_odd": lam_odd,
-                                                                             "pbh": pbh, "summary": summary}))}}
+    out = {"quick": quick, "lambda_cr_variants": var, "lambda_max": lm, "lambda_cr_n_even": lam_even,
+           "lambda_cr_n_odd": lam_odd, "pbh_lambda": lam_pbh, "summary": summary}
+    out["files"] = {"json": str(common.save_json(NAME, out))}
+    return out
 
 
 def plot(res):

@@ -66,8 +66,8 @@ def lqg_vs_ekf(res: dict, lambdas, controllers):
 
 
 def _configuration_line(ax, yaws, values, bracket, marker: str, size: float, label: str):
-    """One configuration's lambda_max against yaw (hollow markers) with its x1.3 search-grid
-    bracket ``[last suppressed, first failing]`` (shape (n_yaw, 2)) as a translucent bar."""
+    """One configuration's lambda_max against yaw (hollow markers) with its bracket
+    ``[lambda_max, first failure]`` (shape (n_yaw, 2)) as a translucent bar."""
     line, = ax.plot(yaws, values, marker, ms=size, mfc="none", label=label)
     gb = np.asarray(bracket, float)
     ax.vlines(yaws, gb[:, 0], gb[:, 1], color=line.get_color(), lw=3, alpha=0.25)
@@ -78,25 +78,34 @@ def _yaw_axes(ax, ylabel: str, title: str) -> None:
     """Labels, title and legend of a lambda_max-against-yaw axes."""
     ax.set_xlabel("flow yaw angle [deg]")
     ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.legend()
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7)
 
 
-def lambda_max_ratio(out: dict):
+def _axes(ax):
+    """``(figure, axes)``: a new 5 x 3.6 in figure, or the figure of the given axes."""
+    if ax is None:
+        return plt.subplots(figsize=(5, 3.6))
+    return ax.figure, ax
+
+
+def lambda_max_ratio(out: dict, ax=None):
     """Fig. 8: lambda_max / lambda_cr against yaw per configuration (isotropic square, LQR/EKF).
 
     Parameters
     ----------
     out : dict
-        ``yaw_deg``, ``lambda_cr``, per configuration ``ratio`` (bisection values),
-        ``ratio_grid_bracket`` (n_yaw, 2) and optionally ``ratio_highest_suppressed``
-        (``studies/fig08_lambda_max_isotropic.py``).
+        ``yaw_deg``, ``lambda_cr``, per configuration ``ratio`` (lambda_max / lambda_cr),
+        ``ratio_grid_bracket`` (n_yaw, 2) ([lambda_max, first failure] / lambda_cr) and optionally
+        ``ratio_highest_suppressed`` (``studies/fig08_lambda_max_isotropic.py``).
+    ax : matplotlib.axes.Axes, optional
+        Draw there instead of in a new figure.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    fig, ax = plt.subplots(figsize=(5, 3.6))
+    fig, ax = _axes(ax)
     for k, mk, ms in CONFIG_STYLE:
         line = _configuration_line(ax, out["yaw_deg"], out["ratio"][k], out["ratio_grid_bracket"][k], mk, ms, k)
         hi = np.asarray(out.get("ratio_highest_suppressed", {}).get(k, []), dtype=float)
@@ -107,20 +116,23 @@ def lambda_max_ratio(out: dict):
     return fig
 
 
-def lambda_max_composite(out: dict):
+def lambda_max_composite(out: dict, ax=None):
     """Fig. 10: lambda_max against yaw per configuration and the open-loop lambda_cr (composite).
 
     Parameters
     ----------
     out : dict
         ``yaw_deg``, ``lambda_cr_open`` (per yaw), per configuration ``lambda_max`` and
-        ``lambda_max_grid_bracket`` (n_yaw, 2) (``studies/fig10_lambda_max_composite.py``).
+        ``lambda_max_grid_bracket`` (n_yaw, 2) ([lambda_max, first failure])
+        (``studies/fig10_lambda_max_composite.py``).
+    ax : matplotlib.axes.Axes, optional
+        Draw there instead of in a new figure.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    fig, ax = plt.subplots(figsize=(5, 3.6))
+    fig, ax = _axes(ax)
     for k, mk, ms in CONFIG_STYLE:
         _configuration_line(ax, out["yaw_deg"], out["lambda_max"][k], out["lambda_max_grid_bracket"][k], mk, ms, k)
     ax.plot(out["yaw_deg"], out["lambda_cr_open"], "k--", label="open loop, no piezo")
