@@ -50,6 +50,8 @@ except ImportError:  # run as a script from studies/
     from fig08_lambda_max_isotropic import overrides
 
 NAME = "closed_loop_damping"
+#: `studies/run_all.py --quick` skips this study: it measures the full model only (its quick mode is a smoke run)
+HAS_QUICK = False
 YAWS = (30.0, 60.0)
 CONFIGS = ("grouped", "opt0")
 #: Evaluated lambdas of the old Fig. 8 search around its dips and a suppressed point between.

@@ -32,7 +32,9 @@ from panelflutter_cli.plots.control import lambda_max_search
 
 NAME = "lambda_max_isotropic"
 CASE = "isotropic_le_te_patches"
-PAPER = {"lambda_cr_al": 512.0, "lambda_cr_pzt": 449.0, "lqg": 920.0, "lqr-ekf": 1750.0}
+PAPER = {"lambda_cr_al": 512.0, "lambda_cr_pzt": 449.0, "lqg": 920.0, "lqr-ekf": 1750.0, "lqg fast filter": 920.0}
+#: R_e factor of the fast LQG filter (``control.re_scale``)
+FAST_RE = 1e-7
 
 
 def le_te_overrides(quick: bool) -> list[str]:
@@ -87,10 +89,13 @@ def main(quick: bool = False) -> dict:
     var["PZT layers over the whole panel, own D110 (old model)"] = fl(common.model_of(old))
     ol = OpenLoopLCO(m_le, yaw, ca)
     lm = {}
-    for ctl in ("lqg", "lqr-ekf"):
-        c = common.case(CASE, ov + [f"control.controller={ctl}"])
+    # the case's tuning (paper eq. 33) for both, and the LQG with the fastest filter that still has an
+    # accurate Kalman design (R_e x 1e-7: the best setting of studies/lqg_gap.py)
+    for key, ctl, extra in (("lqg", "lqg", []), ("lqr-ekf", "lqr-ekf", []),
+                            ("lqg fast filter", "lqg", [f"control.re_scale={FAST_RE:g}"])):
+        c = common.case(CASE, ov + [f"control.controller={ctl}"] + extra)
         res, _, _ = load_or_run(LAMBDA_MAX, c, common.cache_dir(), progress=print, upstream=ModalResult(m_le, {}), ol=ol)
-        lm[ctl] = res.to_dict()
+        lm[key] = res.to_dict()
     parity = y_parity(m_le)
     even, odd = np.nonzero(parity == -1)[0], np.nonzero(parity == 1)[0]
     lam_even, lam_odd = fl(sub_model(m_le, even)), fl(sub_model(m_le, odd))
@@ -111,14 +116,18 @@ def main(quick: bool = False) -> dict:
     if "PZT in the grouped frame" in var:
         summary.insert(2, ("lambda_cr with PZT5A only in the grouped frame (aluminium D110)",
                            var["PZT in the grouped frame"], None))
-    for ctl, label in (("lqg", "LQG"), ("lqr-ekf", "LQR/EKF")):
+    for ctl, label in (("lqg", "LQG"), ("lqr-ekf", "LQR/EKF"), ("lqg fast filter", f"LQG, R_e x {FAST_RE:g}")):
         d = lm[ctl]
+        # the fast filter sits near the accuracy limit of the Kalman Riccati solve (on the quick model
+        # its residual is 4.6e-12 against the 4.0e-12 limit at lambda 574): where it has a design
+        # hinges on round-off there, so its quick rows are informational
+        info = "(info) " if quick and ctl == "lqg fast filter" else ""
         # compared: the bracket [lambda_max, first failure] of two adjacent protocol grid points, by
         # overlap (a verdict flip at either end under round-off moves it by one grid step)
-        summary += [(f"lambda_max {label} (LE/TE, yaw 0): [lambda_max, first failure]",
+        summary += [(f"{info}lambda_max {label} (LE/TE, yaw 0): [lambda_max, first failure]",
                      [d["lambda_max"], d["first_failure"]], PAPER[ctl]),
                     (f"(info) {label} first failure outcome", d["first_failure_outcome"], None),
-                    (f"{label} linear cap lambda_lin", d["lambda_lin"], None),
+                    (f"{info}{label} linear cap lambda_lin", d["lambda_lin"], None),
                     (f"(info) {label} lambda_lin cause", d["lambda_lin_cause"], None),
                     (f"(info) {label} evaluated lambdas per outcome", d["counts"], None)]
     summary += [

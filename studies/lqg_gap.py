@@ -47,6 +47,8 @@ from panelflutter_cli.plots.estimator import lqg_gap_figure
 from panelflutter_cli.stages.control import OpenLoopLCO, sim_kwargs
 
 NAME = "lqg_gap"
+#: `studies/run_all.py --quick` skips this study: it measures the full model only
+HAS_QUICK = False
 CASE = "isotropic_le_te_patches"
 CASE_PZT_EVERYWHERE = "isotropic_piezo_le_te"
 GRID_STEP = 0.02      # grid step as a fraction of lambda_cr

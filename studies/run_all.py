@@ -2,7 +2,8 @@
 
 Usage: ``python studies/run_all.py [--quick] [--out-dir=DIR] [NAME_SUBSTRING ...]``. Each study's
 ``main(quick)`` returns a dict whose ``"summary"`` is a list of (quantity, ours, paper) rows and
-writes its JSON; its ``plot(res)`` (if it has one) then writes its PNG(s). The rows of all studies
+writes its JSON; its ``plot(res)`` (if it has one) then writes its PNG(s). With ``--quick`` a study
+whose module sets ``HAS_QUICK = False`` (a diagnostic of the full model only) is skipped. The rows of all studies
 are printed as one table and written to ``<out>/summary.json`` (``studies/out/`` unless
 ``--out-dir`` is given), with per study the PNG files it wrote and the extra numbers the README
 needs (:func:`studies.readme_tables.facts`). Exit status 1 if any study or plot raised, or a study
@@ -25,7 +26,7 @@ import traceback
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-PATTERNS = ("fig*.py", "table*.py", "lambda_max*.py")
+PATTERNS = ("fig*.py", "table*.py", "lambda_max*.py", "lqg_gap.py", "closed_loop_damping.py")
 #: the committed summary of the full run that the README reflects
 SUMMARY_FULL = HERE / "summary_full.json"
 #: full-run timings kept in SUMMARY_FULL (the README shows the last cold-cache and warm-cache run)
@@ -75,6 +76,10 @@ def run(paths, quick: bool = False) -> tuple[list[dict], list[str]]:
         stage = "main"
         try:
             mod = load(path)
+            if quick and not getattr(mod, "HAS_QUICK", True):
+                rec.update(ok=True, skipped="no quick mode (a study of the full model only)")
+                print(f"{tag} skipped: no quick mode", flush=True)
+                continue
             res = mod.main(quick=quick)
             rec["wall_s"] = time.perf_counter() - t0
             rec["summary"] = [list(r) for r in res.get("summary", [])]
