@@ -20,7 +20,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 README = REPO / "README.md"
-#: the studies that draw figures: ten, one PNG each (paper Figs. 1, 3-10 and the lambda_max study)
+#: the studies that draw figures in a quick run: ten, one PNG each (paper Figs. 1, 3-10 and the lambda_max
+#: study; the full run adds lqg_gap and closed_loop_damping, which have no quick mode)
 FIGURE_STUDIES = {"fig01_lco_validation", "fig03_modal_convergence", "fig04_yaw_lco", "fig05_flutter_shapes",
                   "fig06_placement_isotropic", "fig07_lqg_vs_ekf", "fig08_lambda_max_isotropic",
                   "fig09_placement_composite", "fig10_lambda_max_composite", "lambda_max_isotropic"}
@@ -60,6 +61,8 @@ def test_quick_reproduction_succeeds(quick_run):
 def test_every_study_writes_its_json(quick_run):
     _, out, summary = quick_run
     for r in summary["studies"]:
+        if r.get("skipped"):          # HAS_QUICK = False: a full-model diagnostic, not run quick
+            continue
         files = [p for p in out.glob(f"{r['study']}*.json")]
         assert files, f"{r['study']} wrote no JSON into {out}"
         for p in files:
