@@ -96,6 +96,17 @@ def main(quick: bool = False) -> dict:
         c = common.case(CASE, ov + [f"control.controller={ctl}"] + extra)
         res, _, _ = load_or_run(LAMBDA_MAX, c, common.cache_dir(), progress=print, upstream=ModalResult(m_le, {}), ol=ol)
         lm[key] = res.to_dict()
+    if not quick:
+        # the other reading of the n-even cap: the LE patch moved one row towards y = 0 (no longer
+        # symmetric about y = b/2, the same cells otherwise): if the cap is the cause, lambda_max passes it
+        le_cells = [c - le.mesh.nx for c in next(p.cells for p in le.piezo.patches if p.name == "LE")]
+        te_cells = list(next(p.cells for p in le.piezo.patches if p.name == "TE"))
+        shifted = ov + ["control.controller=lqr-ekf",
+                        f"piezo.patches=[{{name: LE, cells: {le_cells}}}, {{name: TE, cells: {te_cells}}}]"]
+        c = common.case(CASE, shifted)
+        m_sh = common.model_of(c)
+        res, _, _ = load_or_run(LAMBDA_MAX, c, common.cache_dir(), progress=print, upstream=ModalResult(m_sh, {}))
+        lm["lqr-ekf, LE patch shifted"] = res.to_dict()
     parity = y_parity(m_le)
     even, odd = np.nonzero(parity == -1)[0], np.nonzero(parity == 1)[0]
     lam_even, lam_odd = fl(sub_model(m_le, even)), fl(sub_model(m_le, odd))
@@ -130,6 +141,12 @@ def main(quick: bool = False) -> dict:
                     (f"{info}{label} linear cap lambda_lin", d["lambda_lin"], None),
                     (f"(info) {label} lambda_lin cause", d["lambda_lin_cause"], None),
                     (f"(info) {label} evaluated lambdas per outcome", d["counts"], None)]
+    if "lqr-ekf, LE patch shifted" in lm:
+        d = lm["lqr-ekf, LE patch shifted"]
+        summary += [("lambda_max LQR/EKF, LE patch one row off symmetry: [lambda_max, first failure]",
+                     [d["lambda_max"], d["first_failure"]], None),
+                    ("LQR/EKF, LE patch one row off symmetry: linear cap lambda_lin", d["lambda_lin"], None),
+                    ("(info) LQR/EKF, LE patch one row off symmetry: lambda_lin cause", d["lambda_lin_cause"], None)]
     summary += [
         ("lambda_cr of the n-even family (y-antisymmetric modes) alone", lam_even, None),
         ("lambda_cr of the n-odd family (y-symmetric modes) alone", lam_odd, None),

@@ -80,13 +80,13 @@ def _not_monotone(res, scale: float = 1.0):
 def _fig08(res):
     n = len(res["yaw_deg"]) * len(res["ratio"])
     return {"yaw_deg": list(res["yaw_deg"]), "ratio": res["ratio"], "n_points": n,
-            "not_monotone_ratio": _not_monotone(res, res["lambda_cr"])}
+            "not_monotone_ratio": _not_monotone(res, res["lambda_cr"]), "counts": res["counts"]}
 
 
 def _fig10(res):
     n = len(res["yaw_deg"]) * len(res["lambda_max"])
     return {"yaw_deg": list(res["yaw_deg"]), "lambda_max": res["lambda_max"], "n_points": n,
-            "not_monotone": _not_monotone(res)}
+            "not_monotone": _not_monotone(res), "counts": res["counts"]}
 
 
 FACTS = {"fig01_lco_validation": _fig01, "fig04_yaw_lco": _fig04, "table2_bimorph": _table2,
@@ -215,6 +215,7 @@ def render_results(s: Summary) -> str:
                            "fig08_lambda_max_isotropic", "fig10_lambda_max_composite")
     lm, f1, f5, f6, f9, t2 = ("lambda_max_isotropic", "fig01_lco_validation", "fig05_flutter_shapes",
                               "fig06_placement_isotropic", "fig09_placement_composite", "table2_bimorph")
+    lg, cd = "lqg_gap", "closed_loop_damping"
     o, p, fact = s.ours, s.paper, s.fact
     rows = []
 
@@ -251,23 +252,34 @@ def render_results(s: Summary) -> str:
     row("Fig. 5: lambda at W/h = 1 and location of max w (x/a, y/b), yaw 0 / 15 / 30 / 45",
         "; ".join(f"{num(o(f5, f'Fig5 yaw {y}: lambda at W/h=1'))} at {o(f5, f'Fig5 yaw {y}: max at (x/a, y/b)')}"
                   for y in (0, 15, 30, 45)), "shapes only")
-    row("lambda_cr with PZT layers", num(o(lm, "lambda_cr with piezo layers")),
-        num(p(lm, "lambda_cr with piezo layers"), "g"), "see below")
-    q_lqg = ("lambda_max LQG (LE/TE, yaw 0)", "lambda_max LQG (LE/TE, yaw 0), bisection*")
-    q_ekf = ("lambda_max LQR/EKF (LE/TE, yaw 0)", "lambda_max LQR/EKF (LE/TE, yaw 0), bisection*")
-    q_ratio = ("ratio LQR/EKF / LQG", "ratio LQR/EKF / LQG (bisection)")
-    lqg, ekf = o(lm, *q_lqg), o(lm, *q_ekf)
-    row("lambda_max LQG / LQR-EKF, LE/TE patches, yaw 0",
-        f"{num(lqg, '.0f')} / {num(ekf, '.0f')} (ratio {num(o(lm, *q_ratio), '.2f')})",
-        f"{num(p(lm, *q_lqg), 'g')} / {num(p(lm, *q_ekf), 'g')} ({num(p(lm, *q_ratio), '.2f')})",
-        f"x1.3 search-grid brackets {bracket(o(lm, 'lambda_max LQG (LE/TE, yaw 0): x1.3 grid bracket*'), '.0f')} / "
-        f"{bracket(o(lm, 'lambda_max LQR/EKF (LE/TE, yaw 0): x1.3 grid bracket*'), '.0f')}; both bounded by the "
-        f"flutter point of the n-even mode family alone, {num(o(lm, 'lambda_cr of the n-even family (cap)'), '.0f')}")
+    qle = "lambda_cr with PZT5A only in the LE/TE cells (aluminium D110)"
+    row("lambda_cr with PZT5A only in the LE/TE patch cells (lambda in the aluminium D110)", num(o(lm, qle)),
+        num(p(lm, qle), "g"),
+        f"grouped frame {num(o(lm, 'lambda_cr with PZT5A only in the grouped frame (aluminium D110)'))}, every cell "
+        f"{num(o(lm, 'lambda_cr with PZT5A on every cell (aluminium D110)'))}; the old model (PZT layers over the "
+        f"whole panel, its own D110) {num(o(lm, 'lambda_cr old model: PZT layers over the whole panel (own D110)'))}")
+    br = {k: o(lm, f"lambda_max {k} (LE/TE, yaw 0): [lambda_max, first failure]") for k in ("LQG", "LQR/EKF")}
+    fast = o(lm, "lambda_max LQG, R_e x 1e-07 (LE/TE, yaw 0): [lambda_max, first failure]")
+    cap = o(lm, "LQR/EKF linear cap lambda_lin")
+    even = o(lm, "lambda_cr of the n-even family (y-antisymmetric modes) alone")
+    row("lambda_max LQG / LQR-EKF, LE/TE patches, yaw 0 ([lambda_max, first failure])",
+        f"{bracket(br['LQG'], '.0f')} / {bracket(br['LQR/EKF'], '.0f')}",
+        f"{num(p(lm, 'lambda_max LQG (LE/TE, yaw 0): [lambda_max, first failure]'), 'g')} / "
+        f"{num(p(lm, 'lambda_max LQR/EKF (LE/TE, yaw 0): [lambda_max, first failure]'), 'g')}",
+        f"LQG with the fastest accurate filter (R_e x 1e-7): {bracket(fast, '.0f')}; the linear cap lambda_lin "
+        f"{num(cap, '.0f')} = the n-even family's own flutter ({num(even, '.0f')})")
+    lq = "isotropic_le_te_patches lambda {l}: rel. estimation error {k}"
+    row("LQG gap: relative estimation error on the open-loop LCO, LQG filter / EKF, lambda 600 / 900",
+        f"{num(o(lg, lq.format(l=600, k='LQG')), '.2f')} / {num(o(lg, lq.format(l=600, k='EKF')), '.0e')}, "
+        f"{num(o(lg, lq.format(l=900, k='LQG')), '.2f')} / {num(o(lg, lq.format(l=900, k='EKF')), '.0e')}", "-",
+        f"LQR with the true state reaches {num(o(lg, 'lambda_max (study grid), lqr (true state)'), '.0f')} and "
+        f"LQR/EKF {num(o(lg, 'lambda_max (study grid), lqr-ekf'), '.0f')} where the LQG stops at "
+        f"{num(o(lg, 'LQG lambda_max (study grid), case*'), '.0f')} (`studies/lqg_gap.py`, one start per lambda)")
     v1500 = {c: o(f7, f"{c}@1500: suppressed") for c in ("lqg", "lqr-ekf")}
     ours1500 = (f"{verdict(v1500['lqg'])} for either loop" if v1500["lqg"] == v1500["lqr-ekf"]
                 else f"LQG {verdict(v1500['lqg'])}, LQR/EKF {verdict(v1500['lqr-ekf'])}")
     paper1500 = "LQR/EKF suppresses" if p(f7, "lqr-ekf@1500: suppressed") is True else NA
-    row("Fig. 7 at lambda = 1500", ours1500, paper1500,
+    row("Fig. 7 at lambda = 1500", ours1500 + f" ({o(f7, 'lqg@1500: design')} design)", paper1500,
         f"at lambda = 900: LQG {verdict(o(f7, 'lqg@900: suppressed'))}, LQR/EKF "
         f"{verdict(o(f7, 'lqr-ekf@900: suppressed'))}, peak voltage {num(o(f7, 'lqg@900: peak |V|'), '.0f')} / "
         f"{num(o(f7, 'lqr-ekf@900: peak |V|'), '.0f')} V")
@@ -282,34 +294,42 @@ def render_results(s: Summary) -> str:
         f"composite {o(f9, 'grouped: actuators')}",
         f"same; {p(f6, 'grouped: patches')}, {num(p(f6, 'grouped: % of panel covered'), 'g')} %; composite "
         f"{num(p(f9, 'grouped: number of actuators'), 'g')} actuators", "")
-    lcr_plain = o(f8, "lambda_cr without piezo layers (yaw 0)")
+    lcr_plain = o(f8, "lambda_cr without PZT (yaw 0)")
     for conf in ("opt0", "opt45"):
-        qs = [(f"{conf} lambda_max/lambda_cr at {y} deg", f"{conf} lambda_max/lambda_cr at {y} deg, bisection to *")
-              for y in (0, 45, 90)]
-        row(f"Fig. 8 lambda_max/lambda_cr, {conf} at 0 / 45 / 90 deg", " / ".join(num(o(f8, *q), ".2f") for q in qs),
-            " / ".join(num(p(f8, *q), "g") for q in qs),
-            f"lambda_cr = {num(lcr_plain)}: the panel without piezo layers, yaw 0" if conf == "opt0" else "")
+        qs = [f"{conf} lambda_max/lambda_cr at {y} deg: [lambda_max, first failure]" for y in (0, 45, 90)]
+        row(f"Fig. 8 lambda_max/lambda_cr, {conf} at 0 / 45 / 90 deg",
+            " / ".join(num(o(f8, q)[0] if isinstance(o(f8, q), list) else o(f8, q), ".2f") for q in qs),
+            " / ".join(num(p(f8, q), "g") for q in qs),
+            f"lambda_cr = {num(lcr_plain)}: the aluminium panel without PZT, yaw 0" if conf == "opt0" else "")
     ratio = fact(f8, "ratio")
     yaws8 = fact(f8, "yaw_deg")
     mins = {c: _minimum(ratio[c]) for c in ("opt0", "opt45", "grouped")} if isinstance(ratio, dict) else \
         {c: NA for c in ("opt0", "opt45", "grouped")}
     per_yaw = (", ".join(f"{num(r, '.2f')} at {y:g}" for y, r in zip(yaws8, ratio["grouped"]))
                if isinstance(ratio, dict) else NA)
-    q_gmin = ("grouped min lambda_max/lambda_cr", "grouped min lambda_max/lambda_cr, bisection to *")
-    row("Fig. 8 grouped, minimum over the yaws",
-        f"{num(o(f8, *q_gmin), '.2f')} first failure ({per_yaw}); "
-        f"{num(o(f8, 'grouped min over yaw of the highest suppressed lambda / lambda_cr'), '.2f')} highest "
-        f"suppressed lambda", num(p(f8, *q_gmin), "g"),
-        "minima over yaw, opt0 / opt45 / grouped: " + " / ".join(num(mins[c], ".2f") for c in mins)
-        + f"; x1.3 search-grid bracket of the grouped minimum {bracket(o(f8, 'grouped min lambda_max/lambda_cr: x1.3 grid bracket'))}")
-    q10 = [("open-loop min lambda_cr",)] + [(f"{c} min lambda_max", f"{c} min lambda_max, bisection to *")
-                                            for c in ("opt45", "grouped")]
+    gmin = o(f8, "grouped min lambda_max/lambda_cr: [lambda_max, first failure]")
+    row("Fig. 8 grouped, minimum over the yaws", f"{num(gmin[0] if isinstance(gmin, list) else gmin, '.2f')} "
+        f"({per_yaw})", num(p(f8, "grouped min lambda_max/lambda_cr: [lambda_max, first failure]"), "g"),
+        "minima over yaw, opt0 / opt45 / grouped: " + " / ".join(num(mins[c], ".2f") for c in mins))
+    q10 = ["open-loop min lambda_cr"] + [f"{c} min lambda_max: [lambda_max, first failure]" for c in ("opt45", "grouped")]
+
+    def lo(v):
+        return v[0] if isinstance(v, list) else v
+
     row("Fig. 10 minimum lambda_max: open loop / opt45 / grouped",
-        " / ".join(num(o(f10, *q), ".1f" if "open" in q[0] else ".0f") for q in q10),
-        " / ".join(num(p(f10, *q), "g") for q in q10),
-        f"opt0: {num(o(f10, 'opt0 min lambda_max', 'opt0 min lambda_max, bisection to *'), '.0f')}")
+        " / ".join(num(lo(o(f10, q)), ".1f" if "open" in q else ".0f") for q in q10),
+        " / ".join(num(p(f10, q), "g") for q in q10),
+        f"opt0: {num(lo(o(f10, 'opt0 min lambda_max: [lambda_max, first failure]')), '.0f')}")
+    dip = "yaw 30 grouped"
+    row("the old search's Fig. 8 dips at yaw 30 / 60 (PZT over the whole panel): least-damped closed-loop mode",
+        f"sigma {num(o(cd, f'{dip}: its sigma [1/s] (sampled)'), '.2f')} 1/s at lambda "
+        f"{num(o(cd, f'{dip}: lambda of the least-damped closed-loop mode'), '.1f')}, "
+        f"{num(o(cd, f'{dip}: its frequency [Hz]'), '.1f')} Hz", "-",
+        f"the second flutter mode crosses Re = 0 open loop at {num(o(cd, f'{dip}: open-loop crossing of the same mode'), '.1f')} "
+        f"and the LQR can barely damp it there: a slow decay, not a failure (`studies/closed_loop_damping.py`)")
 
     nm8, nm10 = fact(f8, "not_monotone_ratio"), fact(f10, "not_monotone")
+    c8, c10 = fact(f8, "counts"), fact(f10, "counts")
 
     def listed(items, fmt):
         if isinstance(items, str):
@@ -317,37 +337,47 @@ def render_results(s: Summary) -> str:
         return "; ".join(f"{d['configuration']} at {d['yaw_deg']:g} deg: {num(d['lambda_max'], fmt)} -> "
                          f"{num(d['lambda_suppressed_max'], fmt)}" for d in items) or "none"
 
+    def counted(c):
+        if not isinstance(c, dict):
+            return NA
+        out = c["outcomes"]
+        return (", ".join(f"{out.get(k, 0)} {k}" for k in ("suppressed", "decaying slowly", "not suppressed",
+                                                            "diverged", "no design", "open-loop diverged"))
+                + f"; {c['non_periodic_open_loop']} started from a non-periodic open loop")
+
     n8 = len(nm8) if isinstance(nm8, list) else NA
     n10 = len(nm10) if isinstance(nm10, list) else NA
-    pz = o(lm, "lambda_cr with piezo layers")
-    v1500_text = ("no stabilising Riccati solution exists at lambda = 1500 for either loop (Fig. 7)"
-                  if v1500["lqg"] == v1500["lqr-ekf"] == "design failed" else
-                  f"at lambda = 1500 the reduced-order design (control.reduced_order; the full one does not exist) "
+    v1500_text = (f"at lambda = 1500 the reduced-order design (control.reduced_order; the full one does not exist) "
                   f"leaves that family out and it keeps fluttering: LQG {verdict(v1500['lqg'])}, "
                   f"LQR/EKF {verdict(v1500['lqr-ekf'])} (Fig. 7)")
+    shifted = o(lm, "lambda_max LQR/EKF, LE patch one row off symmetry: [lambda_max, first failure]")
     amax_a, amax_b = fact(f4, "a_isotropic_amplitude_max"), fact(f4, "b_composite_amplitude_max")
     conv_a = " / ".join(num(o(f4, f"Fig4a yaw {y}: H=3 converged to W/h"), "g") for y in (0, 15, 30, 45))
     conv_b = " / ".join(num(o(f4, f"Fig4b yaw {y}: H=3 converged to W/h"), "g") for y in (0, 45, 90))
-    why = f"""Why some numbers differ (none is tuned):
-* **{num(p(lm, 'lambda_cr with piezo layers'), 'g')}.** The PZT5A/Al/PZT5A laminate is almost isotropic with nearly the same modulus as
-  aluminium (D110 ratio {num(o(lm, 'D110 piezo / D110 aluminium'), '.3f')}), and lambda is normalised by each laminate's own D110:
-  lambda_cr barely moves ({num(pz)} against {num(o(lm, 'lambda_cr aluminium (no piezo)'))} without piezo layers;
-  {num(o(lm, 'lambda_cr piezo, in the aluminium D110'))} if expressed in the aluminium panel's D110;
-  {num(o(lm, 'lambda_cr piezo, zeta = 0'))} without structural damping). We found no reading of the paper's data that gives
-  {num(p(lm, 'lambda_cr with piezo layers'), 'g')}.
-* **LE/TE patches.** They are symmetric about y = b/2, so the modes with even n are neither
-  controllable nor observable from them (actuation {num(o(lm, 'max |Bv| n-even / max |Bv|'), '.1e')} of the largest,
-  PBH sigma_min {num(o(lm, 'PBH ctrb sigma_min, worst unstable eig'), '.0e')}); that family flutters on its own at
-  lambda = {num(o(lm, 'lambda_cr of the n-even family (cap)'), '.0f')}, which caps every controller with these patches
-  (LQR/EKF {num(ekf, '.0f')}, LQG {num(lqg, '.0f')}), and {v1500_text}.
-* **lambda_max is not monotone.** Above the first lambda where the LCO is not suppressed, it can be
-  suppressed again (the search probes 1.15 and 1.3 x that lambda and reports `monotone_ok: false` with
-  the lambdas); our lambda_max is the lower end of the first failing bracket of the x1.3 expanding
-  search and bisection. In this run {n8} of the {fact(f8, 'n_points')} Fig. 8 points (lambda_max/lambda_cr -> highest
-  suppressed: {listed(nm8, '.2f')}) and {n10} of the {fact(f10, 'n_points')} Fig. 10 points ({listed(nm10, '.0f')}) are
-  suppressed again above it. Failure windows narrower than the search grid can be missed the other
-  way. The protocol (LCO converged first, control on after 0.02 s, horizon 1 s, W/h < 1e-3 over its
-  last 10 %) is stated in every output; a 0.3 s horizon cut slow but real decays short.
+    why = f"""Why some numbers differ (none is tuned; "measured" = computed by the named study, "hypothesis" = not tested against another reading):
+* **449.** With PZT5A only in the 24 LE/TE patch cells and lambda in the aluminium D110, lambda_cr is
+  {num(o(lm, qle))} ({pct((o(lm, qle) - 449.0) / 449.0 if isinstance(o(lm, qle), float) else NA)} from the paper's 449; measured).
+  More PZT area raises it (grouped frame, every cell); the old model, PZT layers over the whole panel in
+  their own D110, gave {num(o(lm, 'lambda_cr old model: PZT layers over the whole panel (own D110)'))}.
+* **LE/TE patches cap every controller (measured).** They are symmetric about y = b/2, so the
+  y-antisymmetric (n even) modes are neither controllable nor observable from them (actuation
+  {num(o(lm, 'max |Bv| n-even / max |Bv|'), '.1e')} of the largest, PBH margins below 1e-8); that family flutters on
+  its own at lambda = {num(even, '.0f')}, the linear cap lambda_lin is {num(cap, '.0f')}, and LQR/EKF stops at
+  {bracket(br['LQR/EKF'], '.0f')}. The other reading, tried: with the LE patch moved one row off the symmetry
+  line LQR/EKF reaches {bracket(shifted, '.0f')}. {v1500_text}. The paper's 1750 would need patches that
+  reach the n-even family (hypothesis: its layout is not exactly symmetric).
+* **LQG (measured).** Its linear Kalman filter is biased on the LCO (relative error about 0.8 at the
+  paper's tuning, the EKF's 1e-6); with the same design LQR on the true state and LQR/EKF go on to the
+  n-even cap. A faster filter (R_e x 1e-7, the fastest whose Riccati solution is accurate) gives
+  {bracket(fast, '.0f')} against the paper's 920; saturation, the design lambda and the estimator's start
+  do not explain the gap (`studies/lqg_gap.py`).
+* **lambda_max protocol.** Fixed grid lambda_cr (1 + 0.02 k) scanned coarse-to-fine, five initial
+  conditions per lambda (4 LCO phases, 1e-6 h), outcome classes, lambda_max and the first failure
+  re-checked with a 2 s horizon (README section "Protocol"). Fig. 8, all evaluated lambdas: {counted(c8)};
+  Fig. 10: {counted(c10)}. Suppressed again above the first failure: {n8} of the {fact(f8, 'n_points')}
+  Fig. 8 points ({listed(nm8, '.2f')}) and {n10} of the {fact(f10, 'n_points')} Fig. 10 points ({listed(nm10, '.0f')}).
+  With PZT only in the patch cells every configuration has its own panel, modes and lambda_cr (the lowest
+  16 modes of each: the (m, n) box is not an invariant subspace when PZT sits in some cells).
 * **Internal resonance.** The H = 3 harmonic-balance branch of Fig. 4 converges up to W/h {conv_a}
   (isotropic, yaw 0 / 15 / 30 / 45, of {num(amax_a, 'g')} asked) and {conv_b} (composite, yaw 0 / 45 / 90, of
   {num(amax_b, 'g')}); where it ends, three times the LCO frequency meets a higher mode (points flagged,
