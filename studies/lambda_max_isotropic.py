@@ -114,7 +114,13 @@ def main(quick: bool = False) -> dict:
     lam_pbh = 1.05 * lam_even
     ss = design_model(m_le, lam_pbh, yaw, ca, act, sensors)
     rep = pbh_report(ss.A, ss.B, ss.C, m_le.mn)
-    crit_even = [c for c in rep.critical if "n even" in c.families]
+    # the unstable eigenvalue of the n-even family: the one of the full model nearest to the unstable
+    # eigenvalue of the n-even modes alone (by mode-shape parity: the PBH families need (m, n) labels,
+    # which some modes of the patched panel lack)
+    ev_even = np.linalg.eigvals(design_model(sub_model(m_le, even), lam_pbh, yaw, ca, act, sensors).A)
+    s_even = ev_even[np.argmax(ev_even.real)]
+    crit_even = [min(rep.critical, key=lambda c: abs(c.eigenvalue - complex(s_even.real, abs(s_even.imag))))] \
+        if rep.critical and s_even.real > 0 else []
     b_even = float(np.abs(m_le.Bv[even]).max() / np.abs(m_le.Bv).max())
     summary = [
         ("lambda_cr aluminium (no PZT)", var["aluminium"], PAPER["lambda_cr_al"]),
