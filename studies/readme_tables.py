@@ -326,7 +326,9 @@ def render_results(s: Summary) -> str:
         f"{num(o(cd, f'{dip}: lambda of the least-damped closed-loop mode'), '.1f')}, "
         f"{num(o(cd, f'{dip}: its frequency [Hz]'), '.1f')} Hz", "-",
         f"the second flutter mode crosses Re = 0 open loop at {num(o(cd, f'{dip}: open-loop crossing of the same mode'), '.1f')} "
-        f"and the LQR can barely damp it there: a slow decay, not a failure (`studies/closed_loop_damping.py`)")
+        f"and the LQR can barely damp it there; the closed loop decays slower than the old 1 s criterion needs in "
+        f"lambda {bracket(o(cd, f'{dip}: lambda window decaying slower than*'), '.1f')}, where the old grid point 1235.9 lies: "
+        f"a slow decay scored as a failure (`studies/closed_loop_damping.py`)")
 
     nm8, nm10 = fact(f8, "not_monotone_ratio"), fact(f10, "not_monotone")
     c8, c10 = fact(f8, "counts"), fact(f10, "counts")
@@ -364,7 +366,7 @@ def render_results(s: Summary) -> str:
   {num(o(lm, 'max |Bv| n-even / max |Bv|'), '.1e')} of the largest, PBH margins below 1e-8); that family flutters on
   its own at lambda = {num(even, '.0f')}, the linear cap lambda_lin is {num(cap, '.0f')}, and LQR/EKF stops at
   {bracket(br['LQR/EKF'], '.0f')}. The other reading, tried: with the LE patch moved one row off the symmetry
-  line LQR/EKF reaches {bracket(shifted, '.0f')}. {v1500_text}. The paper's 1750 would need patches that
+  line LQR/EKF reaches {bracket(shifted, '.0f')}, past the n-even flutter. {v1500_text[0].upper() + v1500_text[1:]}. The paper's 1750 would need patches that
   reach the n-even family (hypothesis: its layout is not exactly symmetric).
 * **LQG (measured).** Its linear Kalman filter is biased on the LCO (relative error about 0.8 at the
   paper's tuning, the EKF's 1e-6); with the same design LQR on the true state and LQR/EKF go on to the
