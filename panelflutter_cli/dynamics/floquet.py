@@ -1,0 +1,172 @@
+"""Stability of periodic solutions: Floquet multipliers by Hill's method and from the monodromy matrix.
+
+**Hill's method** (fast path). A perturbation ``e^{s t} p(t)`` of the periodic solution, p of the
+harmonic basis of :mod:`panelflutter_cli.dynamics.continuation`, satisfies the quadratic eigenproblem
+
+    (s^2 A2 + s A1 + A0) p = 0,   A2 = I (x) M,   A1 = 2 w D (x) M + I (x) C + [df/dq'],
+    A0 = dR/dx (the harmonic-balance Jacobian),
+
+with ``[J] = P J B`` the AFT Galerkin matrix of a sampled Jacobian. Its 2 nk eigenvalues are the
+Floquet exponents repeated at ``s + i k w``; every copy gives the same multiplier ``exp(s T)``, but
+the truncation resolves best the copy whose eigenvector is centred on harmonic 0. The 2n exponents
+kept are those whose eigenvectors have the smallest |centroid| ``|sum_h h |c_h|^2| / sum_h |c_h|^2``
+of the harmonic weights in the complex exponential basis (``c_0 = a_0``,
+``c_{+-h} = (a_h -+ i b_h)/2``; the symmetry criterion of Lazarus and Thomas). The trivial exponent's
+eigenvector, the orbit's derivative, is symmetric about h = 0, so its copy s = 0 is the one kept.
+
+**Monodromy** (reference). The periodic orbit of the modal equations is first refined by shooting
+(Newton on ``x(T) - x_0 = 0`` with the phase condition ``f(x_ref) . (x_0 - x_ref) = 0``); the
+multipliers are the eigenvalues of the state-transition matrix over one period
+(:func:`panelflutter_cli.dynamics.integrate.integrate_variational`, RK4).
+
+The **trivial multiplier** (the phase shift along the orbit, exactly 1) is the one closest to 1; its
+distance to 1 is reported as a check and it is left out of the stability decision.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from panelflutter_cli.dynamics.continuation import HBProblem, derivative_operator, trig_basis
+from panelflutter_cli.dynamics.integrate import ModalODE, integrate_variational
+
+
+@dataclass(frozen=True)
+class Floquet:
+    """Floquet multipliers of one periodic solution.
+
+    Attributes
+    ----------
+    multipliers : ndarray, complex, shape (2n,)
+        Sorted by decreasing modulus.
+    trivial : int
+        Index (in ``multipliers``) of the trivial multiplier.
+    trivial_error : float
+        ``|mu_trivial - 1|``.
+    """
+
+    multipliers: np.ndarray
+    trivial: int
+    trivial_error: float
+
+    @property
+    def nontrivial(self) -> np.ndarray:
+        """The multipliers without the trivial one, shape (2n - 1,)."""
+        return np.delete(self.multipliers, self.trivial)
+
+    @property
+    def stable(self) -> bool:
+        """Every nontrivial multiplier inside the unit circle."""
+        return bool(np.all(np.abs(self.nontrivial) < 1.0))
+
+
+def _floquet(mu: np.ndarray) -> Floquet:
+    mu = mu[np.argsort(-np.abs(mu), kind="stable")]
+    k = int(np.argmin(np.abs(mu - 1.0)))
+    return Floquet(mu, k, float(abs(mu[k] - 1.0)))
+
+
+def hill_exponents(hb: HBProblem, x: np.ndarray, w: float, lam: float) -> np.ndarray:
+    """The 2n Floquet exponents [1/s] of the HB solution ``(x, w, lam)`` by Hill's method, shape (2n,)."""
+    osc, H, n = hb.osc, hb.H, hb.osc.n
+    nk = hb.nk
+    M, C = osc.matrices(lam)[:2]
+    _, A0, _, _ = hb.evaluate(x, w, lam)
+    B, P, D = hb.operators()
+    I = np.eye(2 * H + 1)
+    A1 = 2 * w * np.kron(D, M) + np.kron(I, C)
+    X = x.reshape(2 * H + 1, n)
+    _, Jv = osc.jacobian_samples(B @ X, w * (B @ D @ X))
+    if Jv is not None:
+        A1 = A1 + np.einsum("kj,jrs,jl->krls", P, Jv, B, optimize=True).reshape(nk, nk)
+    A2i = np.kron(I, np.linalg.inv(M))
+    Z = np.zeros((nk, nk))
+    comp = np.block([[Z, np.eye(nk)], [-A2i @ A0, -A2i @ A1]])
+    s, V = sla.eig(comp)
+    Vp = V[:nk].reshape(2 * H + 1, n, -1)
+    # weights |c_h|^2 of harmonics h = 0, +-1, ..., +-H of each eigenvector (summed over coordinates)
+    a, b = Vp[1::2], Vp[2::2]
+    cp = np.sum(np.abs(a - 1j * b) ** 2, axis=1) / 4
+    cm = np.sum(np.abs(a + 1j * b) ** 2, axis=1) / 4
+    h = np.arange(1, H + 1)[:, None]
+    tot = np.sum(np.abs(Vp[0]) ** 2, axis=0) + cp.sum(axis=0) + cm.sum(axis=0)
+    centroid = np.abs(np.sum(h * (cp - cm), axis=0)) / tot
+    keep = np.argsort(centroid, kind="stable")[: 2 * n]
+    return s[keep]
+
+
+def hill(hb: HBProblem, x: np.ndarray, w: float, lam: float) -> Floquet:
+    """Floquet multipliers ``exp(s 2 pi / w)`` from :func:`hill_exponents`."""
+    return _floquet(np.exp(hill_exponents(hb, x, w, lam) * 2 * np.pi / w))
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """A periodic orbit of the modal equations refined by shooting.
+
+    Attributes
+    ----------
+    x0 : ndarray, shape (2n,)
+        State ``[q, q']`` on the orbit [m, m/s].
+    period : float
+        [s].
+    monodromy : ndarray, shape (2n, 2n)
+        State-transition matrix over one period from x0.
+    closure : float
+        ``|x(T) - x0|_inf / |x0|_inf`` of the last integration.
+    iterations : int
+    """
+
+    x0: np.ndarray
+    period: float
+    monodromy: np.ndarray
+    closure: float
+    iterations: int
+
+    @property
+    def floquet(self) -> Floquet:
+        return _floquet(np.linalg.eigvals(self.monodromy))
+
+
+def hb_state(hb: HBProblem, x: np.ndarray, w: float) -> np.ndarray:
+    """State ``[q, q']`` (2n,) of the HB solution at phase 0."""
+    n = hb.osc.n
+    X = x.reshape(2 * hb.H + 1, n)
+    B = trig_basis(hb.H, 1)
+    return np.r_[(B @ X)[0], w * (B @ derivative_operator(hb.H) @ X)[0]]
+
+
+def shoot(ode: ModalODE, x0: np.ndarray, period: float, steps: int, tol: float = 1e-12,
+          max_iter: int = 8) -> Orbit:
+    """Refine the periodic orbit through ``x0`` with period guess ``period`` [s] by Newton shooting.
+
+    Parameters
+    ----------
+    steps : int
+        RK4 steps per period of the variational integration.
+    tol : float
+        Closure ``|x(T) - x0|_inf / |x0|_inf`` that counts as periodic.
+    """
+    x0 = np.asarray(x0, float).copy()
+    T = float(period)
+    ref = x0.copy()
+    f_ref = ode.rhs(0.0, ref)
+    m = x0.size
+    for it in range(1, max_iter + 1):
+        xT, Phi = integrate_variational(ode, x0, T, steps)
+        r = xT - x0
+        closure = float(np.abs(r).max() / np.abs(x0).max())
+        if closure < tol:
+            return Orbit(x0, T, Phi, closure, it)
+        J = np.block([[Phi - np.eye(m), ode.rhs(0.0, xT)[:, None]], [f_ref[None], np.zeros((1, 1))]])
+        d = np.linalg.solve(J, -np.r_[r, f_ref @ (x0 - ref)])
+        x0, T = x0 + d[:m], T + d[m]
+    xT, Phi = integrate_variational(ode, x0, T, steps)
+    return Orbit(x0, T, Phi, float(np.abs(xT - x0).max() / np.abs(x0).max()), max_iter)
+
+
+def steps_per_period(ode: ModalODE, period: float, h_omega: float = 0.004) -> int:
+    """RK4 steps over one period with ``omega_max dt = h_omega`` (local error ~ h_omega^5 / 120)."""
+    return int(np.ceil(period * ode.omega_max / h_omega))
