@@ -208,12 +208,29 @@ MAX_CONTROL_SAMPLES = 2_000_000
 class Lco(_Model):
     """Limit-cycle analysis settings."""
 
-    method: Literal["lum-ntf", "time", "both"] = "lum-ntf"
+    method: Literal["lum-ntf", "time", "both", "continuation"] = Field(
+        "lum-ntf", description="lum-ntf (harmonic balance along lco.amplitudes / lco.lambda), time (time "
+        "integration), both, or continuation (LCO branches from lambda_cr by pseudo-arclength continuation "
+        "in lambda, with Floquet stability and bifurcations)")
     lam: Annotated[tuple[NonNegReal, ...], Field(min_length=1)] | None = Field(None, alias="lambda")
     amplitudes: Annotated[tuple[PosReal, ...], Field(min_length=1)] | None = None
     t_end: Annotated[PosReal, Field(le=MAX_DURATION_S)] = 2.0
     rtol: PosReal = 1e-4
     harmonics: Annotated[int, Field(ge=1, le=9)] = 3
+    harmonics_max: Annotated[int, Field(ge=1, le=15, description=(
+        "continuation: largest number of harmonics the adaptive choice may reach (1..15)"))] = 9
+    energy_fraction: Annotated[float, Field(gt=0.0, lt=1.0, description=(
+        "continuation: largest share of the kinetic energy in the two highest harmonics before H is raised "
+        "(dimensionless, 0 < value < 1)"))] = 1e-4
+    continuation_step: Annotated[float, Field(gt=0.0, le=1.0, description=(
+        "continuation: first arclength step in the scaled unknowns (q / h, lambda / lambda_cr, w / w_cr); "
+        "0 < value <= 1"))] = 0.02
+    continuation_step_max: Annotated[float, Field(gt=0.0, le=1.0, description=(
+        "continuation: largest arclength step, same scaling (0 < value <= 1)"))] = 0.1
+    continuation_lambda_max: Annotated[float, Field(gt=1.0, le=20.0, description=(
+        "continuation: the branch stops beyond this multiple of lambda_cr (1 < value <= 20)"))] = 3.0
+    continuation_points: Annotated[int, Field(ge=2, le=5000, description=(
+        "continuation: most points of the branch (2..5000)"))] = 400
 
     @property
     def amplitude_grid(self) -> tuple[float, ...] | None:

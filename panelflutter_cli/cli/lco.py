@@ -1,8 +1,10 @@
 """``flutter lco CASE``: linear flutter boundary and limit-cycle curve of a case."""
 from __future__ import annotations
 
+import dataclasses
 import time
 
+import click
 import numpy as np
 
 from panelflutter_cli.cli.main import cli
@@ -21,14 +23,49 @@ def _curve(r: LcoCurve, valid: float | None = None) -> dict:
     return c
 
 
+def _num(v) -> float | None:
+    return float(v) if np.isfinite(v) else None
+
+
+def _branches(res) -> dict:
+    """``branches`` and ``bifurcations`` of the JSON payload."""
+    return {"branches": [{"lambda": [_num(v) for v in b.lam], "wmax_over_h": [_num(v) for v in b.wmax_over_h],
+                          "frequency_hz": [_num(v) for v in b.frequency_hz], "stable": [bool(v) for v in b.stable],
+                          "harmonics": [int(v) for v in b.harmonics], "stop": b.stop} for b in res.branches],
+            "bifurcations": [{"kind": f.kind, "lambda": _num(f.lam), "wmax_over_h": _num(f.wmax_over_h),
+                              "frequency_hz": _num(f.frequency_hz), "branch": f.branch, "note": f.note}
+                             for f in res.bifurcations]}
+
+
+def _branch_lines(res) -> list[str]:
+    lines = []
+    for i, b in enumerate(res.branches):
+        lines.append(f"branch {i}: {b.lam.size} points, stopped: {b.stop}")
+        lines.append(f"{'lambda':>10} {'W/h':>8} {'f [Hz]':>9} {'H':>3} stable")
+        step = max(1, b.lam.size // 40)
+        for k in list(range(0, b.lam.size, step)) + ([b.lam.size - 1] if (b.lam.size - 1) % step else []):
+            lines.append(f"{b.lam[k]:10.2f} {b.wmax_over_h[k]:8.4f} {b.frequency_hz[k]:9.2f} {b.harmonics[k]:3d} "
+                         f"{'yes' if b.stable[k] else 'no'}")
+    lines.append("bifurcations:" if res.bifurcations else "bifurcations: none")
+    lines += [f"  {f.kind:<16} lambda = {f.lam:9.2f}  W/h = {f.wmax_over_h:7.4f}  branch {f.branch}"
+              + (f"  ({f.note})" if f.note else "") for f in res.bifurcations]
+    return lines
+
+
 @cli.command("lco")
 @case_options
-def lco(run: Run) -> None:
+@click.option("--continuation", is_flag=True,
+              help="LCO branches by pseudo-arclength continuation in lambda with stability and bifurcations "
+                   "(same as --set lco.method=continuation).")
+def lco(run: Run, continuation: bool = False) -> None:
     """Flutter boundary and LCO amplitude W_max/h against lambda (keys lco.method, lco.lambda, lco.amplitudes)."""
     t0 = time.perf_counter()
     case = run.case
+    if continuation:
+        case = case.model_copy(update={"lco": case.lco.model_copy(update={"method": "continuation"})})
+        run = dataclasses.replace(run, case=case)
     res, path, cached = load_or_run(LCO, case, run.cache_dir, run.no_cache, run.progress)
-    main = "lum-ntf" if "lum-ntf" in res.curves else "time"
+    main = next(m for m in ("lum-ntf", "continuation", "time") if m in res.curves)
     valid = res.valid_wmax_over_h
     payload = {"artifact": None if path is None else str(path), "cached": cached,
                "lambda_cr": res.lambda_cr, "lambda_reference": case.aero.lambda_reference,
@@ -40,6 +77,8 @@ def lco(run: Run) -> None:
         payload["lambda_cr_note"] = res.lambda_cr_note
     if "time" in res.curves and main != "time":
         payload["curve_time"] = _curve(res.curves["time"], valid)
+    if res.branches:
+        payload.update(_branches(res))
     lines = [f"yaw = {case.aero.yaw_deg:g} deg, ca = {case.aero.ca:g}",
              f"lambda_cr = {res.lambda_cr:.2f} (D110 of the {case.aero.lambda_reference} stack)  (flutter {res.flutter_frequency_hz:.2f} Hz, modes {res.flutter_modes})",
              f"{'lambda':>10} {'W/h ' + main:>14} {'f [Hz]':>9}" + (f" {'W/h time':>10} {'f time':>9}" if "curve_time" in payload else "")]
@@ -53,5 +92,7 @@ def lco(run: Run) -> None:
             j = tmap.get(c["lambda"][i])
             row += "" if j is None else f" {f(ct['wmax_over_h'][j], '10.4f')} {f(ct['frequency_hz'][j], '9.2f')}"
         lines.append(row)
+    if res.branches:
+        lines = lines[:2] + _branch_lines(res)
     lines.append(f"artifact = {payload['artifact']} ({'cache hit' if cached else 'computed'}, {payload['wall_s']:.2f} s)")
     run.emit(payload, "\n".join(lines))

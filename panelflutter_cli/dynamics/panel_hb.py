@@ -10,7 +10,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from panelflutter_cli.dynamics.continuation import trig_basis
+from panelflutter_cli.dynamics.bifurcation import analyse, detect
+from panelflutter_cli.dynamics.continuation import branch_from_hopf, trig_basis, with_settings
+from panelflutter_cli.dynamics.linear import flutter_boundary
+from panelflutter_cli.dynamics.validity import amplitude_limit
+from panelflutter_cli.errors import NumericalError
 from panelflutter_cli.rom.forces import CubicForce
 from panelflutter_cli.rom.model import ModalModel
 
@@ -66,3 +70,41 @@ class PanelOscillator:
         H = (X.shape[0] - 1) // 2
         w = (trig_basis(H, 256) @ X) @ self.model.w_modes.T
         return float(np.abs(w).max() / self.model.h)
+
+
+@dataclass(frozen=True)
+class PanelBranches:
+    """LCO branches of a panel at one flight condition.
+
+    Attributes
+    ----------
+    branches : tuple of :class:`~panelflutter_cli.dynamics.bifurcation.Branch`
+    bifurcations : tuple of :class:`~panelflutter_cli.dynamics.bifurcation.Bifurcation`
+    flutter : FlutterResult
+    osc : PanelOscillator
+    """
+
+    branches: tuple
+    bifurcations: tuple
+    flutter: object
+    osc: PanelOscillator
+
+
+def lco_branches(model: ModalModel, yaw_deg: float, ca: float, settings, progress=None) -> PanelBranches:
+    """The LCO branch born at lambda_cr, continued in lambda, with its stability and bifurcations.
+
+    ``settings``: :class:`~panelflutter_cli.dynamics.continuation.Settings` whose ``lam_max`` and
+    ``amp_max`` are multiples of lambda_cr and absolute W_max/h (the von Karman range applied here).
+    """
+    fl = flutter_boundary(model, yaw_deg, ca)
+    if not fl.found:
+        raise NumericalError(f"stage lco (continuation): {fl.note}: no LCO branch to trace")
+    osc = PanelOscillator.of(model, yaw_deg, ca, fl.lambda_cr)
+    s = with_settings(settings, lam_max=settings.lam_max * fl.lambda_cr, lam_min=0.0,
+                      amp_max=min(settings.amp_max, amplitude_limit(model.h, model.a, model.b)))
+    w_cr = 2 * np.pi * fl.frequency_hz
+    res = branch_from_hopf(osc, fl.lambda_cr, w_cr, fl.eigvec, s, progress)
+    if not res.points:
+        raise NumericalError(f"stage lco (continuation): no point converged next to the Hopf point ({res.stop})")
+    br = analyse(osc, res)
+    return PanelBranches((br,), tuple(detect(osc, res.tracer, br, 0, (fl.lambda_cr, w_cr))), fl, osc)

@@ -10,11 +10,13 @@ from panelflutter_cli.errors import CaseError, NumericalError
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.dynamics.lco_freq import lco_at_lambdas, lco_curve
 from panelflutter_cli.dynamics.lco_time import lco_time
+from panelflutter_cli.dynamics.continuation import Settings
+from panelflutter_cli.dynamics.panel_hb import lco_branches
 from panelflutter_cli.dynamics.validity import SLOPE_LIMIT, SLOPE_VALID, amplitude_limit, valid_amplitude
 from panelflutter_cli.stages.base import Stage, StageRun
 from panelflutter_cli.stages.modal import MODAL, ModalResult
 
-METHODS = ("lum-ntf", "time")
+METHODS = ("lum-ntf", "time", "continuation")
 
 
 def _check_amplitudes(model, case) -> None:
@@ -127,6 +129,97 @@ class LcoCurve:
 
 
 @dataclasses.dataclass(frozen=True)
+class LcoBranch:
+    """One continued LCO branch (``lco.method: continuation``).
+
+    Attributes
+    ----------
+    lam, wmax_over_h, frequency_hz : ndarray, shape (k,)
+        lambda, W_max/h, LCO frequency [Hz] per point, in arclength order.
+    stable : ndarray of bool, shape (k,)
+        All nontrivial Floquet multipliers (Hill's method) inside the unit circle.
+    harmonics : ndarray of int, shape (k,)
+        Number of harmonics H of each point.
+    multipliers : ndarray, complex, shape (k, 2n)
+        Floquet multipliers by decreasing modulus.
+    X : ndarray, shape (k, 2 H_max + 1, n)
+        Harmonic coefficients [m] (mean, cos/sin per harmonic; zero above each point's H).
+    stop : str
+        Why the continuation ended.
+    """
+
+    lam: np.ndarray
+    wmax_over_h: np.ndarray
+    frequency_hz: np.ndarray
+    stable: np.ndarray
+    harmonics: np.ndarray
+    multipliers: np.ndarray
+    X: np.ndarray
+    stop: str
+
+    @classmethod
+    def of(cls, br, n: int) -> "LcoBranch":
+        """From a :class:`panelflutter_cli.dynamics.bifurcation.Branch` of an n-mode model."""
+        Hm = int(br.harmonics.max())
+        X = np.zeros((len(br.points), 2 * Hm + 1, n))
+        for k, p in enumerate(br.points):
+            X[k, : 2 * p.H + 1] = p.x.reshape(-1, n)
+        return cls(br.lam, br.amplitude, br.omega / (2 * np.pi), br.stable, br.harmonics, br.multipliers, X, br.stop)
+
+    def curve(self) -> LcoCurve:
+        return LcoCurve(self.lam, self.wmax_over_h, self.frequency_hz, self.X[:, 1] - 1j * self.X[:, 2],
+                        converged=np.ones(self.lam.size, bool), residual=np.zeros(self.lam.size))
+
+
+@dataclasses.dataclass(frozen=True)
+class LcoBifurcation:
+    """A bifurcation on a branch: ``kind`` (hopf, fold, branch_point, period_doubling, neimark_sacker),
+    where (lambda, W_max/h, frequency [Hz]), the branch index and a note (e.g. subcritical)."""
+
+    kind: str
+    lam: float
+    wmax_over_h: float
+    frequency_hz: float
+    branch: int
+    note: str = ""
+
+
+def _branches_h5(branches, bifs) -> dict:
+    """Datasets ``branches_*`` (points of all branches, concatenated; ``branches_offsets``) and ``bifurcations_*``."""
+    ds = {"branches_offsets": np.concatenate([[0], np.cumsum([b.lam.size for b in branches])]).astype(np.int64)}
+    for name in ("lam", "wmax_over_h", "frequency_hz", "stable", "harmonics"):
+        key = "lambda" if name == "lam" else name
+        ds[f"branches_{key}"] = np.concatenate([getattr(b, name) for b in branches])
+    mu = np.concatenate([b.multipliers for b in branches])
+    ds["branches_multipliers_real"], ds["branches_multipliers_imag"] = mu.real, mu.imag
+    Hm = max(b.X.shape[1] for b in branches)
+    ds["branches_X"] = np.concatenate([np.pad(b.X, ((0, 0), (0, Hm - b.X.shape[1]), (0, 0))) for b in branches])
+    ds["bifurcations_lambda"] = np.array([f.lam for f in bifs], float)
+    ds["bifurcations_wmax_over_h"] = np.array([f.wmax_over_h for f in bifs], float)
+    ds["bifurcations_frequency_hz"] = np.array([f.frequency_hz for f in bifs], float)
+    ds["bifurcations_branch"] = np.array([f.branch for f in bifs], np.int64)
+    return ds
+
+
+def _branches_from_h5(ds, s) -> tuple[tuple, tuple]:
+    if "branches_offsets" not in ds:
+        return (), ()
+    off = ds["branches_offsets"]
+    mu = ds["branches_multipliers_real"] + 1j * ds["branches_multipliers_imag"]
+    brs = []
+    for i, stop in enumerate(s["branch_stop"]):
+        sl = slice(off[i], off[i + 1])
+        H = int(ds["branches_harmonics"][sl].max())
+        brs.append(LcoBranch(ds["branches_lambda"][sl], ds["branches_wmax_over_h"][sl], ds["branches_frequency_hz"][sl],
+                             ds["branches_stable"][sl].astype(bool), ds["branches_harmonics"][sl], mu[sl],
+                             ds["branches_X"][sl, : 2 * H + 1], stop))
+    bifs = tuple(LcoBifurcation(k, float(ds["bifurcations_lambda"][i]), float(ds["bifurcations_wmax_over_h"][i]),
+                                float(ds["bifurcations_frequency_hz"][i]), int(ds["bifurcations_branch"][i]), note)
+                 for i, (k, note) in enumerate(s["bifurcation_kinds"]))
+    return tuple(brs), bifs
+
+
+@dataclasses.dataclass(frozen=True)
 class LcoResult:
     """Flutter boundary and LCO curves of a case.
 
@@ -144,6 +237,9 @@ class LcoResult:
         Flight condition (stored as the artifact's ``meta``).
     lambda_cr_note : str or None
         Why there is no flutter boundary.
+    branches : tuple of LcoBranch
+        ``lco.method: continuation`` only (its first branch is also the ``continuation`` curve).
+    bifurcations : tuple of LcoBifurcation
     """
 
     lambda_cr: float
@@ -155,6 +251,8 @@ class LcoResult:
     yaw_deg: float
     ca: float
     lambda_cr_note: str | None = None
+    branches: tuple = ()
+    bifurcations: tuple = ()
 
     def to_h5(self):
         ds = {}
@@ -167,6 +265,10 @@ class LcoResult:
             summary["lambda_cr_note"] = self.lambda_cr_note
         if "time" in self.curves:
             summary["time_status"] = list(self.curves["time"].status)
+        if self.branches:
+            ds.update(_branches_h5(self.branches, self.bifurcations))
+            summary["branch_stop"] = [b.stop for b in self.branches]
+            summary["bifurcation_kinds"] = [[f.kind, f.note] for f in self.bifurcations]
         meta = {"yaw_deg": self.yaw_deg, "ca": self.ca}
         return ds, {"summary": json.dumps(summary), "meta": json.dumps(meta, default=str)}, None
 
@@ -176,7 +278,8 @@ class LcoResult:
         curves = {m: LcoCurve.from_h5(ds, m.replace("-", "_"), s.get("time_status"))
                   for m in METHODS if f"{m.replace('-', '_')}_lambda" in ds}
         return cls(s["lambda_cr"], s["flutter_frequency_hz"], s["flutter_modes"], s["method"],
-                   s["valid_wmax_over_h"], curves, meta["yaw_deg"], meta["ca"], s.get("lambda_cr_note"))
+                   s["valid_wmax_over_h"], curves, meta["yaw_deg"], meta["ca"], s.get("lambda_cr_note"),
+                   *_branches_from_h5(ds, s))
 
 
 def run_lco(model, case, progress=None) -> LcoResult:
@@ -186,6 +289,8 @@ def run_lco(model, case, progress=None) -> LcoResult:
     fl = flutter_boundary(model, yaw, ca)
     curves = {}
     lams = None
+    if method == "continuation":
+        return _continuation(model, case, fl, progress)
     if method in ("lum-ntf", "both"):
         pts, _ = _freq(model, case, progress)
         c = LcoCurve(np.array([p.lam for p in pts]), np.array([p.wmax_over_h for p in pts]),
@@ -216,6 +321,25 @@ def run_lco(model, case, progress=None) -> LcoResult:
     return LcoResult(fl.lambda_cr, fl.frequency_hz, [list(x) for x in fl.mn], method,
                      valid_amplitude(model.h, model.a, model.b), curves, yaw, ca,
                      None if np.isfinite(fl.lambda_cr) else fl.note)
+
+
+def continuation_settings(lc) -> Settings:
+    """Continuation controls of the ``lco`` section (``lam_max`` as a multiple of lambda_cr)."""
+    return Settings(ds=lc.continuation_step, ds_max=lc.continuation_step_max, lam_max=lc.continuation_lambda_max,
+                    max_points=lc.continuation_points, harmonics=min(lc.harmonics, lc.harmonics_max),
+                    h_max=lc.harmonics_max, energy_fraction=lc.energy_fraction)
+
+
+def _continuation(model, case, fl, progress) -> LcoResult:
+    yaw, ca = case.aero.yaw_deg, case.aero.ca
+    cb = (lambda p: progress(f"continuation: lambda={p.lam:.2f} W/h={p.amplitude:.4f} H={p.H}")) if progress else None
+    pb = lco_branches(model, yaw, ca, continuation_settings(case.lco), cb)
+    brs = tuple(LcoBranch.of(b, model.n) for b in pb.branches)
+    bifs = tuple(LcoBifurcation(b.kind, b.lam, b.amplitude, b.omega / (2 * np.pi), b.branch, b.note)
+                 for b in pb.bifurcations)
+    return LcoResult(fl.lambda_cr, fl.frequency_hz, [list(x) for x in fl.mn], "continuation",
+                     valid_amplitude(model.h, model.a, model.b), {"continuation": brs[0].curve()}, yaw, ca,
+                     None, brs, bifs)
 
 
 def _compute(run: StageRun, modal: ModalResult) -> LcoResult:
