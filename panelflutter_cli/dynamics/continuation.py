@@ -250,7 +250,7 @@ class Tracer:
         g = hb.phase_row(x_ref)
         S = self.scale(nk)
         rs = 1.0 / max(np.abs(Jx).max() * self.osc.x_scale, 1e-300)
-        J = np.vstack([np.column_stack([Jx, Jw, Jl]) * rs, np.r_[g, 0.0, 0.0][None]]) * S
+        J = np.vstack([np.column_stack([Jx, Jw, Jl]) * rs, np.r_[g / self.osc.x_scale, 0.0, 0.0][None]]) * S
         r = np.r_[R * rs, g @ y[:nk] / self.osc.x_scale]
         return r, J
 
