@@ -42,11 +42,14 @@ class Branch:
         Hill multipliers per point.
     stop : str
         Why the continuation ended.
+    end_hopf : tuple or None
+        ``(lambda, omega)`` of the Hopf point where the branch rejoined the trivial solution.
     """
 
     points: tuple
     floquet: tuple
     stop: str
+    end_hopf: tuple | None = None
 
     @property
     def lam(self) -> np.ndarray:
@@ -103,7 +106,7 @@ class Bifurcation:
 def analyse(osc, result: BranchResult) -> Branch:
     """Hill multipliers of every point of a continued branch."""
     fl = tuple(hill(p.problem(osc), p.x, p.omega, p.lam) for p in result.points)
-    return Branch(result.points, fl, result.stop)
+    return Branch(result.points, fl, result.stop, result.end_hopf)
 
 
 def _counts(f: Floquet) -> tuple[int, int]:
@@ -217,6 +220,6 @@ def detect(osc, tracer: Tracer, br: Branch, index: int = 0, hopf: tuple | None =
         for kind, p, note in found:
             p = p if p is not None else b
             out.append(Bifurcation(kind, p.lam, p.amplitude, p.omega, index, k - 1, note))
-    if pts and br.stop.startswith("reached the trivial"):
-        out.append(Bifurcation("hopf", pts[-1].lam, 0.0, pts[-1].omega, index, len(pts) - 1, "end of branch"))
+    if br.end_hopf is not None:
+        out.append(Bifurcation("hopf", br.end_hopf[0], 0.0, br.end_hopf[1], index, len(pts) - 1, "end of branch"))
     return out

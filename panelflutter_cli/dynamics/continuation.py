@@ -316,11 +316,16 @@ def _solve(A: np.ndarray, b: np.ndarray):
 
 @dataclass(frozen=True)
 class BranchResult:
-    """A continued branch: its points in arclength order and why it stopped."""
+    """A continued branch: its points in arclength order and why it stopped.
+
+    ``end_hopf``: ``(lambda, omega)`` where the branch ran into the trivial solution (a Hopf point,
+    interpolated between the last point and the first sign-changed corrector), else None.
+    """
 
     points: tuple
     stop: str
     tracer: Tracer
+    end_hopf: tuple | None = None
 
 
 def hopf_start(osc: Oscillator, lam_cr: float, omega_cr: float, eigvec: np.ndarray, H: int):
@@ -361,6 +366,7 @@ def continue_branch(osc: Oscillator, hb: HBProblem, y0: np.ndarray, t0: np.ndarr
         pts.append(tr.point(hb, y, t, tr.tangent(hb, y, t, xr)[1], 0))
         xr = y[:hb.nk]
     stop = f"max_points ({settings.max_points}) reached"
+    end = None
     while len(pts) < settings.max_points:
         S = tr.scale(hb.nk)
         y_new, it = tr.correct(hb, y + ds * t * S, t, xr)
@@ -370,6 +376,12 @@ def continue_branch(osc: Oscillator, hb: HBProblem, y0: np.ndarray, t0: np.ndarr
                 stop = f"corrector failed at ds < {settings.ds_min:g} (lambda {y[-1]:.6g})"
                 break
             continue
+        if pts and pad_harmonics(pts[-1].x, osc.n, hb.H) @ y_new[:hb.nk] < 0:
+            # the solution changed sign: the branch went through x = 0, a Hopf point of the trivial solution
+            a, b = np.linalg.norm(pts[-1].x), np.linalg.norm(y_new[:hb.nk])
+            end = (float(y[-1] + (y_new[-1] - y[-1]) * a / (a + b)), float(y[-2] + (y_new[-2] - y[-2]) * a / (a + b)))
+            stop = "reached the trivial solution (a Hopf point)"
+            break
         hb, y_new, t_or, _, it2 = tr.refine_harmonics(hb, y_new, t, xr)
         t_new, sign = tr.tangent(hb, y_new, t_or, y_new[:hb.nk])
         y, t, xr = y_new, t_new, y_new[:hb.nk]
@@ -383,10 +395,7 @@ def continue_branch(osc: Oscillator, hb: HBProblem, y0: np.ndarray, t0: np.ndarr
         if pts[-1].amplitude > settings.amp_max:
             stop = f"amplitude above {settings.amp_max:g}"
             break
-        if len(pts) > 2 and pts[-1].amplitude < 0.5 * pts[0].amplitude:
-            stop = "reached the trivial solution (a Hopf point)"
-            break
-    return BranchResult(tuple(pts), stop, tr)
+    return BranchResult(tuple(pts), stop, tr, end)
 
 
 def branch_from_hopf(osc: Oscillator, lam_cr: float, omega_cr: float, eigvec, settings: Settings,

@@ -6,13 +6,14 @@ depend on q'. The amplitude is W_max/h: the largest |w| over the nodes and 256 s
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from panelflutter_cli.dynamics.bifurcation import analyse, detect
 from panelflutter_cli.dynamics.continuation import branch_from_hopf, trig_basis, with_settings
-from panelflutter_cli.dynamics.linear import flutter_boundary
+from panelflutter_cli.dynamics.linear import flutter_boundary, state_matrix
 from panelflutter_cli.dynamics.validity import amplitude_limit
 from panelflutter_cli.errors import NumericalError
 from panelflutter_cli.rom.forces import CubicForce
@@ -73,6 +74,56 @@ class PanelOscillator:
 
 
 @dataclass(frozen=True)
+class HopfPoint:
+    """A pair of eigenvalues of the linear modal system crossing the imaginary axis.
+
+    Attributes
+    ----------
+    lam, omega : float
+        Where (omega [rad/s]).
+    eigvec : ndarray, complex, shape (n,)
+        Displacement part of the critical eigenvector.
+    gaining : bool
+        True when the pair becomes unstable with increasing lambda (lambda_cr is the first such point).
+    """
+
+    lam: float
+    omega: float
+    eigvec: np.ndarray
+    gaining: bool
+
+
+def _n_unstable(model, lam, yaw, ca, tiny) -> int:
+    ev = np.linalg.eigvals(state_matrix(model, lam, yaw, ca))
+    return int(np.sum((ev.real > tiny) & (ev.imag > 0)))
+
+
+def hopf_points(model: ModalModel, yaw_deg: float, ca: float, lam_max: float, lam_step: float,
+                rtol: float = 1e-9) -> list[HopfPoint]:
+    """Hopf points of the trivial solution in (0, lam_max]: scan at ``lam_step``, bisect each change of
+    the number of unstable oscillatory pairs (threshold 1e-9 omega_1, as :func:`flutter_boundary`)."""
+    tiny = 1e-9 * float(model.omega.min())
+    out = []
+    grid = np.arange(0.0, lam_max + lam_step, lam_step)
+    counts = [_n_unstable(model, L, yaw_deg, ca, tiny) for L in grid]
+    for k in range(1, grid.size):
+        if counts[k] == counts[k - 1]:
+            continue
+        lo, hi = grid[k - 1], grid[k]
+        c_lo = counts[k - 1]
+        while hi - lo > rtol * hi:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if _n_unstable(model, mid, yaw_deg, ca, tiny) == c_lo else (lo, mid)
+        lam = 0.5 * (lo + hi)
+        ev, V = np.linalg.eig(state_matrix(model, lam, yaw_deg, ca))
+        up = np.flatnonzero(ev.imag > 0)
+        j = up[np.argmin(np.abs(ev.real[up]))]
+        q = V[: model.n, j]
+        out.append(HopfPoint(float(lam), float(ev[j].imag), q / q[np.argmax(np.abs(q))], counts[k] > c_lo))
+    return out
+
+
+@dataclass(frozen=True)
 class PanelBranches:
     """LCO branches of a panel at one flight condition.
 
@@ -91,7 +142,9 @@ class PanelBranches:
 
 
 def lco_branches(model: ModalModel, yaw_deg: float, ca: float, settings, progress=None) -> PanelBranches:
-    """The LCO branch born at lambda_cr, continued in lambda, with its stability and bifurcations.
+    """The LCO branches born at the Hopf points of the trivial solution up to ``lam_max``, continued in
+    lambda, with their stability and bifurcations (lambda_cr first; a Hopf point where an earlier
+    branch ended starts no new one).
 
     ``settings``: :class:`~panelflutter_cli.dynamics.continuation.Settings` whose ``lam_max`` and
     ``amp_max`` are multiples of lambda_cr and absolute W_max/h (the von Karman range applied here).
@@ -102,9 +155,25 @@ def lco_branches(model: ModalModel, yaw_deg: float, ca: float, settings, progres
     osc = PanelOscillator.of(model, yaw_deg, ca, fl.lambda_cr)
     s = with_settings(settings, lam_max=settings.lam_max * fl.lambda_cr, lam_min=0.0,
                       amp_max=min(settings.amp_max, amplitude_limit(model.h, model.a, model.b)))
-    w_cr = 2 * np.pi * fl.frequency_hz
-    res = branch_from_hopf(osc, fl.lambda_cr, w_cr, fl.eigvec, s, progress)
-    if not res.points:
-        raise NumericalError(f"stage lco (continuation): no point converged next to the Hopf point ({res.stop})")
-    br = analyse(osc, res)
-    return PanelBranches((br,), tuple(detect(osc, res.tracer, br, 0, (fl.lambda_cr, w_cr))), fl, osc)
+    hopfs = [HopfPoint(fl.lambda_cr, 2 * np.pi * fl.frequency_hz, fl.eigvec, True)]
+    hopfs += [h for h in hopf_points(model, yaw_deg, ca, s.lam_max, 0.01 * fl.lambda_cr)
+              if abs(h.lam - fl.lambda_cr) > 1e-6 * fl.lambda_cr]
+    branches, bifs, reached = [], [], []
+    for hp in hopfs:
+        if any(abs(hp.lam - l) < 1e-3 * hp.lam and abs(hp.omega - w) < 1e-3 * hp.omega for l, w in reached):
+            continue                      # a branch already continued ends there
+        res = branch_from_hopf(osc, hp.lam, hp.omega, hp.eigvec, s, progress)
+        if not res.points:
+            continue
+        br = analyse(osc, res)
+        found = detect(osc, res.tracer, br, len(branches), (hp.lam, hp.omega))
+        # supercritical: the branch lies on the side where the critical pair is unstable
+        up = res.points[0].tangent[-1] > 0
+        found[0] = dataclasses.replace(found[0], note="supercritical" if up == hp.gaining else "subcritical")
+        branches.append(br)
+        bifs += found
+        if res.end_hopf is not None:
+            reached.append(res.end_hopf)
+    if not branches:
+        raise NumericalError("stage lco (continuation): no point converged next to the Hopf points")
+    return PanelBranches(tuple(branches), tuple(bifs), fl, osc)

@@ -1,0 +1,98 @@
+"""LCO branches by pseudo-arclength continuation with Floquet stability and bifurcations.
+
+The isotropic square (``isotropic_square.yaml``) at yaw 0 and 45 deg and the composite rectangle
+(``composite_rect.yaml``) at 0, 45 and 90 deg, continued in lambda from lambda_cr up to
+``continuation_lambda_max`` lambda_cr, past the amplitudes where the amplitude continuation of
+Fig. 4 stops. Witness: time integration (``lco_time``) from the harmonic-balance state at points of
+the stable and unstable parts of each branch: W_max/h and frequency where it converges.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+try:
+    from studies import common
+except ImportError:
+    import common
+
+from panelflutter_cli.dynamics.floquet import hb_state
+from panelflutter_cli.dynamics.lco_time import lco_time
+from panelflutter_cli.dynamics.panel_hb import lco_branches
+from panelflutter_cli.plots.bifurcation import bifurcation_figure
+from panelflutter_cli.stages.lco import LcoBifurcation, LcoBranch, continuation_settings
+
+NAME = "continuation_panels"
+CASES = (("isotropic_square", 0.0), ("isotropic_square", 45.0), ("composite_rect", 0.0),
+         ("composite_rect", 45.0), ("composite_rect", 90.0))
+
+
+def _witness(model, ca, yaw, pb, n_each: int) -> list[dict]:
+    """Time integration from points on the stable and the unstable parts of the branch."""
+    br = pb.branches[0]
+    out = []
+    for want in (True, False):
+        idx = np.flatnonzero(br.stable == want)
+        for k in idx[np.unique(np.linspace(0, idx.size - 1, n_each).round().astype(int))] if idx.size else []:
+            p = br.points[k]
+            r = lco_time(model, p.lam, yaw, ca, q0=hb_state(p.problem(pb.osc), p.x, p.omega), t_max=1.5)
+            out.append({"lambda": p.lam, "stable": want, "hb_wmax_over_h": p.amplitude,
+                        "hb_frequency_hz": p.omega / (2 * np.pi), "time_status": r.status,
+                        "time_wmax_over_h": r.amplitude, "time_frequency_hz": r.frequency / (2 * np.pi),
+                        "rel_diff": abs(r.amplitude - p.amplitude) / p.amplitude})
+    return out
+
+
+def run_case(name: str, yaw: float, quick: bool) -> dict:
+    ov = common.mesh_overrides(True) + (["modes.mn_max=[3,3]", "modes.count=9"] if name == "isotropic_square"
+                                        else ["modes.count=8"]) if quick else []
+    c = common.case(name, ov + (["lco.continuation_points=150"] if quick else []))
+    model = common.model_of(c)
+    t0 = time.perf_counter()
+    pb = lco_branches(model, yaw, c.aero.ca, continuation_settings(c.lco))
+    wall = time.perf_counter() - t0
+    br = pb.branches[0]
+    wit = _witness(model, c.aero.ca, yaw, pb, 3 if quick else 10)
+    print(f"  {name} yaw {yaw:g}: {len(br.points)} points in {wall:.1f} s ({br.stop}); "
+          f"bifurcations {[(b.kind, round(b.lam, 1)) for b in pb.bifurcations]}", file=sys.stderr, flush=True)
+    lb = LcoBranch.of(br, model.n)
+    return {"case": name, "yaw_deg": yaw, "n_modes": model.n, "lambda_cr": pb.flutter.lambda_cr,
+            "lambda": lb.lam, "wmax_over_h": lb.wmax_over_h, "frequency_hz": lb.frequency_hz,
+            "stable": lb.stable, "harmonics": lb.harmonics, "stop": br.stop,
+            "bifurcations": [{"kind": b.kind, "lambda": b.lam, "wmax_over_h": b.amplitude,
+                              "frequency_hz": b.omega / (2 * np.pi), "note": b.note} for b in pb.bifurcations],
+            "witness": wit, "wall_s": wall, "points_per_s": len(br.points) / wall}
+
+
+def main(quick: bool = False) -> dict:
+    """All five panel cases; writes ``studies/out/continuation_panels.json``."""
+    res = {"quick": quick, "cases": {f"{n}_yaw{int(y)}": run_case(n, y, quick) for n, y in CASES}}
+    summary = []
+    for key, cv in res["cases"].items():
+        summary.append((f"{key}: lambda_cr", cv["lambda_cr"], None))
+        summary.append((f"{key}: max W/h of branch", float(np.max(cv["wmax_over_h"])), None))
+        summary.append((f"{key}: bifurcations", len(cv["bifurcations"]), None))
+        st = [w["rel_diff"] for w in cv["witness"] if w["stable"] and w["time_status"] == "converged"]
+        summary.append((f"{key}: stable witnesses, max rel. diff. W/h", max(st) if st else np.nan, None))
+    res["summary"] = summary
+    common.save_json(NAME, res)
+    return res
+
+
+def plot(res: dict) -> None:
+    """One bifurcation diagram per case."""
+    panels = {}
+    for key, cv in res["cases"].items():
+        br = LcoBranch(np.asarray(cv["lambda"]), np.asarray(cv["wmax_over_h"]), np.asarray(cv["frequency_hz"]),
+                       np.asarray(cv["stable"], bool), np.asarray(cv["harmonics"]), np.zeros((0, 0)), np.zeros(0),
+                       cv["stop"])
+        bifs = [LcoBifurcation(b["kind"], b["lambda"], b["wmax_over_h"], b["frequency_hz"], 0, b["note"])
+                for b in cv["bifurcations"]]
+        panels[f"{cv['case']} yaw {cv['yaw_deg']:g} ({cv['n_modes']} modes)"] = ([br], bifs, cv["lambda_cr"])
+    common.save_png(bifurcation_figure(panels), NAME)
+
+
+if __name__ == "__main__":
+    plot(common.cli_main(main))
