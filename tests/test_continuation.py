@@ -13,10 +13,15 @@ The nontrivial Floquet multiplier is ``exp(2 pi eps r (a r - b r^3) / 4)``: the 
 """
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
+
+from conftest import CONFIGS
+from panelflutter_cli.cli.main import cli
 
 from panelflutter_cli.dynamics.bifurcation import analyse, detect
 from panelflutter_cli.dynamics.continuation import (HBProblem, Settings, aft_samples, branch_from_hopf,
@@ -118,3 +123,26 @@ def test_aliasing_gives_spurious_solutions_and_the_rule_removes_them():
     exact = HBProblem.alias_free(osc, 1)
     assert np.abs(exact.evaluate(bad.x, bad.omega, bad.lam)[0]).max() > 1e-3
     assert np.abs(exact.evaluate(good.x, good.omega, good.lam)[0]).max() < 1e-12
+
+
+def test_cli_continuation_json_table_and_artifact(tmp_path):
+    """``flutter lco --continuation``: JSON branches/bifurcations beside lambda_cr, the table, the cached
+    artifact read back identically; a bad continuation key exits 2 naming the field."""
+    args = ["lco", str(CONFIGS / "isotropic_square.yaml"), "--cache-dir", str(tmp_path), "--set", "mesh.nx=8",
+            "--set", "mesh.ny=4", "--set", "modes.mn_max=[4,1]", "--set", "modes.count=4",
+            "--set", "lco.continuation_points=25", "--continuation"]
+    r = CliRunner().invoke(cli, args)
+    assert r.exit_code == 0, r.output
+    assert "branch 0:" in r.output and "hopf" in r.output
+    r2 = CliRunner().invoke(cli, args + ["--json"])
+    assert r2.exit_code == 0, r2.output
+    d = json.loads(r2.stdout)
+    assert d["cached"] is True and d["method"] == "continuation"
+    b = d["branches"][0]
+    assert {"lambda", "wmax_over_h", "frequency_hz", "stable"} <= set(b)
+    assert len(b["lambda"]) == len(b["stable"]) == 25
+    assert d["bifurcations"][0]["kind"] == "hopf" and d["bifurcations"][0]["lambda"] == pytest.approx(d["lambda_cr"])
+    assert {"kind", "lambda", "wmax_over_h", "branch"} <= set(d["bifurcations"][0])
+    assert d["curve"]["lambda"] == b["lambda"]
+    bad = CliRunner().invoke(cli, args + ["--set", "lco.energy_fraction=2"])
+    assert bad.exit_code == 2 and "lco.energy_fraction" in bad.output

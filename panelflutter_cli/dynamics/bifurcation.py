@@ -28,7 +28,7 @@ from panelflutter_cli.dynamics.floquet import Floquet, hill
 #: |Im mu| below which a multiplier counts as real.
 REAL_TOL = 1e-7
 #: Iterations of the location (secant / bisection).
-LOCATE_ITER = 12
+LOCATE_ITER = 8
 
 
 @dataclass(frozen=True)
