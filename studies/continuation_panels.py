@@ -27,8 +27,8 @@ from panelflutter_cli.stages.lco import LcoBifurcation, LcoBranch, continuation_
 NAME = "continuation_panels"
 #: Continuation settings of the quick (coarse) and the full models.
 QUICK = ["lco.continuation_points=150"]
-FULL = ["lco.continuation_points=120", "lco.harmonics_max=7", "lco.energy_fraction=1e-3",
-        "lco.continuation_step_max=0.2", "lco.continuation_lambda_max=2.5"]
+FULL = ["lco.continuation_points=80", "lco.harmonics_max=7", "lco.energy_fraction=1e-3",
+        "lco.continuation_step_max=0.2", "lco.continuation_lambda_max=2.0"]
 CASES = (("isotropic_square", 0.0), ("isotropic_square", 45.0), ("composite_rect", 0.0),
          ("composite_rect", 45.0), ("composite_rect", 90.0))
 
@@ -77,9 +77,12 @@ def run_case(name: str, yaw: float, quick: bool) -> dict:
             "witness": wit, "wall_s": wall, "points_per_s": n_pts / wall}
 
 
-def main(quick: bool = False) -> dict:
-    """All five panel cases; writes ``studies/out/continuation_panels.json``."""
-    res = {"quick": quick, "cases": {f"{n}_yaw{int(y)}": run_case(n, y, quick) for n, y in CASES}}
+def main(quick: bool = False, only=None) -> dict:
+    """The five panel cases (or those whose key, e.g. ``composite_rect_yaw45``, is in ``only``); writes
+    ``studies/out/continuation_panels[_<keys>][_quick].json``."""
+    keys = {f"{n}_yaw{int(y)}": (n, y) for n, y in CASES}
+    sel = [k for k in keys if only is None or k in only]
+    res = {"quick": quick, "cases": {k: run_case(*keys[k], quick) for k in sel}}
     summary = []
     for key, cv in res["cases"].items():
         summary.append((f"{key}: lambda_cr", cv["lambda_cr"], None))
@@ -88,8 +91,12 @@ def main(quick: bool = False) -> dict:
         st = [w["rel_diff"] for w in cv["witness"] if w["stable"] and w["time_status"] == "converged"]
         summary.append((f"{key}: stable witnesses, max rel. diff. W/h", max(st) if st else np.nan, None))
     res["summary"] = summary
-    common.save_json(NAME, res)
+    common.save_json(_name(only, quick), res)
     return res
+
+
+def _name(only, quick: bool) -> str:
+    return NAME + ("_" + "_".join(only) if only else "") + ("_quick" if quick else "")
 
 
 def plot(res: dict) -> None:
@@ -102,8 +109,12 @@ def plot(res: dict) -> None:
         bifs = [LcoBifurcation(b["kind"], b["lambda"], b["wmax_over_h"], b["frequency_hz"], b["branch"], b["note"])
                 for b in cv["bifurcations"]]
         panels[f"{cv['case']} yaw {cv['yaw_deg']:g} ({cv['n_modes']} modes)"] = (brs, bifs, cv["lambda_cr"])
-    common.save_png(bifurcation_figure(panels), NAME)
+    common.save_png(bifurcation_figure(panels), _name(res.get("only"), res["quick"]))
 
 
 if __name__ == "__main__":
-    plot(common.cli_main(main))
+    picked = [a for a in sys.argv[1:] if not a.startswith("--")] or None
+    out = main(quick="--quick" in sys.argv[1:], only=picked)
+    out["only"] = picked
+    common.print_summary(out["summary"])
+    plot(out)

@@ -28,12 +28,12 @@ above that and halves on failure (stop below ``ds_min``). Folds are passed witho
 from __future__ import annotations
 
 import dataclasses
-import warnings
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-import scipy.linalg as sla
+
+from panelflutter_cli.dynamics.lco_freq import _solve
 
 
 class Oscillator(Protocol):
@@ -298,20 +298,6 @@ class Tracer:
                 break
             hb, y, t, x_ref, it = big, ys, tb / np.linalg.norm(tb), xr, it + k
         return hb, y, t, x_ref, it
-
-
-def _solve(A: np.ndarray, b: np.ndarray):
-    """Solution of A z = b; least squares where A is numerically singular (None if that fails)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", sla.LinAlgWarning)
-        try:
-            return sla.solve(A, b)
-        except (sla.LinAlgWarning, sla.LinAlgError, ValueError):
-            pass
-    try:
-        return np.linalg.lstsq(A, b, rcond=None)[0]
-    except np.linalg.LinAlgError:
-        return None
 
 
 @dataclass(frozen=True)
