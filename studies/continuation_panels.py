@@ -19,6 +19,8 @@ except ImportError:
     import common
 
 from panelflutter_cli.dynamics.floquet import hb_state
+from panelflutter_cli.dynamics.integrate import ModalODE
+from panelflutter_cli.dynamics.orbit_checks import characterise
 from panelflutter_cli.dynamics.lco_time import lco_time
 from panelflutter_cli.dynamics.panel_hb import lco_branches
 from panelflutter_cli.plots.bifurcation import bifurcation_figure
@@ -34,7 +36,8 @@ CASES = (("isotropic_square", 0.0), ("isotropic_square", 45.0), ("composite_rect
 
 
 def _witness(model, ca, yaw, pb, n_stable: int, n_unstable: int) -> list[dict]:
-    """Time integration from points on the stable and the unstable parts of every branch."""
+    """Time integration from points on the stable and the unstable parts of every branch (``left``: the
+    last period's W_max/h differs from the branch by more than 1 %)."""
     out = []
     for b, br in enumerate(pb.branches):
         for want, count in ((True, n_stable), (False, n_unstable)):
@@ -42,11 +45,38 @@ def _witness(model, ca, yaw, pb, n_stable: int, n_unstable: int) -> list[dict]:
             pick = idx[np.unique(np.linspace(0, idx.size - 1, count).round().astype(int))] if idx.size else []
             for k in pick:
                 p = br.points[k]
-                r = lco_time(model, p.lam, yaw, ca, q0=hb_state(p.problem(pb.osc), p.x, p.omega), t_max=1.5)
+                x0 = hb_state(p.problem(pb.osc), p.x, p.omega)
+                # stable: from the HB state until converged; unstable: perturbed by 1 %, over all of t_max
+                r = lco_time(model, p.lam, yaw, ca, q0=x0, t_max=1.5) if want else \
+                    lco_time(model, p.lam, yaw, ca, q0=1.01 * x0, t_max=1.5, tol=1e-12)
                 out.append({"branch": b, "lambda": p.lam, "stable": want, "hb_wmax_over_h": p.amplitude,
                             "hb_frequency_hz": p.omega / (2 * np.pi), "time_status": r.status,
                             "time_wmax_over_h": r.amplitude, "time_frequency_hz": r.frequency / (2 * np.pi),
-                            "rel_diff": abs(r.amplitude - p.amplitude) / p.amplitude})
+                            "rel_diff": abs(r.amplitude - p.amplitude) / p.amplitude,
+                            "left": bool(abs(r.amplitude - p.amplitude) > 0.01 * p.amplitude)})
+    return out
+
+
+def _beyond(model, ca, yaw, pb, t_window: float) -> list[dict]:
+    """Past each loss of stability of a branch (NS, PD, fold, branch point after stable points): the
+    motion at 1.02 lambda_b from the first unstable HB state, slightly perturbed: Poincare section,
+    spectrum, largest Lyapunov exponent."""
+    out = []
+    for f in pb.bifurcations:
+        br = pb.branches[f.branch]
+        k = f.index
+        if f.kind == "hopf" or not (br.stable[k] and k + 1 < len(br.points) and not br.stable[k + 1]):
+            continue
+        p = br.points[k + 1]
+        lam = 1.02 * f.lam
+        ode = ModalODE.from_model(model, lam, yaw, ca)
+        x0 = hb_state(p.problem(pb.osc), p.x, p.omega) * 1.01
+        dt = 0.1 / ode.omega_max
+        c = characterise(model, ode, x0, t_window, t_window, dt, 20 * 2 * np.pi / p.omega,
+                         int(np.ceil(20 * 2 * np.pi / p.omega / dt)))
+        out.append({"after": f.kind, "branch": f.branch, "lambda": lam, "section_spread": c.section_spread,
+                    "peaks_hz": c.peaks_hz, "lyapunov_per_s": c.lyapunov, "wmax_over_h": c.wmax_over_h,
+                    "branch_frequency_hz": p.omega / (2 * np.pi), "branch_wmax_over_h": p.amplitude})
     return out
 
 
@@ -61,6 +91,10 @@ def run_case(name: str, yaw: float, quick: bool) -> dict:
     n_pts = sum(len(b.points) for b in pb.branches)
     t0 = time.perf_counter()
     wit = _witness(model, c.aero.ca, yaw, pb, 3 if quick else 10, 2 if quick else 3)
+    beyond = _beyond(model, c.aero.ca, yaw, pb, 0.3 if quick else 0.5)
+    print(f"  {name} yaw {yaw:g}: beyond: {[(b['after'], round(b['lambda'], 1), round(b['section_spread'], 3), "
+          f"np.round(b['peaks_hz'][:3], 1).tolist(), round(b['lyapunov_per_s'], 2)) for b in beyond]}",
+          file=sys.stderr, flush=True)
     print(f"  {name} yaw {yaw:g}: {len(pb.branches)} branches, {n_pts} points in {wall:.1f} s, witnesses "
           f"{time.perf_counter() - t0:.1f} s; bifurcations "
           f"{[(b.kind, round(b.lam, 1), b.branch) for b in pb.bifurcations]}", file=sys.stderr, flush=True)
@@ -74,7 +108,7 @@ def run_case(name: str, yaw: float, quick: bool) -> dict:
             "bifurcations": [{"kind": b.kind, "lambda": b.lam, "wmax_over_h": b.amplitude,
                               "frequency_hz": b.omega / (2 * np.pi), "branch": b.branch, "note": b.note}
                              for b in pb.bifurcations],
-            "witness": wit, "wall_s": wall, "points_per_s": n_pts / wall}
+            "witness": wit, "beyond": beyond, "wall_s": wall, "points_per_s": n_pts / wall}
 
 
 def main(quick: bool = False, only=None) -> dict:
@@ -90,6 +124,8 @@ def main(quick: bool = False, only=None) -> dict:
         summary.append((f"{key}: bifurcations", len(cv["bifurcations"]), None))
         st = [w["rel_diff"] for w in cv["witness"] if w["stable"] and w["time_status"] == "converged"]
         summary.append((f"{key}: stable witnesses, max rel. diff. W/h", max(st) if st else np.nan, None))
+        un = [w["left"] for w in cv["witness"] if not w["stable"]]
+        summary.append((f"{key}: unstable witnesses that left the branch", f"{sum(un)}/{len(un)}", None))
     res["summary"] = summary
     common.save_json(_name(only, quick), res)
     return res
