@@ -92,8 +92,9 @@ def run_case(name: str, yaw: float, quick: bool) -> dict:
     t0 = time.perf_counter()
     wit = _witness(model, c.aero.ca, yaw, pb, 3 if quick else 10, 2 if quick else 3)
     beyond = _beyond(model, c.aero.ca, yaw, pb, 0.3 if quick else 0.5)
-    print(f"  {name} yaw {yaw:g}: beyond: {[(b['after'], round(b['lambda'], 1), round(b['section_spread'], 3), "
-          f"np.round(b['peaks_hz'][:3], 1).tolist(), round(b['lyapunov_per_s'], 2)) for b in beyond]}",
+    rows = [(b["after"], round(b["lambda"], 1), round(b["section_spread"], 3), np.round(b["peaks_hz"][:3], 1).tolist(),
+             round(b["lyapunov_per_s"], 2)) for b in beyond]
+    print(f"  {name} yaw {yaw:g}: beyond (after, lambda, section spread, peaks [Hz], Lyapunov [1/s]): {rows}",
           file=sys.stderr, flush=True)
     print(f"  {name} yaw {yaw:g}: {len(pb.branches)} branches, {n_pts} points in {wall:.1f} s, witnesses "
           f"{time.perf_counter() - t0:.1f} s; bifurcations "

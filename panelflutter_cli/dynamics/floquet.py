@@ -17,7 +17,7 @@ eigenvector, the orbit's derivative, is symmetric about h = 0, so its copy s = 0
 **Monodromy** (reference). The periodic orbit of the modal equations is first refined by shooting
 (Newton on ``x(T) - x_0 = 0`` with the phase condition ``f(x_ref) . (x_0 - x_ref) = 0``); the
 multipliers are the eigenvalues of the state-transition matrix over one period
-(:func:`panelflutter_cli.dynamics.integrate.integrate_variational`, RK4).
+(:func:`panelflutter_cli.dynamics.variational.integrate_variational`, RK4).
 
 The **trivial multiplier** (the phase shift along the orbit, exactly 1) is the one closest to 1; its
 distance to 1 is reported as a check and it is left out of the stability decision.
@@ -30,7 +30,8 @@ import numpy as np
 import scipy.linalg as sla
 
 from panelflutter_cli.dynamics.continuation import HBProblem, derivative_operator, trig_basis
-from panelflutter_cli.dynamics.integrate import ModalODE, integrate_variational
+from panelflutter_cli.dynamics.integrate import ModalODE
+from panelflutter_cli.dynamics.variational import integrate_variational
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@
 * Spectrum: the peaks of the windowed FFT of the dominant coordinate; a torus shows two
   incommensurate frequencies and their combinations.
 * Largest Lyapunov exponent (Benettin): one tangent vector carried by the variational equations
-  (:func:`panelflutter_cli.dynamics.integrate.integrate_variational`) over chunks, renormalised after
+  (:func:`panelflutter_cli.dynamics.variational.integrate_variational`) over chunks, renormalised after
   each; ``(1/t) sum log |growth|``. Zero (within its convergence) on periodic and quasi-periodic
   motion, positive on chaotic motion.
 """
@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from panelflutter_cli.dynamics.integrate import ModalODE, integrate_fixed, integrate_variational
+from panelflutter_cli.dynamics.integrate import ModalODE, integrate_fixed
+from panelflutter_cli.dynamics.variational import integrate_variational
 from panelflutter_cli.dynamics.lco_time import upward_crossings
 
 
