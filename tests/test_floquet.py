@@ -13,7 +13,7 @@ from panelflutter_cli.dynamics.continuation import Settings, branch_from_hopf
 from panelflutter_cli.dynamics.integrate import ModalODE
 from panelflutter_cli.dynamics.lco_time import lco_time
 from panelflutter_cli.dynamics.linear import flutter_boundary
-from panelflutter_cli.dynamics.panel_hb import PanelOscillator, lco_branches
+from panelflutter_cli.dynamics.panel_hb import PanelOscillator, hopf_points, lco_branches
 from panelflutter_cli.rom.build import build_modal_model
 
 
@@ -82,3 +82,14 @@ def test_unstable_point_is_left_by_time_integration(xbranch):
     moved = r.status != "converged" or abs(r.amplitude - p.amplitude) > 0.01 * p.amplitude \
         or abs(r.frequency - p.omega) > 0.01 * p.omega
     assert moved, (p.lam, p.amplitude, r.amplitude, r.status)
+
+
+def test_branch_starts_at_lambda_cr_and_hopf_scan_finds_it(xbranch):
+    """The first Hopf point of the eigenvalue scan is lambda_cr of flutter_boundary; the branch starts
+    there, supercritical (the panel's LCO grows with lambda)."""
+    model, ca, pb = xbranch
+    hp = hopf_points(model, 0.0, ca, 1.2 * pb.flutter.lambda_cr, 0.01 * pb.flutter.lambda_cr)
+    assert hp[0].gaining and hp[0].lam == pytest.approx(pb.flutter.lambda_cr, rel=1e-6)
+    assert hp[0].omega == pytest.approx(2 * np.pi * pb.flutter.frequency_hz, rel=1e-6)
+    first = pb.bifurcations[0]
+    assert first.kind == "hopf" and first.note == "supercritical" and first.lam == pb.flutter.lambda_cr
