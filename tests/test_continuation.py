@@ -16,12 +16,15 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
 from conftest import CONFIGS
 from panelflutter_cli.cli.main import cli
+from panelflutter_cli.plots.bifurcation import bifurcation_diagram
+from panelflutter_cli.stages.lco import LcoBifurcation, LcoBranch
 
 from panelflutter_cli.dynamics.bifurcation import analyse, detect
 from panelflutter_cli.dynamics.continuation import (HBProblem, Settings, aft_samples, branch_from_hopf,
@@ -146,3 +149,20 @@ def test_cli_continuation_json_table_and_artifact(tmp_path):
     assert d["curve"]["lambda"] == b["lambda"]
     bad = CliRunner().invoke(cli, args + ["--set", "lco.energy_fraction=2"])
     assert bad.exit_code == 2 and "lco.energy_fraction" in bad.output
+
+
+def test_bifurcation_diagram_styles(branch):
+    """Stable runs solid, unstable dashed (sharing the point where stability changes), one marker per bifurcation."""
+    osc, _, br, bif = branch
+    lb = LcoBranch.of(br, 1)
+    fs = [LcoBifurcation(b.kind, b.lam, b.amplitude, b.omega / (2 * np.pi), b.branch, b.note) for b in bif]
+    fig, ax = plt.subplots()
+    bifurcation_diagram(ax, [lb], fs, "Rayleigh", 0.0)
+    styles = [(ln.get_linestyle(), len(ln.get_xdata())) for ln in ax.lines if len(ln.get_xdata()) > 1]
+    n_unstable = int((~lb.stable).sum())
+    # the lower (unstable) branch comes first and ends on the first stable point
+    assert not lb.stable[0] and lb.stable[-1]
+    assert ("--", n_unstable + 1) in styles and ("-", int(lb.stable.sum())) in styles
+    markers = [ln for ln in ax.lines if ln.get_marker() in ("o", "s") and len(ln.get_xdata()) == 1]
+    assert len(markers) == len(fs)
+    plt.close(fig)
