@@ -75,7 +75,8 @@ def _beyond(model, ca, yaw, pb, t_window: float) -> list[dict]:
         c = characterise(model, ode, x0, t_window, t_window, dt, 20 * 2 * np.pi / p.omega,
                          int(np.ceil(20 * 2 * np.pi / p.omega / dt)))
         out.append({"after": f.kind, "branch": f.branch, "lambda": lam, "section_spread": c.section_spread,
-                    "peaks_hz": c.peaks_hz, "lyapunov_per_s": c.lyapunov, "wmax_over_h": c.wmax_over_h,
+                    "peaks_hz": c.peaks_hz, "lyapunov_per_s": c.lyapunov,
+                    "lyapunov_per_period": c.lyapunov * 2 * np.pi / p.omega, "wmax_over_h": c.wmax_over_h,
                     "branch_frequency_hz": p.omega / (2 * np.pi), "branch_wmax_over_h": p.amplitude})
     return out
 
