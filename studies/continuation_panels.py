@@ -24,6 +24,7 @@ from panelflutter_cli.dynamics.orbit_checks import characterise
 from panelflutter_cli.dynamics.lco_time import lco_time
 from panelflutter_cli.dynamics.panel_hb import lco_branches
 from panelflutter_cli.plots.bifurcation import bifurcation_figure
+from panelflutter_cli.stages.base import stage_blas
 from panelflutter_cli.stages.lco import LcoBifurcation, LcoBranch, continuation_settings
 
 NAME = "continuation_panels"
@@ -118,7 +119,8 @@ def main(quick: bool = False, only=None) -> dict:
     ``studies/out/continuation_panels[_<keys>][_quick].json``."""
     keys = {f"{n}_yaw{int(y)}": (n, y) for n, y in CASES}
     sel = [k for k in keys if only is None or k in only]
-    res = {"quick": quick, "cases": {k: run_case(*keys[k], quick) for k in sel}}
+    with stage_blas():
+        res = {"quick": quick, "cases": {k: run_case(*keys[k], quick) for k in sel}}
     summary = []
     for key, cv in res["cases"].items():
         summary.append((f"{key}: lambda_cr", cv["lambda_cr"], None))
