@@ -28,10 +28,9 @@ from panelflutter_cli.stages.base import stage_blas
 from panelflutter_cli.stages.lco import LcoBifurcation, LcoBranch, continuation_settings
 
 NAME = "continuation_panels"
-#: Continuation settings of the quick (coarse) and the full models.
+#: Continuation settings of the quick (coarse) models; the full models use the case's lco keys.
 QUICK = ["lco.continuation_points=150"]
-FULL = ["lco.continuation_points=80", "lco.harmonics_max=7", "lco.energy_fraction=1e-3",
-        "lco.continuation_step_max=0.2", "lco.continuation_lambda_max=2.0"]
+FULL: list[str] = []
 CASES = (("isotropic_square", 0.0), ("isotropic_square", 45.0), ("composite_rect", 0.0),
          ("composite_rect", 45.0), ("composite_rect", 90.0))
 
