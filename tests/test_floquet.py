@@ -15,6 +15,7 @@ from panelflutter_cli.dynamics.lco_time import lco_time
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.dynamics.panel_hb import PanelOscillator, hopf_points, lco_branches
 from panelflutter_cli.rom.build import build_modal_model
+from panelflutter_cli.stages.base import stage_blas
 
 
 def _model(overrides):
@@ -29,12 +30,13 @@ def test_hill_matches_monodromy_on_a_stable_point():
     model, ca = _model(["modes.mn_max=[4,4]", "modes.count=10"])
     fl = flutter_boundary(model, 0.0, ca)
     osc = PanelOscillator.of(model, 0.0, ca, fl.lambda_cr)
-    res = branch_from_hopf(osc, fl.lambda_cr, 2 * np.pi * fl.frequency_hz, fl.eigvec,
-                           Settings(max_points=8, ds_max=0.15, energy_fraction=1e-9, h_max=11))
-    p = res.points[-1]
+    with stage_blas():
+        res = branch_from_hopf(osc, fl.lambda_cr, 2 * np.pi * fl.frequency_hz, fl.eigvec,
+                               Settings(max_points=8, ds_max=0.15, energy_fraction=1e-9, h_max=11))
+        p = res.points[-1]
+        hb = p.problem(osc)
+        fh = floquet.hill(hb, p.x, p.omega, p.lam)
     assert p.amplitude > 0.5 and p.H > 3
-    hb = p.problem(osc)
-    fh = floquet.hill(hb, p.x, p.omega, p.lam)
     assert fh.stable
     ode = ModalODE.from_model(model, p.lam, 0.0, ca)
     T = 2 * np.pi / p.omega
@@ -52,7 +54,8 @@ def test_hill_matches_monodromy_on_a_stable_point():
 def xbranch():
     """Four x-modes (1,1)..(4,1): the LCO branch from lambda_cr, 60 points."""
     model, ca = _model(["modes.mn_max=[4,1]", "modes.count=4"])
-    pb = lco_branches(model, 0.0, ca, Settings(max_points=60, lam_max=3.0))
+    with stage_blas():           # one BLAS thread: two on the two shared cores oversubscribe them
+        pb = lco_branches(model, 0.0, ca, Settings(max_points=60, lam_max=3.0))
     return model, ca, pb
 
 

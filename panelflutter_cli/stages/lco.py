@@ -13,7 +13,7 @@ from panelflutter_cli.dynamics.lco_time import lco_time
 from panelflutter_cli.dynamics.continuation import Settings
 from panelflutter_cli.dynamics.panel_hb import lco_branches
 from panelflutter_cli.dynamics.validity import SLOPE_LIMIT, SLOPE_VALID, amplitude_limit, valid_amplitude
-from panelflutter_cli.stages.base import Stage, StageRun
+from panelflutter_cli.stages.base import Stage, StageRun, stage_blas
 from panelflutter_cli.stages.modal import MODAL, ModalResult
 
 METHODS = ("lum-ntf", "time", "continuation")
@@ -333,7 +333,8 @@ def continuation_settings(lc) -> Settings:
 def _continuation(model, case, fl, progress) -> LcoResult:
     yaw, ca = case.aero.yaw_deg, case.aero.ca
     cb = (lambda p: progress(f"continuation: lambda={p.lam:.2f} W/h={p.amplitude:.4f} H={p.H}")) if progress else None
-    pb = lco_branches(model, yaw, ca, continuation_settings(case.lco), cb)
+    with stage_blas():      # the Hill eigenproblems: 0.9 s instead of 0.01 s each with 2 threads on 2 busy cores
+        pb = lco_branches(model, yaw, ca, continuation_settings(case.lco), cb)
     brs = tuple(LcoBranch.of(b, model.n) for b in pb.branches)
     bifs = tuple(LcoBifurcation(b.kind, b.lam, b.amplitude, b.omega / (2 * np.pi), b.branch, b.note)
                  for b in pb.bifurcations)
