@@ -195,3 +195,16 @@ def test_jobs_1_and_2_bit_identical_on_8x8_points(tmp_path):
     assert all(b is not None and b[0] < b[1] for b in gb["lete"])
     maps = r1.to_json()["suppression_maps"]              # written for every configuration and yaw
     assert maps == r2n.to_json()["suppression_maps"] and all(m is not None for m in maps["lete"])
+
+
+def test_dispatch_order_longest_first_and_results_in_task_order():
+    """lambda_max searches before base points, more patches first; ties keep the task order."""
+    from panelflutter_cli.stages.sweep import dispatch_order
+    from panelflutter_cli.stages.sweep_plan import Task
+
+    def task(i, kind, n):
+        return Task(i, kind, 0.0, None if kind == "base" else f"c{n}",
+                    {"piezo": {"patches": [{"name": f"p{k}", "cells": [k]} for k in range(n)]}}, f"k{i}")
+
+    tasks = [task(0, "base", 2), task(1, "lmax", 2), task(2, "lmax", 4), task(3, "base", 2), task(4, "lmax", 2)]
+    assert [t.index for t in dispatch_order(tasks)] == [2, 1, 4, 0, 3]

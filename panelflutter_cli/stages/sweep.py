@@ -358,11 +358,27 @@ def _prepare(todo: list[Task], cdir, parallel: bool) -> None:
             warm_numba(validate_case((lmax or todo)[0].case), cdir)
 
 
+def dispatch_order(tasks: list[Task]) -> list[Task]:
+    """The order in which tasks are handed to the workers: the likely longest first, so that no
+    long task starts last and runs alone (results are collected by task index whatever the order).
+
+    Cost proxy: lambda_max searches before the base points, and among them the configurations with
+    more patches first (more actuators suppress to higher lambda: more grid points to evaluate; the
+    grouped searches of Fig. 8 took 250-330 s against 40-150 s for the two-patch ones).
+    """
+    def cost(t: Task):
+        patches = t.case.get("piezo", {}).get("patches")
+        n = len(patches) if isinstance(patches, (list, tuple)) else 0
+        return (t.kind != "lmax", -n, t.index)
+
+    return sorted(tasks, key=cost)
+
+
 def _collect(todo, results, cdir, run: StageRun, on_point) -> None:
     o = run.options
     by_index = {t.index: t for t in todo}
     on_point(0, len(todo))
-    for done, r in enumerate(_dispatch(todo, cdir, o["jobs"], o["backend"], o["scheduler"]), 1):
+    for done, r in enumerate(_dispatch(dispatch_order(todo), cdir, o["jobs"], o["backend"], o["scheduler"]), 1):
         results[r.index] = r
         t = by_index[r.index]
         s = r.point.summary()
