@@ -149,6 +149,12 @@ def test_cli_continuation_json_table_and_artifact(tmp_path):
     assert d["curve"]["lambda"] == b["lambda"]
     bad = CliRunner().invoke(cli, args + ["--set", "lco.energy_fraction=2"])
     assert bad.exit_code == 2 and "lco.energy_fraction" in bad.output
+    png = tmp_path / "figs" / "bif.png"
+    r3 = CliRunner().invoke(cli, args + ["--json", "--png", str(png)])   # from the cache, with the diagram
+    assert r3.exit_code == 0, r3.output
+    assert json.loads(r3.stdout)["png"] == str(png) and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    no = CliRunner().invoke(cli, args[:-1] + ["--png", str(png)])        # without continuation: exit 2
+    assert no.exit_code == 2 and "--png" in no.output
 
 
 def test_bifurcation_diagram_styles(branch):

@@ -4,11 +4,14 @@ from __future__ import annotations
 import dataclasses
 import time
 
+from pathlib import Path
+
 import click
 import numpy as np
 
 from panelflutter_cli.cli.main import cli
-from panelflutter_cli.cli.options import Run, case_options
+from panelflutter_cli.cli.options import Run, case_options, nonempty_path
+from panelflutter_cli.errors import CaseError
 from panelflutter_cli.stages.base import load_or_run
 from panelflutter_cli.stages.lco import LCO, LcoCurve
 
@@ -52,12 +55,28 @@ def _branch_lines(res) -> list[str]:
     return lines
 
 
+def _diagram(case, res, path: Path) -> Path:
+    """The bifurcation diagram of a continuation result as a PNG at ``path`` (directories created)."""
+    from panelflutter_cli.plots.bifurcation import bifurcation_figure
+    from panelflutter_cli.plots.common import save_figure
+
+    title = f"{case.name}, yaw {case.aero.yaw_deg:g} deg"
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CaseError(f"--png {str(path)!r}: its directory cannot be created: {exc.strerror or exc}") from None
+    return save_figure(bifurcation_figure({title: (res.branches, res.bifurcations, res.lambda_cr)}), path)
+
+
 @cli.command("lco")
 @case_options
 @click.option("--continuation", is_flag=True,
               help="LCO branches by pseudo-arclength continuation in lambda with stability and bifurcations "
                    "(same as --set lco.method=continuation).")
-def lco(run: Run, continuation: bool = False) -> None:
+@click.option("--png", "png", type=click.Path(dir_okay=False), default=None, callback=nonempty_path,
+              help="With continuation: write the bifurcation diagram (stable solid, unstable dashed, "
+                   "bifurcations marked) to this PNG file.")
+def lco(run: Run, continuation: bool = False, png: Path | None = None) -> None:
     """Flutter boundary and LCO amplitude W_max/h against lambda (keys lco.method, lco.lambda, lco.amplitudes)."""
     t0 = time.perf_counter()
     case = run.case
@@ -92,7 +111,13 @@ def lco(run: Run, continuation: bool = False) -> None:
             j = tmap.get(c["lambda"][i])
             row += "" if j is None else f" {f(ct['wmax_over_h'][j], '10.4f')} {f(ct['frequency_hz'][j], '9.2f')}"
         lines.append(row)
+    if png is not None:
+        if not res.branches:
+            raise CaseError("--png: the bifurcation diagram needs lco.method: continuation (or --continuation)")
+        payload["png"] = str(_diagram(case, res, png))
     if res.branches:
         lines = lines[:2] + _branch_lines(res)
+        if png is not None:
+            lines.append(f"bifurcation diagram = {payload['png']}")
     lines.append(f"artifact = {payload['artifact']} ({'cache hit' if cached else 'computed'}, {payload['wall_s']:.2f} s)")
     run.emit(payload, "\n".join(lines))
