@@ -53,7 +53,8 @@ def test_every_study_has_a_record():
     """Every paper study (the files ``studies/run_all.py`` runs) has a regression record."""
     from studies import run_all
 
-    studies = {p.stem for pat in run_all.PATTERNS for p in (Path(regress.ROOT) / "studies").glob(pat)}
+    studies = {p.stem for pat in run_all.PATTERNS for p in (Path(regress.ROOT) / "studies").glob(pat)
+               if getattr(run_all.load(p), "HAS_QUICK", True)}   # full-model diagnostics have no quick record
     assert studies <= set(regress.STUDIES), f"studies without a regression entry: {studies - set(regress.STUDIES)}"
     missing = [n for n in regress.STUDIES if not regress.record_path(n).exists()]
     assert not missing, f"no record for {missing}: run `make regression-update`"

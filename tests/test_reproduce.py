@@ -125,7 +125,7 @@ def test_readme_results_are_the_rendering_of_summary_full():
 
 #: quantities of the full run that the quick run does not compute (fewer yaws, fewer modes)
 QUICK_GAPS = re.compile(r"yaw (15|30|60|75)\b|Fig4b composite_rect yaw 45|Fig4b yaw 45|at 90 deg|lowest (16|25) modes"
-                        r"|16 -> 25 modes|6 x-modes")
+                        r"|16 -> 25 modes|6 x-modes|^lqg_gap:|^closed_loop_damping:|grouped frame|one row off symmetry")
 
 
 def test_rendering_reads_the_summary(quick_run, tmp_path):
@@ -135,8 +135,9 @@ def test_rendering_reads_the_summary(quick_run, tmp_path):
     _, out, summary = quick_run
     blocks = rt.render(summary, strict=False)
     s = rt.Summary(summary)
-    pz = s.ours("lambda_max_isotropic", "lambda_cr with piezo layers")
-    assert f"| lambda_cr with PZT layers | {pz:.1f} |" in blocks["results"]
+    pz = s.ours("lambda_max_isotropic", "lambda_cr with PZT5A only in the LE/TE cells (aluminium D110)")
+    assert f"| lambda_cr with PZT5A only in the LE/TE patch cells (lambda in the aluminium D110) | {pz:.1f} |" \
+        in blocks["results"]
     tip = s.ours("table2_bimorph", "bimorph w(10 cm) [1e-7 m]")
     assert f"| {tip:.3f} |" in blocks["results"]
     with pytest.raises(KeyError, match="summary lacks"):      # a quick run lacks full-run quantities
@@ -150,9 +151,10 @@ def test_rendering_reads_the_summary(quick_run, tmp_path):
     changed = json.loads(json.dumps(summary))
     for r in changed["studies"]:
         for row in r["summary"]:
-            if r["study"] == "lambda_max_isotropic" and row[0] == "lambda_cr with piezo layers":
+            if r["study"] == "lambda_max_isotropic" and row[0] == "lambda_cr with PZT5A only in the LE/TE cells (aluminium D110)":
                 row[1] = 123.45
-    assert "| lambda_cr with PZT layers | 123.5 |" in rt.render(changed, strict=False)["results"]
+    assert "| lambda_cr with PZT5A only in the LE/TE patch cells (lambda in the aluminium D110) | 123.5 |" \
+        in rt.render(changed, strict=False)["results"]
     # splice into a copy of the README: outside the markers nothing changes; a second splice is a no-op
     text = README.read_text()
     new = rt.splice(text, blocks)

@@ -145,7 +145,7 @@ class OpenLoopLCO:
         too); the state at rest when it decays. NumericalError only when the open loop diverges."""
         r = self.result(lam)
         if r.status == "diverged":
-            raise NumericalError(f"stage simulate: open-loop response at lambda={float(lam):.2f} diverged: {r.message}")
+            raise NumericalError(f"stage simulate: open-loop LCO at lambda={float(lam):.2f} diverged: {r.message}")
         return r.x_final, r.status
 
     def amplitude(self, lam: float) -> float:
