@@ -411,8 +411,10 @@ def render_reproduce(data: dict) -> str:
                               ("warm cache", warm, "target: <= 60 s")):
         if ts:
             t = ts[-1]
+            stale = ts is cold and warm and warm[-1].get("finished_utc", "") > t.get("finished_utc", "")
             lines.append(f"* {label}: {num(t['total_wall_s'], '.0f')} s ({t.get('finished_utc', '?')}, "
-                         f"{(t.get('git_commit') or '?')[:10]}; {target})")
+                         f"{(t.get('git_commit') or '?')[:10]}; {target})"
+                         + ("; older than the last run, whose studies may cost more cold" if stale else ""))
         else:
             lines.append(f"* {label}: not measured yet ({target})")
     slow = sorted((r for r in data["studies"] if r.get("wall_s") is not None), key=lambda r: -r["wall_s"])[:3]
