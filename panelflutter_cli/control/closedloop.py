@@ -42,7 +42,7 @@ from panelflutter_cli.control.statespace import design_model
 from panelflutter_cli.dynamics.linear import lco_period
 from panelflutter_cli.rom.model import ModalModel
 
-__all__ = ["CONTROLLERS", "ESTIMATOR_STARTS", "Controller", "SimResult", "decay_rate", "lqg_filter", "simulate",
+__all__ = ["CONTROLLERS", "ESTIMATOR_STARTS", "Controller", "SimResult", "controller_design", "decay_rate", "lqg_filter", "simulate",
            "substeps"]
 
 
@@ -144,6 +144,19 @@ def decay_rate(t: np.ndarray, wmax_h: np.ndarray, t_from: float) -> float:
     return float(-slope)
 
 
+def controller_design(model: ModalModel, lam: float, yaw_deg: float, ca: float, controller: str = "lqr-ekf",
+                      actuators=None, sensors="charge", r: float = 1.0, noise_frame: str = "scaled",
+                      re_mode: str = "diag", re_scale: float = 1.0, design_lam: float | None = None,
+                      reduced_order: bool = False) -> ControllerDesign:
+    """The gains :func:`simulate` designs for ``controller`` at ``lam`` (or at ``design_lam``): LQR for
+    every controller but ``"none"``, the Kalman filter for ``"lqg"`` and ``"lqr-ekf"``; NumericalError
+    when there is no stabilising design (see :func:`panelflutter_cli.control.design.design_gains`)."""
+    ctrl = CONTROLLERS[controller]
+    return design_gains(model, lam if design_lam is None else design_lam, yaw_deg, ca, actuators, sensors, r,
+                        noise_frame, re_mode, re_scale, with_kalman=ctrl in (Controller.LQG, Controller.LQR_EKF),
+                        with_lqr=ctrl != Controller.NONE, reduced_order=reduced_order)
+
+
 def lqg_filter(design: ControllerDesign, dt: float):
     """The sampled fixed-gain Kalman filter of an LQG design, ``x_hat[k+1] = F x_hat[k] + Gu u[k] + Gy y[k]``.
 
@@ -243,10 +256,8 @@ def simulate(model: ModalModel, lam: float, yaw_deg: float, ca: float, h: float 
     h = float(model.h if h is None else h)
     ctrl = CONTROLLERS[controller]
     if design is None:
-        design = design_gains(model, lam if design_lam is None else design_lam, yaw_deg, ca,
-                              actuators, sensors, r, noise_frame, re_mode, re_scale,
-                              with_kalman=ctrl in (Controller.LQG, Controller.LQR_EKF),
-                              with_lqr=ctrl != Controller.NONE, reduced_order=reduced_order)
+        design = controller_design(model, lam, yaw_deg, ca, controller, actuators, sensors, r, noise_frame, re_mode,
+                                   re_scale, design_lam, reduced_order)
     ss = design.ss
     plant_ss = ss if design_lam is None or design_lam == lam else design_model(
         model, lam, yaw_deg, ca, actuators, sensors)

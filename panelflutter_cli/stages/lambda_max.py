@@ -34,9 +34,8 @@ from contextlib import nullcontext
 
 import numpy as np
 
-from panelflutter_cli.control.closedloop import CONTROLLERS, Controller
+from panelflutter_cli.control.closedloop import controller_design
 from panelflutter_cli.control.closedloop import simulate as _simulate
-from panelflutter_cli.control.design import design_gains
 from panelflutter_cli.control.early_exit import early_exit_for
 from panelflutter_cli.control.lambda_max import LambdaMaxSearch, Recheck, protocol_rules, search_lambda_max
 from panelflutter_cli.control.stabilizability import linear_cap
@@ -84,12 +83,10 @@ def protocol(case) -> dict:
 
 def design_for(model, lam: float, case, kw: dict):
     """The controller design of :func:`panelflutter_cli.control.closedloop.simulate` at ``lam`` (its
-    defaults: scaled noise frame, diagonal R_e); NumericalError when there is none."""
-    ctrl = CONTROLLERS[case.control.controller]
-    d_lam = lam if kw["design_lam"] is None else kw["design_lam"]
-    return design_gains(model, d_lam, case.aero.yaw_deg, case.aero.ca, kw["actuators"], kw["sensors"], kw["r"],
-                        re_scale=kw["re_scale"], with_kalman=ctrl in (Controller.LQG, Controller.LQR_EKF),
-                        with_lqr=ctrl != Controller.NONE, reduced_order=kw["reduced_order"])
+    :func:`~panelflutter_cli.control.closedloop.controller_design`); NumericalError when there is none."""
+    return controller_design(model, lam, case.aero.yaw_deg, case.aero.ca, case.control.controller, kw["actuators"],
+                             kw["sensors"], kw["r"], re_scale=kw["re_scale"], design_lam=kw["design_lam"],
+                             reduced_order=kw["reduced_order"])
 
 
 def run_ic(model, lam, yaw, ca, controller, kw, design, ic, x0, duration, control_on, early) -> RunOutcome:
