@@ -359,3 +359,24 @@ def test_worker_processes_never_see_ctrl_c_but_this_process_does():
         if child is not None:
             child.kill()
             child.wait()
+
+
+def test_finaliser_noise_after_an_interrupt_is_dropped(monkeypatch, capsys):
+    """A finaliser of an object the interrupt left half-built fails at exit (seen in CI: llvmlite's
+    ObjectRef.__del__, AttributeError, after "interrupted"): dropped once the run ends on an interrupt,
+    printed otherwise."""
+    from panelflutter_cli import interrupt
+    from panelflutter_cli.cli import entry
+
+    class Info:
+        exc_type, exc_value, exc_traceback, err_msg, object = AttributeError, AttributeError("x"), None, None, None
+
+    printed = []
+    monkeypatch.setattr(sys, "__unraisablehook__", lambda info: printed.append(info))
+    monkeypatch.setattr(entry, "_SIGNALLED", [False])
+    monkeypatch.setattr(interrupt, "_INTERRUPTED", [True])
+    entry._unraisable(Info())
+    assert printed == []
+    interrupt._INTERRUPTED[0] = False
+    entry._unraisable(Info())
+    assert len(printed) == 1

@@ -44,9 +44,13 @@ def _unraisable(info) -> None:
     traceback on stderr, and the run would go on): re-deliver it to the main flow instead (a new
     SIGINT 10 ms later, from a helper thread), or drop it silently when the run is already ending
     because of an interrupt."""
-    if isinstance(info.exc_value, KeyboardInterrupt):
-        from panelflutter_cli.interrupt import interrupted
+    from panelflutter_cli.interrupt import interrupted
 
+    if not isinstance(info.exc_value, KeyboardInterrupt) and (interrupted() or _SIGNALLED[0]):
+        # a finaliser of an object the interrupt left half-built (seen: llvmlite's ObjectRef.__del__,
+        # AttributeError, after a Ctrl-C inside numba's compiler): a consequence of the interrupt, not news
+        return
+    if isinstance(info.exc_value, KeyboardInterrupt):
         if not interrupted():  # re-send it from another thread, to land outside the finaliser
             import os
             import threading
