@@ -75,6 +75,22 @@ def grid_brackets(res, yaws, key: str = "bracket") -> dict:
     return {c: [[float(x) for x in (v or nan2)] for v in vals] for c, vals in per_yaw(res, yaws, key, None).items()}
 
 
+def sweep_record(res, yaws, confs, quick: bool, summary: list) -> dict:
+    """What Figs. 8 and 10 record of their sweep beside the curves: first-failure outcomes, suppression
+    maps, outcome counts, slow decays, the configurations' patches, the artifact path and the lambdas
+    suppressed again above the first failure; appends the matching ``(info)`` lines to ``summary``."""
+    counts = outcome_counts(res)
+    rec = {"first_failure_outcome": per_yaw(res, yaws, "first_failure_outcome", ""),
+           "suppression_maps": res.suppression_maps(), "counts": counts,
+           "slow_decay": per_yaw(res, yaws, "slow_decay", []),
+           "configurations": {k: v["patches"] for k, v in confs.items()}, "sweep_artifact": str(res.artifact),
+           "not_monotone": not_monotone(res), "quick": quick, "summary": summary}
+    summary += [("(info) lambda_max points suppressed again above the first failure", len(rec["not_monotone"]), None),
+                ("(info) evaluated lambdas per outcome", counts["outcomes"], None),
+                ("(info) evaluated lambdas with a non-periodic open loop", counts["non_periodic_open_loop"], None)]
+    return rec
+
+
 def not_monotone(res) -> list[dict]:
     """The lambda_max points of a sweep suppressed again above their first failure."""
     return [{k: pt.get(k) for k in ("yaw_deg", "configuration", "lambda_max", "first_failure", "lambda_suppressed_max")}
@@ -121,18 +137,10 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     summary.append(("(info) min over yaw of lambda_max/lambda_cr, opt0 / opt45 / grouped",
                     [minima.get(c) for c in ("opt0", "opt45", "grouped")], None))
     hi = {c: (np.asarray(v, float) / lcr_plain).tolist() for c, v in per_yaw(res, yaws, "lambda_suppressed_max").items()}
-    counts = outcome_counts(res)
     out = {"yaw_deg": yaws, "lambda_cr": lcr_plain, "lambda_cr_note": "aluminium panel without PZT, yaw 0",
            "lambda_cr_piezo": res.lambda_cr.tolist(), "ratio": ratio, "ratio_grid_bracket": gratio,
            "ratio_highest_suppressed": hi, "lambda_max": {k: v.tolist() for k, v in res.lambda_max.items()},
-           "lambda_max_grid_bracket": grid, "first_failure_outcome": per_yaw(res, yaws, "first_failure_outcome", ""),
-           "suppression_maps": res.suppression_maps(), "counts": counts,
-           "slow_decay": {c: v for c, v in per_yaw(res, yaws, "slow_decay", []).items()},
-           "configurations": {k: v["patches"] for k, v in confs.items()}, "sweep_artifact": str(res.artifact),
-           "not_monotone": not_monotone(res), "quick": quick, "summary": summary}
-    summary += [("(info) lambda_max points suppressed again above the first failure", len(out["not_monotone"]), None),
-                ("(info) evaluated lambdas per outcome", counts["outcomes"], None),
-                ("(info) evaluated lambdas with a non-periodic open loop", counts["non_periodic_open_loop"], None)]
+           "lambda_max_grid_bracket": grid, **sweep_record(res, yaws, confs, quick, summary)}
     common.save_json(NAME + ("_quick" if quick else ""), out)
     return out
 

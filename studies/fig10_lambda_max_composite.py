@@ -24,9 +24,9 @@ from panelflutter_cli.stages.sweep import run_sweep
 from panelflutter_cli.stages.sweep_plan import with_configurations
 
 try:
-    from studies.fig08_lambda_max_isotropic import grid_brackets, not_monotone, outcome_counts, per_yaw
+    from studies.fig08_lambda_max_isotropic import grid_brackets, per_yaw, sweep_record
 except ImportError:  # run as a script from studies/
-    from fig08_lambda_max_isotropic import grid_brackets, not_monotone, outcome_counts, per_yaw
+    from fig08_lambda_max_isotropic import grid_brackets, per_yaw, sweep_record
 
 NAME = "fig10_lambda_max_composite"
 YAWS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
@@ -66,18 +66,10 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
         g = np.asarray(grid[conf], float)
         summary.append((f"{conf} min lambda_max: [lambda_max, first failure]",
                         [float(g[:, 0].min()), float(g[:, 1].min())], paper))
-    counts = outcome_counts(res)
     out = {"yaw_deg": yaws, "lambda_max": lmax, "lambda_max_grid_bracket": grid, "lambda_cr_open": lcr_open,
            "lambda_cr_piezo": res.lambda_cr.tolist(),
            "lambda_suppressed_max": per_yaw(res, yaws, "lambda_suppressed_max"),
-           "first_failure_outcome": per_yaw(res, yaws, "first_failure_outcome", ""),
-           "suppression_maps": res.suppression_maps(), "counts": counts,
-           "slow_decay": per_yaw(res, yaws, "slow_decay", []),
-           "configurations": {k: v["patches"] for k, v in confs.items()}, "sweep_artifact": str(res.artifact),
-           "not_monotone": not_monotone(res), "quick": quick, "summary": summary}
-    summary += [("(info) lambda_max points suppressed again above the first failure", len(out["not_monotone"]), None),
-                ("(info) evaluated lambdas per outcome", counts["outcomes"], None),
-                ("(info) evaluated lambdas with a non-periodic open loop", counts["non_periodic_open_loop"], None)]
+           **sweep_record(res, yaws, confs, quick, summary)}
     common.save_json(NAME + ("_quick" if quick else ""), out)
     return out
 

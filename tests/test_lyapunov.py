@@ -1,7 +1,8 @@
 """Largest Lyapunov exponent (Benettin) with its error and chaos verdict, on systems with known exponents."""
 import numpy as np
 
-from panelflutter_cli.dynamics.lyapunov import benettin, rk4_tangent
+from panelflutter_cli.dynamics.lyapunov import benettin
+from tests.reference.tangent_rk4 import rk4_tangent
 
 SIGMA, RHO, BETA = 10.0, 28.0, 8.0 / 3.0
 

@@ -33,6 +33,7 @@ from typing import Protocol
 
 import numpy as np
 
+from panelflutter_cli.dynamics.aft import project_jacobian
 from panelflutter_cli.dynamics.lco_freq import _solve
 
 
@@ -128,13 +129,12 @@ class HBProblem:
         q, v = B @ X, w * (BD @ X)
         F = (P @ self.osc.force_samples(q, v)).ravel()
         Jq, Jv = self.osc.jacobian_samples(q, v)
-        JF = np.einsum("kj,jrs,jl->krls", P, Jq, B, optimize=True)
+        JF = project_jacobian(P, Jq, B)
         dFw = np.zeros(x.size)
         if Jv is not None:
-            JF = JF + w * np.einsum("kj,jrs,jl->krls", P, Jv, BD, optimize=True)
+            JF = JF + w * project_jacobian(P, Jv, BD)
             dFw = (P @ np.einsum("jrs,js->jr", Jv, BD @ X)).ravel()
-        nk = x.size
-        return L @ x + F, L + JF.reshape(nk, nk), Lw @ x + dFw, Ll @ x
+        return L @ x + F, L + JF, Lw @ x + dFw, Ll @ x
 
     def phase_row(self, x_ref: np.ndarray) -> np.ndarray:
         """Row g with ``g . x = int q . q_ref' dt`` (up to a positive factor), shape (nk,)."""

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from panelflutter_cli.dynamics.aft import project_jacobian
 from panelflutter_cli.dynamics.continuation import HBProblem, derivative_operator, trig_basis
 from panelflutter_cli.dynamics.integrate import ModalODE
 from panelflutter_cli.dynamics.variational import integrate_variational
@@ -83,7 +84,7 @@ def hill_exponents(hb: HBProblem, x: np.ndarray, w: float, lam: float) -> np.nda
     X = x.reshape(2 * H + 1, n)
     _, Jv = osc.jacobian_samples(B @ X, w * (B @ D @ X))
     if Jv is not None:
-        A1 = A1 + np.einsum("kj,jrs,jl->krls", P, Jv, B, optimize=True).reshape(nk, nk)
+        A1 = A1 + project_jacobian(P, Jv, B)
     if np.any(M):
         A2i = np.kron(I, np.linalg.inv(M))
         Z = np.zeros((nk, nk))

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from panelflutter_cli.dynamics.aft import project_jacobian
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.rom.forces import CubicForce
 from panelflutter_cli.rom.model import ModalModel
@@ -106,9 +107,7 @@ class _HB:
         q = B @ Xc                                                 # (N, n)
         F = P @ self.cubic.force_samples(q)
         J = self.cubic.jacobian_samples(q)                         # (N, n, n)
-        Jf = np.einsum("kj,jrs,jl->krls", P, J, B, optimize=True)
-        nk = Xc.size
-        return F, Jf.reshape(nk, nk)
+        return F, project_jacobian(P, J, B)
 
 
 def _wmax(hb: _HB, Xc: np.ndarray, nf: int = 256):

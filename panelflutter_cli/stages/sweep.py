@@ -30,8 +30,9 @@ from panelflutter_cli.stages.control import CONTROL_SECTIONS, check_closed_loop
 from panelflutter_cli.stages.lambda_max import find_lambda_max
 from panelflutter_cli.stages.lco import LCO, harmonic_balance
 from panelflutter_cli.stages.modal import MODAL, ModalResult
+from panelflutter_cli.stages.parallel import dispatch_calls
 from panelflutter_cli.stages.sweep_plan import (BasePoint, LMAX_SUMMARY, LmaxPoint, Task, configurations,
-                                                point_case)
+                                                dispatch_order, point_case)
 from panelflutter_cli.store.cache import cache_dir as resolve_cache_dir
 from panelflutter_cli.store import cache as store_cache
 
@@ -260,10 +261,6 @@ def warm_numba(case: Case, cache_dir) -> None:
                  duration=8.0 / kw["sample_rate_hz"], control_on=0.0, **kw)
 
 
-#: Seconds to wait for a Dask scheduler before the address is reported unreachable (exit 2).
-SCHEDULER_TIMEOUT_S = 10.0
-
-
 def _dispatch(tasks: list[Task], cache_dir, jobs: int, backend: str, scheduler):
     """Yield run_task results as they finish (unordered)."""
     from joblib import delayed
@@ -271,33 +268,6 @@ def _dispatch(tasks: list[Task], cache_dir, jobs: int, backend: str, scheduler):
     cd = None if cache_dir is None else str(cache_dir)
     fp = store_cache.source_fingerprint()  # the workers key their artifacts as this process does
     yield from dispatch_calls((delayed(run_task)(t, cd, fp) for t in tasks), jobs, backend, scheduler)
-
-
-def dispatch_calls(calls, jobs: int, backend: str, scheduler):
-    """Yield the results of joblib ``delayed`` calls as they finish (unordered): ``loky`` with ``jobs``
-    worker processes, or ``dask`` on the scheduler at ``scheduler`` (CaseError when unreachable)."""
-    from joblib import Parallel, parallel_config
-
-    from panelflutter_cli.interrupt import ctrl_c_to_this_process_only
-
-    if backend == "dask":
-        from dask.distributed import Client
-
-        if scheduler is None:
-            raise CaseError("sweep: --backend dask needs --scheduler ADDRESS (or sweep.scheduler)")
-        try:
-            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise CaseError(f"sweep.scheduler / --scheduler: cannot reach the Dask scheduler {scheduler!r} "
-                            f"within {SCHEDULER_TIMEOUT_S:g} s ({exc}); allowed: the address of a running "
-                            f"scheduler, e.g. tcp://HOST:8786") from None
-        with client, parallel_config(backend="dask"):
-            yield from Parallel(n_jobs=-1, return_as="generator_unordered")(calls)
-    elif backend == "loky":
-        with ctrl_c_to_this_process_only():  # workers print no traceback on Ctrl-C; this process stops them
-            yield from Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(calls)
-    else:
-        raise CaseError(f"sweep: unknown backend {backend!r}; allowed: loky, dask")
 
 
 def run_sweep(case: Case, cache_dir=None, no_cache: bool = False, jobs: int = 2, backend: str | None = None,
@@ -382,22 +352,6 @@ def _prepare(todo: list[Task], cdir, parallel: bool) -> None:
         lmax = [t for t in todo if t.kind == "lmax"]
         if parallel:
             warm_numba(validate_case((lmax or todo)[0].case), cdir)
-
-
-def dispatch_order(tasks: list[Task]) -> list[Task]:
-    """The order in which tasks are handed to the workers: the likely longest first, so that no
-    long task starts last and runs alone (results are collected by task index whatever the order).
-
-    Cost proxy: lambda_max searches before the base points, and among them the configurations with
-    more patches first (more actuators suppress to higher lambda: more grid points to evaluate; the
-    grouped searches of Fig. 8 took 250-330 s against 40-150 s for the two-patch ones).
-    """
-    def cost(t: Task):
-        patches = t.case.get("piezo", {}).get("patches")
-        n = len(patches) if isinstance(patches, (list, tuple)) else 0
-        return (t.kind != "lmax", -n, t.index)
-
-    return sorted(tasks, key=cost)
 
 
 def _collect(todo, results, cdir, run: StageRun, on_point) -> None:

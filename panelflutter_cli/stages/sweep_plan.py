@@ -185,3 +185,19 @@ def point_case(case: Case, yaw_deg: float, patches: list[dict] | None = None) ->
         if d["sensors"].get("patches") is not None and not set(d["sensors"]["patches"]) <= names:
             d["sensors"]["patches"] = None
     return validate_case(d, source=f"sweep point (yaw {yaw_deg:g} deg)")
+
+
+def dispatch_order(tasks: list[Task]) -> list[Task]:
+    """The order in which tasks are handed to the workers: the likely longest first, so that no
+    long task starts last and runs alone (results are collected by task index whatever the order).
+
+    Cost proxy: lambda_max searches before the base points, and among them the configurations with
+    more patches first (more actuators suppress to higher lambda: more grid points to evaluate; the
+    grouped searches of Fig. 8 took 250-330 s against 40-150 s for the two-patch ones).
+    """
+    def cost(t: Task):
+        patches = t.case.get("piezo", {}).get("patches")
+        n = len(patches) if isinstance(patches, (list, tuple)) else 0
+        return (t.kind != "lmax", -n, t.index)
+
+    return sorted(tasks, key=cost)

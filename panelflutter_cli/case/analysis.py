@@ -1,0 +1,183 @@
+"""Case sections of the analyses: aerodynamics, damping, LCO, control, sensors, simulation, placement, sweep."""
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import AfterValidator, Field, StrictBool, ValidationInfo, field_validator, model_validator
+
+from panelflutter_cli.case.fields import Int, NonNegReal, PosReal, Real, YawDeg, _Model
+from panelflutter_cli.case.limits import MAX_DURATION_S
+from panelflutter_cli.case.structure import PatchSpec
+
+
+class Aero(_Model):
+    """Piston theory parameters (first order, or third order with ``theory: third-order``)."""
+
+    yaw_deg: YawDeg = 0.0
+    lam: NonNegReal = Field(0.0, alias="lambda")
+    ca: NonNegReal = 0.01
+    #: whose D110 (and areal mass, in omega0) normalises lambda: ``host`` = ``panel.layers`` (the
+    #: panel without patches), ``laminate`` = the piezo laminate (``piezo.stack`` if given, else
+    #: ``panel.layers``); the two agree when the case has no ``piezo.stack``.
+    lambda_reference: Literal["host", "laminate"] = "host"
+    theory: Literal["first-order", "third-order"] = Field(
+        "first-order", description="Piston theory: `first-order` (the linear terms only) or `third-order` "
+        "(Ashley-Zartarian: adds the quadratic and cubic terms of the downwash, "
+        "panelflutter_cli.rom.piston); the linear terms, hence lambda_cr, are the same in both.")
+    mach: Annotated[Real, Field(gt=1.0)] | None = Field(
+        None, description="Free-stream Mach number [-], > 1; required for `third-order` (it sets the "
+        "quadratic and cubic coefficients). First order does not use it: lambda and ca carry the flow.")
+    gamma_gas: Annotated[Real, Field(gt=1.0, le=5.0 / 3.0)] = Field(
+        1.4, description="Ratio of specific heats of the gas [-], 1 < gamma <= 5/3 (third order only).")
+
+    @model_validator(mode="after")
+    def _mach_for_third_order(self) -> "Aero":
+        if self.theory == "third-order" and self.mach is None:
+            raise ValueError("aero.mach is required with theory third-order; allowed: a real number > 1")
+        return self
+
+
+class Damping(_Model):
+    """Structural damping."""
+
+    modal_zeta: Annotated[Real, Field(ge=0.0, lt=1.0)] = 0.0
+
+
+
+class Lco(_Model):
+    """Limit-cycle analysis settings."""
+
+    method: Literal["lum-ntf", "time", "both", "continuation"] = Field(
+        "lum-ntf", description="lum-ntf (harmonic balance along lco.amplitudes / lco.lambda), time (time "
+        "integration), both, or continuation (LCO branches from lambda_cr by pseudo-arclength continuation "
+        "in lambda, with Floquet stability and bifurcations)")
+    lam: Annotated[tuple[NonNegReal, ...], Field(min_length=1)] | None = Field(None, alias="lambda")
+    amplitudes: Annotated[tuple[PosReal, ...], Field(min_length=1)] | None = None
+    t_end: Annotated[PosReal, Field(le=MAX_DURATION_S)] = 2.0
+    rtol: PosReal = 1e-4
+    harmonics: Annotated[int, Field(ge=1, le=9)] = 3
+    harmonics_max: Annotated[int, Field(ge=1, le=15, description=(
+        "continuation: largest number of harmonics the adaptive choice may reach (1..15)"))] = 9
+    energy_fraction: Annotated[float, Field(gt=0.0, lt=1.0, description=(
+        "continuation: largest share of the kinetic energy in the two highest harmonics before H is raised "
+        "(dimensionless, 0 < value < 1)"))] = 1e-4
+    continuation_step: Annotated[float, Field(gt=0.0, le=1.0, description=(
+        "continuation: first arclength step in the scaled unknowns (q / h, lambda / lambda_cr, w / w_cr); "
+        "0 < value <= 1"))] = 0.02
+    continuation_step_max: Annotated[float, Field(gt=0.0, le=1.0, description=(
+        "continuation: largest arclength step, same scaling (0 < value <= 1)"))] = 0.1
+    continuation_lambda_max: Annotated[float, Field(gt=1.0, le=20.0, description=(
+        "continuation: the branch stops beyond this multiple of lambda_cr (1 < value <= 20)"))] = 3.0
+    continuation_points: Annotated[int, Field(ge=2, le=5000, description=(
+        "continuation: most points of the branch (2..5000)"))] = 400
+    continuation_parameter: Literal["lambda", "yaw_deg", "delta_T"] = Field("lambda", description=(
+        "continuation: the parameter continued: lambda (from every Hopf point at aero.yaw_deg), yaw_deg (the "
+        "LCO at aero.lambda and aero.yaw_deg continued in the yaw angle [deg] over lco.continuation_yaw_range) "
+        "or delta_T (the LCO at aero.lambda, aero.yaw_deg of the panel heated by thermal.delta_T continued in "
+        "the uniform temperature rise [K] over lco.continuation_delta_T_range, thermal.gradient fixed)"))
+    continuation_yaw_range: tuple[YawDeg, YawDeg] = Field((0.0, 90.0), description=(
+        "continuation in yaw: [lo, hi] yaw angles [deg] the branch stays within, lo < hi, containing aero.yaw_deg"))
+    continuation_delta_T_range: tuple[Real, Real] | None = Field(None, description=(
+        "continuation in delta_T: [lo, hi] uniform temperature rises [K] the branch stays within, lo < hi, "
+        "containing thermal.delta_T (required with lco.continuation_parameter: delta_T)"))
+    branch_switching: StrictBool = Field(True, description=(
+        "continuation: also follow the branches crossing at located branch points and the period-2T branches "
+        "born at period doublings (from the branches born at Hopf points); true or false"))
+
+    @field_validator("continuation_yaw_range")
+    @classmethod
+    def _yaw_range_ordered(cls, v):
+        if not v[0] < v[1]:
+            raise ValueError(f"[lo, hi] with lo < hi [deg] (got [{v[0]:g}, {v[1]:g}])")
+        return v
+
+    @field_validator("continuation_delta_T_range")
+    @classmethod
+    def _delta_T_range_ordered(cls, v):
+        if v is not None and not v[0] < v[1]:
+            raise ValueError(f"[lo, hi] with lo < hi [K] (got [{v[0]:g}, {v[1]:g}])")
+        return v
+
+    @property
+    def amplitude_grid(self) -> tuple[float, ...] | None:
+        """``amplitudes``, or 0.1..1.6 step 0.1 when neither lambda nor amplitudes are given."""
+        if self.amplitudes is None and self.lam is None:
+            return tuple(round(0.1 * k, 10) for k in range(1, 17))
+        return self.amplitudes
+
+
+class Control(_Model):
+    """Controller design settings."""
+
+    controller: Literal["none", "lqr", "lqg", "lqr-ekf"] = "none"
+    r: PosReal = 1.0
+    ekf_linearization: Literal["secant", "jacobian"] = "jacobian"
+    design_lambda: NonNegReal | None = None
+    sample_rate_hz: PosReal = 10000.0
+    actuators: tuple[str, ...] | None = None
+    re_scale: PosReal = 1.0
+    reduced_order: StrictBool = True
+    estimator_start: Literal["t0", "switch_on"] = Field(
+        "t0", description="When the LQG / LQR-EKF estimator starts from x_hat = 0: 't0' (default) at "
+        "t = 0 of the closed-loop run, running through the open-loop phase [0, simulation.control_on) s "
+        "on the measurements; 'switch_on' at simulation.control_on [s], the open-loop phase running "
+        "without estimator.")
+
+
+def _point_in_panel(v: tuple[float, float], info: ValidationInfo) -> tuple[float, float]:
+    ab = (info.context or {}).get("ab")
+    if ab is not None and not (0.0 <= v[0] <= ab[0] and 0.0 <= v[1] <= ab[1]):
+        raise ValueError(f"point {list(v)} outside the panel [0, {ab[0]}] x [0, {ab[1]}]")
+    return v
+
+
+Point = Annotated[tuple[Real, Real], AfterValidator(_point_in_panel)]
+
+
+class Sensors(_Model):
+    """Measurements available to the estimator; ``points`` are [x, y] in m."""
+
+    kind: Literal["charge", "displacement"] = "charge"
+    points: tuple[Point, ...] = ()
+    patches: tuple[str, ...] | None = None
+
+
+class Simulation(_Model):
+    """Closed-loop time simulation and the lambda_max protocol (:mod:`panelflutter_cli.control.lambda_max`)."""
+
+    duration: Annotated[PosReal, Field(le=MAX_DURATION_S)] = 0.5
+    control_on: NonNegReal = 0.25
+    wmax_tol: PosReal = 1e-3
+    #: grid range [lo, hi] of the lambda_max protocol instead of the grid from lambda_cr
+    search_lambda: tuple[PosReal, PosReal] | None = None
+    #: accepted for the tools that read it; the lambda_max protocol (a fixed grid) does not use it
+    search_tol: PosReal = 10.0
+    lambda_step: Annotated[PosReal, Field(le=1.0, description=(
+        "grid step of the lambda_max protocol as a fraction of lambda_cr (dimensionless, 0 < step <= 1)"))] = 0.02
+    coarse_factor: Annotated[Int, Field(ge=1, le=1000, description=(
+        "coarse grid of the lambda_max protocol: every this many grid points (integer 1..1000; 1 = plain "
+        "fine scan)"))] = 8
+    recheck_duration: Annotated[PosReal, Field(le=MAX_DURATION_S, description=(
+        "horizon [s] of the re-check of the lambda_max point and the first failure (0 < T <= 100)"))] = 2.0
+    early_exit: Annotated[StrictBool, Field(description=(
+        "lambda_max protocol runs may stop early as suppressed (true/false; "
+        ":mod:`panelflutter_cli.control.early_exit`)"))] = True
+
+
+class Placement(_Model):
+    """Actuator/sensor placement study."""
+
+    yaw_deg: Annotated[tuple[YawDeg, ...], Field(min_length=1)] = (0.0,)
+    lam: PosReal = Field(800.0, alias="lambda")
+    n_elements: Annotated[Int, Field(ge=1)] = 12
+    re_mode: Literal["diag", "reg", "full"] = "diag"
+    group_cover: Annotated[Real, Field(gt=0.0, le=1.0)] = 0.5
+
+
+class Sweep(_Model):
+    """Yaw-angle sweep and its parallel backend."""
+
+    yaw_deg: Annotated[tuple[YawDeg, ...], Field(min_length=1)] = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0)
+    backend: Literal["loky", "dask"] = "loky"
+    scheduler: str | None = None
+    configurations: dict[str, tuple[PatchSpec, ...]] | None = None
