@@ -5,7 +5,6 @@ import hashlib
 import json
 import logging
 import os
-import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -13,6 +12,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from panelflutter_cli.store.atomic import replace_atomically
 from panelflutter_cli.store.cache import SCHEMA_VERSION
 from panelflutter_cli.store.units import units_of
 from panelflutter_cli.errors import CacheDirError
@@ -112,15 +112,10 @@ def write_h5_atomic(path, datasets: dict[str, np.ndarray], attrs: dict, *,
     attrs = {k: _plain(v) for k, v in attrs.items()}
     attrs["checksum"] = artifact_checksum(arrays, attrs)
     _remove_stale_temps(path)
-    try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as exc:
-        raise CacheDirError(f"cannot write artifact {path}: {exc.strerror or exc}") from None
-    os.close(fd)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600: a shared cache must be readable
+    def failed(exc: OSError) -> CacheDirError:
+        return CacheDirError(f"cannot write artifact {path}: {exc.strerror or exc}")
+
+    with replace_atomically(path, failed) as tmp:
         # No object timestamps (track_times=False): the same inputs give the same file bytes.
         with h5py.File(tmp, "w", libver="latest") as f:
             for k, v in arrays.items():
@@ -135,14 +130,6 @@ def write_h5_atomic(path, datasets: dict[str, np.ndarray], attrs: dict, *,
                 time.sleep(float(delay))
             for k, v in attrs.items():
                 f.attrs[k] = v
-        with open(tmp, "rb") as fh:  # durable before it becomes visible under its final name
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException as exc:
-        Path(tmp).unlink(missing_ok=True)
-        if isinstance(exc, OSError) and not isinstance(exc, CacheDirError):
-            raise CacheDirError(f"cannot write artifact {path}: {exc.strerror or exc}") from None
-        raise
     return path
 
 
