@@ -19,6 +19,15 @@ At each grid lambda (one artifact per lambda and horizon, kind ``lambda_max_poin
 * early exit (``simulation.early_exit``, :mod:`panelflutter_cli.control.early_exit`) where the sampled
   linear closed loop at that lambda is stable.
 
+Gains against yaw (:data:`GAIN_KEYS`): the controller is designed by
+:func:`panelflutter_cli.control.schedule.gain_design` (``robust.gains`` exact / fixed / scheduled,
+``robust.fixed_yaw_deg``, ``robust.schedule_yaw_deg``, ``robust.schedule``) at the measured yaw
+``aero.yaw_deg``; the flow is at ``aero.yaw_deg + robust.mismatch.yaw.bias`` (the error of the
+measured yaw, as in ``flutter robust``; the other mismatch entries are the Monte Carlo's and are not
+read here). lambda_cr, the grid and the open-loop initial conditions are the flow's; the simulated
+plant is the model at the flow yaw (:func:`plant_for`), the EKF keeps the design's model. With
+``robust.gains: exact`` and no yaw bias nothing changes (the plant is the design's model).
+
 With ``jobs > 1`` the runs of one lambda go to joblib loky workers in batches of ``jobs`` in
 initial-condition order, and the runs after the first failing one are dropped, so the result does
 not depend on ``jobs``. Every run uses the stage BLAS thread count
@@ -38,6 +47,8 @@ from panelflutter_cli.control.closedloop import controller_design
 from panelflutter_cli.control.closedloop import simulate as _simulate
 from panelflutter_cli.control.early_exit import early_exit_for
 from panelflutter_cli.control.lambda_max import LambdaMaxSearch, Recheck, protocol_rules, search_lambda_max
+from panelflutter_cli.control.mismatch import Draw, true_plant
+from panelflutter_cli.control.schedule import gain_design
 from panelflutter_cli.control.stabilizability import linear_cap
 from panelflutter_cli.control.statespace import design_model
 from panelflutter_cli.control.suppression import (FAILURES, OPEN_LOOP_DIVERGED, OUTCOME_CODES, MapPoint,
@@ -52,6 +63,19 @@ from panelflutter_cli.stages.modal import MODAL, ModalResult
 
 #: The linear-cap fields of :class:`LambdaMaxResult` (and of its dict / JSON).
 LINEAR_CAP_KEYS = ("lambda_lin", "lambda_lin_cause", "lambda_lin_first_failure", "lambda_lin_step")
+#: Case keys of the gain choice against yaw and of the measured-yaw error (module docstring); they
+#: enter the keys of the lambda_max stages.
+GAIN_KEYS = ("robust.gains", "robust.fixed_yaw_deg", "robust.schedule_yaw_deg", "robust.schedule", "robust.mismatch")
+
+
+def nominal_gains(case) -> bool:
+    """``robust.gains: exact`` and no error of the measured yaw: the design model is the plant."""
+    return case.robust.gains == "exact" and case.robust.mismatch.yaw.bias == 0.0
+
+
+def flow_yaw(case) -> float:
+    """The flow yaw [deg]: ``aero.yaw_deg`` (the measured yaw) plus ``robust.mismatch.yaw.bias``."""
+    return float(case.aero.yaw_deg + case.robust.mismatch.yaw.bias)
 
 
 def protocol(case) -> dict:
@@ -80,22 +104,56 @@ def protocol(case) -> dict:
                              "(omega_1 h) stay below 1e-3 wmax_tol for 3 LCO periods after switch-on and the "
                              "sampled linear closed loop is stable (spectral radius < 1; LQR/EKF: with the "
                              "steady-state Kalman gain)") if s.early_exit else "off"),
-                search_tol="accepted, not used by the protocol")
+                search_tol="accepted, not used by the protocol",
+                **({} if nominal_gains(case) else {"gains": _gains_text(case)}))
 
 
-def design_for(model, lam: float, case, kw: dict):
-    """The controller design of :func:`panelflutter_cli.control.closedloop.simulate` at ``lam`` (its
-    :func:`~panelflutter_cli.control.closedloop.controller_design`); NumericalError when there is none."""
-    return controller_design(model, lam, case.aero.yaw_deg, case.aero.ca, case.control.controller, kw["actuators"],
-                             kw["sensors"], kw["r"], re_scale=kw["re_scale"], design_lam=kw["design_lam"],
-                             reduced_order=kw["reduced_order"])
+def _gains_text(case) -> str:
+    rb = case.robust
+    how = {"exact": "designed at the measured yaw", "fixed": f"designed at {rb.fixed_yaw_deg:g} deg",
+           "scheduled": f"{rb.schedule} on the yaw grid {list(rb.schedule_yaw_deg)} deg (LQR gain; LQG also the "
+                        "Kalman gain; the design model at the measured yaw)"}[rb.gains]
+    return (f"robust.gains {rb.gains}: {how}; measured yaw {case.aero.yaw_deg:g} deg, flow yaw {flow_yaw(case):g} deg "
+            "(lambda_cr, grid, initial conditions and plant at the flow yaw; linear cap not computed)")
 
 
-def run_ic(model, lam, yaw, ca, controller, kw, design, ic, x0, duration, control_on, early) -> RunOutcome:
+def design_for(model, lam: float, case, kw: dict, noise_cov=None):
+    """The controller design at ``lam`` and the measured yaw ``aero.yaw_deg`` of the case's gain choice
+    (:func:`panelflutter_cli.control.schedule.gain_design` of the designs of
+    :func:`~panelflutter_cli.control.closedloop.controller_design`, the one of
+    :func:`~panelflutter_cli.control.closedloop.simulate` for ``robust.gains: exact``; ``noise_cov``
+    its stated noise intensities); NumericalError when there is none."""
+    ca, ctl, rb = case.aero.ca, case.control.controller, case.robust
+    lam_d = lam if kw["design_lam"] is None else kw["design_lam"]
+
+    def design_at(yaw: float):
+        return controller_design(model, lam, yaw, ca, ctl, kw["actuators"], kw["sensors"], kw["r"],
+                                 re_scale=kw["re_scale"], design_lam=kw["design_lam"],
+                                 reduced_order=kw["reduced_order"], noise_cov=noise_cov)
+
+    def model_at(yaw: float):
+        return design_model(model, lam_d, yaw, ca, kw["actuators"], kw["sensors"])
+
+    return gain_design(design_at, model_at, case.aero.yaw_deg, rb.gains, rb.fixed_yaw_deg, rb.schedule_yaw_deg,
+                       rb.schedule)
+
+
+def plant_for(model, lam: float, case, kw: dict):
+    """The simulated plant at ``lam`` and the flow yaw (:func:`flow_yaw`) as a
+    :class:`panelflutter_cli.control.mismatch.TruePlant`; None when :func:`nominal_gains` (the plant
+    is then the design's model)."""
+    if nominal_gains(case):
+        return None
+    return true_plant(model, lam, case.aero.yaw_deg, case.aero.ca, kw["actuators"], kw["sensors"],
+                      Draw(yaw=float(case.robust.mismatch.yaw.bias)))
+
+
+def run_ic(model, lam, yaw, ca, controller, kw, design, ic, x0, duration, control_on, early,
+           truth=None) -> RunOutcome:
     """One run of the family (a joblib task; stage BLAS threads)."""
     with stage_blas():
         r = _simulate(model, lam, yaw, ca, controller=controller, duration=duration, control_on=control_on,
-                      x0=x0, design=design, early_exit=early, **kw)
+                      x0=x0, design=design, early_exit=early, truth=truth, **kw)
     return classify_run(ic, r, kw["wmax_tol"])
 
 
@@ -115,12 +173,13 @@ def evaluate(model, case, lam: float, ol: OpenLoopLCO, kw: dict, horizon: float,
     except NumericalError as exc:
         return map_point(lam, start.open_loop, (), IC_NAMES, horizon, "no design", str(exc))
     ctl, sim, yaw, ca = case.control.controller, case.simulation, case.aero.yaw_deg, case.aero.ca
+    truth = plant_for(model, lam, case, kw)
     early = None
     if sim.early_exit:
-        plant = design.ss if kw["design_lam"] in (None, lam) else design_model(model, lam, yaw, ca, kw["actuators"],
-                                                                                kw["sensors"])
+        plant = truth.ss if truth is not None else design.ss if kw["design_lam"] in (None, lam) else design_model(
+            model, lam, yaw, ca, kw["actuators"], kw["sensors"])
         early = early_exit_for(design, plant, ctl, 1.0 / kw["sample_rate_hz"], kw["wmax_tol"])
-    args = [(model, lam, yaw, ca, ctl, kw, design, name, x0, horizon, sim.control_on, early)
+    args = [(model, lam, yaw, ca, ctl, kw, design, name, x0, horizon, sim.control_on, early, truth)
             for name, x0 in start.states]
     batch = 1 if parallel is None else parallel.n_jobs
     runs: list[RunOutcome] = []
@@ -146,7 +205,7 @@ def _compute_point(run: StageRun, modal: ModalResult) -> MapPoint:
                     o.get("parallel"))
 
 
-LAMBDA_MAX_POINT = Stage("lambda_max_point", CONTROL_SECTIONS, _compute_point, MapPoint, MODAL)
+LAMBDA_MAX_POINT = Stage("lambda_max_point", CONTROL_SECTIONS + GAIN_KEYS, _compute_point, MapPoint, MODAL)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -265,11 +324,12 @@ def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, c
                     jobs: int = 1) -> LambdaMaxResult:
     """The protocol of :func:`panelflutter_cli.control.lambda_max.search_lambda_max` on the closed loop of
     ``case`` (module docstring); with ``cache_dir`` every evaluated lambda is read from or written to
-    its ``lambda_max_point`` artifact; ``jobs`` loky workers run the runs of one lambda."""
+    its ``lambda_max_point`` artifact; ``jobs`` loky workers run the runs of one lambda; ``ol`` the
+    open-loop LCO at the flow yaw (:func:`flow_yaw`) when the caller holds it."""
     from panelflutter_cli.interrupt import ctrl_c_to_this_process_only
 
     check_closed_loop(case, "the lambda_max protocol")
-    yaw, ca, sim = case.aero.yaw_deg, case.aero.ca, case.simulation
+    yaw, ca, sim = flow_yaw(case), case.aero.ca, case.simulation
     modal = ModalResult(model, {})
     with stage_blas():
         ol = ol or OpenLoopLCO(model, yaw, ca, progress=progress)
@@ -315,8 +375,9 @@ def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, c
 def _linear_cap(model, case, fl, kw: dict) -> dict:
     """The `LINEAR_CAP_KEYS` of the case's controller (reduced-order designs per ``control.reduced_order``)."""
     nan, ctl = float("nan"), case.control.controller
-    if ctl == "none" or not fl.found:
-        why = "no controller" if ctl == "none" else f"no flutter boundary: {fl.note}"
+    if ctl == "none" or not fl.found or not nominal_gains(case):
+        why = ("no controller" if ctl == "none" else f"no flutter boundary: {fl.note}" if not fl.found else
+               f"not computed for robust.gains {case.robust.gains} / a measured-yaw error (the design's plant only)")
         return dict(zip(LINEAR_CAP_KEYS, (nan, why, nan, nan)))
     cap = linear_cap(model, fl.lambda_cr, case.aero.yaw_deg, case.aero.ca, ctl, kw["actuators"], kw["sensors"],
                      kw["r"], kw["re_scale"], kw["design_lam"], case.control.reduced_order)
@@ -328,4 +389,4 @@ def _compute(run: StageRun, modal: ModalResult) -> LambdaMaxResult:
                            run.options.get("jobs", 1))
 
 
-LAMBDA_MAX = Stage("lambda_max", CONTROL_SECTIONS, _compute, LambdaMaxResult, MODAL)
+LAMBDA_MAX = Stage("lambda_max", CONTROL_SECTIONS + GAIN_KEYS, _compute, LambdaMaxResult, MODAL)

@@ -17,17 +17,16 @@ import time
 
 import numpy as np
 
-from panelflutter_cli.control.closedloop import controller_design
 from panelflutter_cli.control.mismatch import PARAMETERS
 from panelflutter_cli.control.noise import NoiseLevels, estimator_intensities, pressure_load
 from panelflutter_cli.control.robust_stats import PERCENTILES, first_crossing, interval, percentiles, runs_needed
-from panelflutter_cli.control.schedule import gain_design
 from panelflutter_cli.control.statespace import design_model
 from panelflutter_cli.control.suppression import OUTCOME_CODES, PASSES
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.errors import CaseError, NumericalError
 from panelflutter_cli.stages.base import Stage, StageRun, stage_blas
 from panelflutter_cli.stages.control import CONTROL_SECTIONS, OpenLoopLCO, sim_kwargs
+from panelflutter_cli.stages.lambda_max import design_for
 from panelflutter_cli.stages.modal import MODAL
 from panelflutter_cli.stages.robust_runs import SampleSetup, run_sample
 
@@ -130,17 +129,12 @@ def setups(model, case, progress=None) -> tuple[list[SampleSetup], float]:
     for i, ratio in enumerate(rb.lambda_ratio):
         lam = float(ratio * fl.lambda_cr)
         start = ol.family(lam)
-        lam_d = lam if kw["design_lam"] is None else kw["design_lam"]
-        model_at = lambda y, lam_d=lam_d: design_model(model, lam_d, y, ca, kw["actuators"], kw["sensors"])  # noqa: E731
-        ss = model_at(yaw)
+        ss = design_model(model, lam if kw["design_lam"] is None else kw["design_lam"], yaw, ca, kw["actuators"],
+                          kw["sensors"])
         levels = _levels(case, model, ss, start.states, dt)
         cov = estimator_intensities(ss, levels, load, dt) if rb.noise_stated else None
-        design_at = lambda y, lam=lam, cov=cov: controller_design(  # noqa: E731
-            model, lam, y, ca, ctl, kw["actuators"], kw["sensors"], kw["r"], re_scale=kw["re_scale"],
-            design_lam=kw["design_lam"], reduced_order=kw["reduced_order"], noise_cov=cov)
         try:
-            design, why = gain_design(design_at, model_at, yaw, rb.gains, rb.fixed_yaw_deg, rb.schedule_yaw_deg,
-                                      rb.schedule), ""
+            design, why = design_for(model, lam, case, kw, cov), ""
         except NumericalError as exc:
             design, why = None, str(exc)
         out.append(SampleSetup(
