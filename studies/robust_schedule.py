@@ -2,24 +2,31 @@
 
 Same patches (``configs/isotropic_grouped_patches.yaml``), three gain choices
 (:mod:`panelflutter_cli.control.schedule`): ``exact`` (the paper's: designed at the flow yaw),
-``fixed`` (designed at yaw 0 and used at every yaw) and ``scheduled`` (designed at :data:`GRID`
-and interpolated linearly at the measured yaw). Two measures:
+``fixed`` (designed at :data:`FIXED_YAW` and used at every yaw) and ``scheduled`` (designed at
+:data:`GRID` and interpolated linearly at the measured yaw). Two measures at every yaw of :data:`YAWS`:
 
+* nonlinear: lambda_max of the lambda_max protocol (:mod:`panelflutter_cli.stages.lambda_max`: grid
+  lambda_cr (1 + 0.02 k) of the flow yaw, coarse-to-fine, the open-loop LCO initial-condition family,
+  re-check at 2 s) with the design of ``robust.gains``; where a choice is the exact design on the
+  same plant (``fixed`` at :data:`FIXED_YAW`, ``scheduled`` at a grid yaw) the exact result is used
+  (equal bit for bit: tests/test_robust_schedule.py);
 * linear: ``lambda_lin``, the highest lambda of the grid ``lambda_cr(yaw 0) (1 + LIN_STEP k)`` (above the
-  yaw's lambda_cr; lambda_cr itself when the first fails) up to which
-  the sampled linear closed loop about rest (plant at the flow yaw, gains at the measured yaw; the
-  EKF with its steady-state Kalman gain; :func:`panelflutter_cli.control.early_exit.sampled_radius`)
-  is stable, at every yaw of :data:`YAWS_LIN`; the yaw error the schedule tolerates: the largest
-  error of the measured yaw (flow at 45 deg, mid-way between grid points, measured 45 - delta) with
-  ``lambda_lin`` within one grid step of the error-free one;
-* nonlinear: lambda_max of the LCO suppression at yaw 45 (the highest of :data:`RATIOS` x lambda_cr
-  up to which every one is suppressed: one noise-free run of the lambda_max protocol's initial
-  conditions per lambda, ``flutter robust`` with ``robust.runs: 1``; lambda_cr when the first fails)
-  for the three gains and for the schedule with a :data:`NL_YAW_ERROR` deg error.
+  yaw's lambda_cr; lambda_cr itself when the first fails) up to which the sampled linear closed loop
+  about rest (plant at the flow yaw, gains at the measured yaw; the EKF with its steady-state Kalman
+  gain; :func:`panelflutter_cli.control.early_exit.sampled_radius`) is stable.
 
-Full run: 16 modes, 1.0 s horizon; quick: 4 modes, 0.2 s, fewer yaws.
+The yaw error the schedule tolerates: flow at :data:`ERROR_FLOW_YAW` (mid-way between grid yaws),
+measured yaw ``flow - e`` for e in :data:`YAW_ERRORS` (``aero.yaw_deg = flow - e``,
+``robust.mismatch.yaw.bias = e``): the largest |e| up to which, at both signs, lambda_max is not
+lower than the error-free one by more than one grid step (0.02 lambda_cr of the flow for the
+protocol, LIN_STEP lambda_cr(yaw 0) for the linear measure).
+
+Full run: 16 modes, 1.0 s horizon, the case as shipped; quick: 4 modes, 0.2 s, re-check 0.4 s,
+yaws 0 / 45 / 90, errors +-5 deg.
 """
 from __future__ import annotations
+
+import time
 
 import numpy as np
 
@@ -35,17 +42,20 @@ from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.errors import NumericalError
 from panelflutter_cli.stages.base import load_or_run
 from panelflutter_cli.stages.control import sim_kwargs
-from panelflutter_cli.stages.robust import ROBUST
+from panelflutter_cli.stages.lambda_max import LAMBDA_MAX
 
 NAME = "robust_schedule"
 CASE = "isotropic_grouped_patches"
+GAINS = ("exact", "fixed", "scheduled")
 GRID = (0.0, 30.0, 60.0, 90.0)
-YAWS_LIN = tuple(float(y) for y in range(0, 91, 15))
-LIN_STEP, LIN_MAX = 0.1, 5.0
-YAW_ERRORS = (2.0, 5.0, 10.0, 15.0, 20.0, 30.0)
-RATIOS = (2.0, 3.0, 4.0)
-NL_YAW_ERROR = 10.0
-QUICK_OV = ["modes.count=4", "modes.mn_max=[2, 2]", "simulation.duration=0.2"]
+FIXED_YAW = 0.0
+YAWS = tuple(float(y) for y in range(0, 91, 15))
+ERROR_FLOW_YAW = 45.0
+YAW_ERRORS = (-10.0, -5.0, -2.0, 2.0, 5.0, 10.0)
+LIN_STEP, LIN_MAX = 0.02, 5.0
+QUICK_OV = ["modes.count=4", "modes.mn_max=[2, 2]", "simulation.duration=0.2", "simulation.recheck_duration=0.4"]
+QUICK_YAWS = (0.0, 45.0, 90.0)
+QUICK_ERRORS = (-5.0, 5.0)
 
 
 class LinearCap:
@@ -83,7 +93,7 @@ class LinearCap:
             model_at = lambda y, k=k: design_model(self.model, self.lam(k), y, c.aero.ca, kw["actuators"],  # noqa: E731
                                                    kw["sensors"])
             try:
-                d = gain_design(lambda y, k=k: self._design(k, y), model_at, yaw_measured, gains, 0.0, GRID)
+                d = gain_design(lambda y, k=k: self._design(k, y), model_at, yaw_measured, gains, FIXED_YAW, GRID)
             except NumericalError:
                 return last
             if sampled_radius(d, model_at(yaw_flow), c.control.controller, 1.0 / kw["sample_rate_hz"]) >= 1.0:
@@ -92,49 +102,80 @@ class LinearCap:
         return last
 
 
-def lambda_max(overrides, jobs: int = 2) -> float:
-    """Nonlinear lambda_max (module docstring) from ``flutter robust`` with one noise-free run per lambda."""
-    res = load_or_run(ROBUST, common.case(CASE, overrides + ["robust.runs=1"]), common.cache_dir(), jobs=jobs)[0]
-    s = res.to_json()
-    v = s["lambda_max_p"]
-    return float(s["lambda_cr"] if v is None or not np.isfinite(v) else v)
+def same_as_exact(gains: str, yaw: float) -> bool:
+    """The choice is the exact design at ``yaw`` on the same plant (module docstring)."""
+    return gains == "exact" or (gains == "fixed" and yaw == FIXED_YAW) or (gains == "scheduled" and yaw in GRID)
 
 
-def main(quick: bool = False) -> dict:
+def protocol_point(base, gains: str, yaw_measured: float, bias: float = 0.0, jobs: int = 1) -> dict:
+    """lambda_max of the protocol at measured yaw ``yaw_measured`` [deg], flow ``yaw_measured + bias``:
+    ``lambda_max, lambda_cr, ratio, first_failure, first_failure_outcome, peak_v_first_failure`` [V],
+    ``lambda_suppressed_max, monotone_ok, lambda_lin_stage`` (the stage's linear cap, exact only),
+    ``evaluated, rechecks, wall_s`` (0 when read from the cache)."""
+    ov = base + [f"aero.yaw_deg={yaw_measured:g}", f"robust.gains={gains}", f"robust.fixed_yaw_deg={FIXED_YAW:g}",
+                 f"robust.schedule_yaw_deg=[{', '.join(map(str, GRID))}]", f"robust.mismatch.yaw.bias={bias:g}"]
+    t0 = time.perf_counter()
+    res, _, cached = load_or_run(LAMBDA_MAX, common.case(CASE, ov), common.cache_dir(), jobs=jobs)
+    s = res.search
+    ff = [h for h in s.history if h.lam == s.first_failure]
+    return {"lambda_max": s.lambda_max, "lambda_cr": s.lambda_cr, "ratio": s.lambda_max / s.lambda_cr,
+            "first_failure": s.first_failure, "first_failure_outcome": s.first_failure_outcome,
+            "peak_v_first_failure": ff[-1].peak_voltage if ff else float("nan"),
+            "lambda_suppressed_max": s.lambda_suppressed_max, "monotone_ok": s.monotone_ok,
+            "lambda_lin_stage": res.lambda_lin, "evaluated": len(s.history), "rechecks": len(s.recheck),
+            "wall_s": 0.0 if cached else time.perf_counter() - t0}
+
+
+def tolerated(errors, values, ref: float, step: float) -> float:
+    """Largest |e| up to which every error of ``errors`` (both signs) keeps ``value >= ref - step`` [deg]."""
+    tol = 0.0
+    for mag in sorted({abs(e) for e in errors}):
+        if any(v < ref - step * (1 + 1e-9) for e, v in zip(errors, values) if abs(e) <= mag):
+            break
+        tol = mag
+    return tol
+
+
+def main(quick: bool = False, jobs: int = 2) -> dict:
     base = QUICK_OV if quick else []
     case = common.case(CASE, base)
     model = common.model_of(case)
-    yaws = (0.0, 45.0, 90.0) if quick else YAWS_LIN
+    yaws, errors = (QUICK_YAWS, QUICK_ERRORS) if quick else (YAWS, YAW_ERRORS)
     lcr = [float(flutter_boundary(model, y, case.aero.ca).lambda_cr) for y in yaws]
     cap = LinearCap(model, case)
-    lin = {g: [cap(g, y, y) for y in yaws] for g in ("exact", "fixed", "scheduled")}
-    ref = cap("scheduled", 45.0, 45.0)
-    step = LIN_STEP * cap.lcr0
-    errors = YAW_ERRORS[:2] if quick else YAW_ERRORS
-    err = [cap("scheduled", 45.0, 45.0 - d) for d in errors]
-    tol = 0.0
-    for d, v in zip(errors, err):
-        if v < ref - step - 1e-9:
-            break
-        tol = d
-    grid = [f"robust.lambda_ratio=[{', '.join(map(str, (1.2, 2.0, 2.8) if quick else RATIOS))}]",
-            f"robust.schedule_yaw_deg=[{', '.join(map(str, GRID))}]", "aero.yaw_deg=45"]
-    nl = {g: lambda_max(base + grid + [f"robust.gains={g}", "robust.fixed_yaw_deg=0"])
-          for g in ("exact", "fixed", "scheduled")}
-    nl["scheduled_yaw_error"] = lambda_max(base + grid[:2] + [f"aero.yaw_deg={45 - NL_YAW_ERROR:g}",
-                                                             "robust.gains=scheduled",
-                                                             f"robust.mismatch.yaw.bias={NL_YAW_ERROR:g}"])
-    ratio = {g: (np.array(v) / np.array(lcr)).tolist() for g, v in lin.items()}
-    lcr45 = float(flutter_boundary(model, 45.0, case.aero.ca).lambda_cr)
+    lin = {g: [cap(g, y, y) for y in yaws] for g in GAINS}
+    lin_ratio = {g: (np.array(v) / np.array(lcr)).tolist() for g, v in lin.items()}
+    exact = {y: protocol_point(base, "exact", y, jobs=jobs) for y in yaws}
+    nl = {g: [exact[y] if same_as_exact(g, y) else protocol_point(base, g, y, jobs=jobs) for y in yaws]
+          for g in GAINS}
+    ef = ERROR_FLOW_YAW
+    ref_nl = exact[ef] if ef in exact else protocol_point(base, "scheduled", ef, jobs=jobs)
+    err_nl = [protocol_point(base, "scheduled", ef - e, e, jobs) for e in errors]
+    ref_lin = cap("scheduled", ef, ef)
+    err_lin = [cap("scheduled", ef, ef - e) for e in errors]
+    step_nl = case.simulation.lambda_step * ref_nl["lambda_cr"]
+    tol_nl = tolerated(errors, [p["lambda_max"] for p in err_nl], ref_nl["lambda_max"], step_nl)
+    tol_lin = tolerated(errors, err_lin, ref_lin, LIN_STEP * cap.lcr0)
     summary = [(f"linear: {g} gains, min over yaw 0..90 of lambda_lin / lambda_cr", float(min(r)), None)
-               for g, r in ratio.items()]
-    summary += [("linear: yaw error tolerated by the schedule at 45 deg (lambda_lin within one step) [deg]", tol, None)]
-    summary += [(f"nonlinear at yaw 45: {g} lambda_max / lambda_cr (grid)", v / lcr45, None) for g, v in nl.items()]
-    out = {"quick": quick, "yaw_deg": list(yaws), "lambda_cr": lcr, "lambda_lin": lin, "lambda_lin_ratio": ratio,
-           "grid": list(GRID), "lin_step": LIN_STEP, "yaw_errors": list(errors), "yaw_error_lambda_lin": err,
-           "error_free_lambda_lin": ref, "tolerated_yaw_error_deg": tol, "nonlinear_yaw45": nl,
-           "nonlinear_ratio_yaw45": {g: v / lcr45 for g, v in nl.items()}, "nl_yaw_error_deg": NL_YAW_ERROR,
-           "summary": summary}
+               for g, r in lin_ratio.items()]
+    summary += [(f"nonlinear: {g} gains, lambda_max / lambda_cr at yaw {y:g}", p["ratio"], None)
+                for g in GAINS for y, p in zip(yaws, nl[g])]
+    summary += [(f"nonlinear: {g} gains, min over yaw 0..90 of lambda_max / lambda_cr",
+                 float(min(p["ratio"] for p in nl[g])), None) for g in GAINS]
+    summary += [(f"nonlinear: scheduled at flow yaw {ef:g}, measured {ef - e:g}: lambda_max / lambda_cr", p["ratio"],
+                 None) for e, p in zip(errors, err_nl)]
+    summary += [(f"nonlinear: yaw error tolerated by the schedule at {ef:g} deg (lambda_max within one step) [deg]",
+                 tol_nl, None),
+                (f"linear: yaw error tolerated by the schedule at {ef:g} deg (lambda_lin within one step) [deg]",
+                 tol_lin, None),
+                ("(info) wall time of the computed lambda_max searches [s]",
+                 float(sum(p["wall_s"] for p in [*exact.values(), *err_nl, ref_nl]
+                           + [p for g in GAINS for y, p in zip(yaws, nl[g]) if not same_as_exact(g, y)])), None)]
+    out = {"quick": quick, "yaw_deg": list(yaws), "lambda_cr": lcr, "grid": list(GRID), "fixed_yaw_deg": FIXED_YAW,
+           "lin_step": LIN_STEP, "lambda_step": case.simulation.lambda_step, "lin_lcr0": cap.lcr0, "lambda_lin": lin, "lambda_lin_ratio": lin_ratio,
+           "nonlinear": nl, "error_flow_yaw_deg": ef, "yaw_errors": list(errors), "error_free": ref_nl,
+           "yaw_error_nonlinear": err_nl, "error_free_lambda_lin": ref_lin, "yaw_error_lambda_lin": err_lin,
+           "tolerated_yaw_error_deg": tol_nl, "tolerated_yaw_error_linear_deg": tol_lin, "summary": summary}
     common.save_json(NAME + ("_quick" if quick else ""), out)
     return out
 
@@ -145,21 +186,32 @@ def plot(out: dict) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axs = plt.subplots(1, 2, figsize=(10, 4))
-    for g, style in (("exact", "ko-"), ("fixed", "C3s--"), ("scheduled", "C0^-")):
-        axs[0].plot(out["yaw_deg"], out["lambda_lin_ratio"][g], style, label=f"{g} (linear)")
-    for g, m in (("exact", "ko"), ("fixed", "C3s"), ("scheduled", "C0^")):
-        axs[0].plot([45.0], [out["nonlinear_ratio_yaw45"][g]], m, ms=11, mfc="none", label=f"{g}: LCO suppression")
+    fig, axs = plt.subplots(1, 2, figsize=(11, 4.2))
+    for g, c, m in (("exact", "k", "o"), ("fixed", "C3", "s"), ("scheduled", "C0", "^")):
+        axs[0].plot(out["yaw_deg"], [p["ratio"] for p in out["nonlinear"][g]], color=c, marker=m, ls="-",
+                    label=f"{g}: lambda_max (protocol)")
+        axs[0].plot(out["yaw_deg"], out["lambda_lin_ratio"][g], color=c, marker=m, ls="--", mfc="none", lw=0.9,
+                    label=f"{g}: lambda_lin (linear)")
     for g in out["grid"]:
         axs[0].axvline(g, color="0.85", lw=0.8)
-    axs[0].set_xlabel("yaw [deg]")
-    axs[0].set_ylabel(r"$\lambda_{max}/\lambda_{cr}$")
+    axs[0].set_xlabel("flow yaw [deg]")
+    axs[0].set_ylabel(r"$\lambda_{max}/\lambda_{cr}$ (yaw)")
     axs[0].legend(fontsize=7)
-    axs[0].set_title("grouped patches, LQR/EKF")
-    axs[1].plot([0.0] + out["yaw_errors"], [out["error_free_lambda_lin"]] + out["yaw_error_lambda_lin"], "C0o-")
-    axs[1].axhline(out["error_free_lambda_lin"] - out["lin_step"] * out["lambda_cr"][0], color="k", ls=":", lw=0.8)
-    axs[1].set_xlabel("error of the measured yaw [deg] (flow at 45 deg)")
-    axs[1].set_ylabel(r"$\lambda_{lin}$ (scheduled)")
+    axs[0].set_title(f"grouped patches, LQR/EKF; fixed at {out['fixed_yaw_deg']:g} deg, schedule on "
+                     f"{'/'.join(f'{g:g}' for g in out['grid'])} deg", fontsize=8)
+    e = [0.0] + out["yaw_errors"]
+    order = np.argsort(e)
+    ref = out["error_free"]
+    nl = np.array([ref["ratio"]] + [p["lambda_max"] / ref["lambda_cr"] for p in out["yaw_error_nonlinear"]])
+    lin = np.array([out["error_free_lambda_lin"]] + out["yaw_error_lambda_lin"]) / ref["lambda_cr"]
+    axs[1].plot(np.array(e)[order], nl[order], "C0^-", label="scheduled: lambda_max (protocol)")
+    axs[1].plot(np.array(e)[order], lin[order], "C0^--", mfc="none", lw=0.9, label="scheduled: lambda_lin (linear)")
+    axs[1].axhline(ref["ratio"] - out["lambda_step"], color="k", ls=":", lw=0.8, label="error-free lambda_max - one grid step")
+    axs[1].set_xlabel(f"flow yaw - measured yaw [deg] (flow at {out['error_flow_yaw_deg']:g} deg)")
+    axs[1].set_ylabel(r"$\lambda/\lambda_{cr}$ (flow yaw)")
+    axs[1].legend(fontsize=7)
+    axs[1].set_title(f"tolerated yaw error: {out['tolerated_yaw_error_deg']:g} deg (protocol), "
+                     f"{out['tolerated_yaw_error_linear_deg']:g} deg (linear)", fontsize=8)
     fig.tight_layout()
     common.save_png(fig, NAME + ("_quick" if out["quick"] else ""))
 
