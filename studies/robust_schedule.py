@@ -149,7 +149,7 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     nl = {g: [exact[y] if same_as_exact(g, y) else protocol_point(base, g, y, jobs=jobs) for y in yaws]
           for g in GAINS}
     ef = ERROR_FLOW_YAW
-    ref_nl = exact[ef] if ef in exact else protocol_point(base, "scheduled", ef, jobs=jobs)
+    ref_nl = nl["scheduled"][yaws.index(ef)] if ef in yaws else protocol_point(base, "scheduled", ef, jobs=jobs)
     err_nl = [protocol_point(base, "scheduled", ef - e, e, jobs) for e in errors]
     ref_lin = cap("scheduled", ef, ef)
     err_lin = [cap("scheduled", ef, ef - e) for e in errors]
@@ -169,8 +169,8 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
                 (f"linear: yaw error tolerated by the schedule at {ef:g} deg (lambda_lin within one step) [deg]",
                  tol_lin, None),
                 ("(info) wall time of the computed lambda_max searches [s]",
-                 float(sum(p["wall_s"] for p in [*exact.values(), *err_nl, ref_nl]
-                           + [p for g in GAINS for y, p in zip(yaws, nl[g]) if not same_as_exact(g, y)])), None)]
+                 float(sum(p["wall_s"] for p in {id(p): p for p in [*nl["exact"], *nl["fixed"], *nl["scheduled"],
+                                                                    ref_nl, *err_nl]}.values())), None)]
     out = {"quick": quick, "yaw_deg": list(yaws), "lambda_cr": lcr, "grid": list(GRID), "fixed_yaw_deg": FIXED_YAW,
            "lin_step": LIN_STEP, "lambda_step": case.simulation.lambda_step, "lin_lcr0": cap.lcr0, "lambda_lin": lin, "lambda_lin_ratio": lin_ratio,
            "nonlinear": nl, "error_flow_yaw_deg": ef, "yaw_errors": list(errors), "error_free": ref_nl,
