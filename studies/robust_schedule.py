@@ -10,7 +10,7 @@ Same patches (``configs/isotropic_grouped_patches.yaml``), three gain choices
   re-check at 2 s) with the design of ``robust.gains``; where a choice is the exact design on the
   same plant (``fixed`` at :data:`FIXED_YAW`, ``scheduled`` at a grid yaw) the exact result is used
   (equal bit for bit: tests/test_robust_schedule.py);
-* linear: ``lambda_lin``, the highest lambda of the grid ``lambda_cr(yaw 0) (1 + LIN_STEP k)`` (above the
+* linear: ``lambda_lin``, the highest lambda of the grid ``lambda_cr(yaw 0) (1 + step k)`` (:data:`LIN_STEP`; above the
   yaw's lambda_cr; lambda_cr itself when the first fails) up to which the sampled linear closed loop
   about rest (plant at the flow yaw, gains at the measured yaw; the EKF with its steady-state Kalman
   gain; :func:`panelflutter_cli.control.early_exit.sampled_radius`) is stable.
@@ -19,10 +19,10 @@ The yaw error the schedule tolerates: flow at :data:`ERROR_FLOW_YAW` (mid-way be
 measured yaw ``flow - e`` for e in :data:`YAW_ERRORS` (``aero.yaw_deg = flow - e``,
 ``robust.mismatch.yaw.bias = e``): the largest |e| up to which, at both signs, lambda_max is not
 lower than the error-free one by more than one grid step (0.02 lambda_cr of the flow for the
-protocol, LIN_STEP lambda_cr(yaw 0) for the linear measure).
+protocol, the linear step x lambda_cr(yaw 0) for the linear measure).
 
 Full run: 16 modes, 1.0 s horizon, the case as shipped; quick: 4 modes, 0.2 s, re-check 0.4 s,
-yaws 0 / 45 / 90, errors +-5 deg.
+yaws 0 / 45 / 90, errors +-5 deg, linear step :data:`QUICK_LIN_STEP`.
 """
 from __future__ import annotations
 
@@ -52,23 +52,24 @@ FIXED_YAW = 0.0
 YAWS = tuple(float(y) for y in range(0, 91, 15))
 ERROR_FLOW_YAW = 45.0
 YAW_ERRORS = (-10.0, -5.0, -2.0, 2.0, 5.0, 10.0)
-LIN_STEP, LIN_MAX = 0.02, 5.0
+#: linear grid step as a fraction of lambda_cr(yaw 0) (the protocol's step), quick mode's, last grid multiple
+LIN_STEP, QUICK_LIN_STEP, LIN_MAX = 0.02, 0.1, 5.0
 QUICK_OV = ["modes.count=4", "modes.mn_max=[2, 2]", "simulation.duration=0.2", "simulation.recheck_duration=0.4"]
 QUICK_YAWS = (0.0, 45.0, 90.0)
 QUICK_ERRORS = (-5.0, 5.0)
 
 
 class LinearCap:
-    """The linear measure of the module docstring on the common grid ``lambda_k = lambda_cr(yaw 0) (1 + LIN_STEP k)``,
+    """The linear measure of the module docstring on the common grid ``lambda_k = lambda_cr(yaw 0) (1 + step k)``,
     designs memoised by (k, yaw) so that the schedule's grid designs serve every yaw."""
 
-    def __init__(self, model, case):
-        self.model, self.case, self.kw = model, case, sim_kwargs(model, case)
+    def __init__(self, model, case, step: float = LIN_STEP):
+        self.model, self.case, self.kw, self.step = model, case, sim_kwargs(model, case), step
         self.lcr0 = float(flutter_boundary(model, 0.0, case.aero.ca).lambda_cr)
         self.memo: dict = {}
 
     def lam(self, k: int) -> float:
-        return self.lcr0 * (1 + LIN_STEP * k)
+        return self.lcr0 * (1 + self.step * k)
 
     def _design(self, k: int, yaw: float):
         if (k, yaw) not in self.memo:
@@ -87,7 +88,7 @@ class LinearCap:
     def __call__(self, gains: str, yaw_flow: float, yaw_measured: float) -> float:
         kw, c = self.kw, self.case
         last = float(flutter_boundary(self.model, yaw_flow, c.aero.ca).lambda_cr)
-        for k in range(1, int(round((LIN_MAX - 1) / LIN_STEP)) + 1):
+        for k in range(1, int(round((LIN_MAX - 1) / self.step)) + 1):
             if self.lam(k) <= last:
                 continue
             model_at = lambda y, k=k: design_model(self.model, self.lam(k), y, c.aero.ca, kw["actuators"],  # noqa: E731
@@ -142,7 +143,7 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     model = common.model_of(case)
     yaws, errors = (QUICK_YAWS, QUICK_ERRORS) if quick else (YAWS, YAW_ERRORS)
     lcr = [float(flutter_boundary(model, y, case.aero.ca).lambda_cr) for y in yaws]
-    cap = LinearCap(model, case)
+    cap = LinearCap(model, case, QUICK_LIN_STEP if quick else LIN_STEP)
     lin = {g: [cap(g, y, y) for y in yaws] for g in GAINS}
     lin_ratio = {g: (np.array(v) / np.array(lcr)).tolist() for g, v in lin.items()}
     exact = {y: protocol_point(base, "exact", y, jobs=jobs) for y in yaws}
@@ -155,7 +156,7 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     err_lin = [cap("scheduled", ef, ef - e) for e in errors]
     step_nl = case.simulation.lambda_step * ref_nl["lambda_cr"]
     tol_nl = tolerated(errors, [p["lambda_max"] for p in err_nl], ref_nl["lambda_max"], step_nl)
-    tol_lin = tolerated(errors, err_lin, ref_lin, LIN_STEP * cap.lcr0)
+    tol_lin = tolerated(errors, err_lin, ref_lin, cap.step * cap.lcr0)
     summary = [(f"linear: {g} gains, min over yaw 0..90 of lambda_lin / lambda_cr", float(min(r)), None)
                for g, r in lin_ratio.items()]
     summary += [(f"nonlinear: {g} gains, lambda_max / lambda_cr at yaw {y:g}", p["ratio"], None)
@@ -172,7 +173,7 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
                  float(sum(p["wall_s"] for p in {id(p): p for p in [*nl["exact"], *nl["fixed"], *nl["scheduled"],
                                                                     ref_nl, *err_nl]}.values())), None)]
     out = {"quick": quick, "yaw_deg": list(yaws), "lambda_cr": lcr, "grid": list(GRID), "fixed_yaw_deg": FIXED_YAW,
-           "lin_step": LIN_STEP, "lambda_step": case.simulation.lambda_step, "lin_lcr0": cap.lcr0, "lambda_lin": lin, "lambda_lin_ratio": lin_ratio,
+           "lin_step": cap.step, "lambda_step": case.simulation.lambda_step, "lin_lcr0": cap.lcr0, "lambda_lin": lin, "lambda_lin_ratio": lin_ratio,
            "nonlinear": nl, "error_flow_yaw_deg": ef, "yaw_errors": list(errors), "error_free": ref_nl,
            "yaw_error_nonlinear": err_nl, "error_free_lambda_lin": ref_lin, "yaw_error_lambda_lin": err_lin,
            "tolerated_yaw_error_deg": tol_nl, "tolerated_yaw_error_linear_deg": tol_lin, "summary": summary}
