@@ -15,7 +15,7 @@ Same patches (``configs/isotropic_grouped_patches.yaml``), three gain choices
   about rest (plant at the flow yaw, gains at the measured yaw; the EKF with its steady-state Kalman
   gain; :func:`panelflutter_cli.control.early_exit.sampled_radius`) is stable.
 
-The yaw error the schedule tolerates: flow at :data:`ERROR_FLOW_YAW` (mid-way between grid yaws),
+The yaw error the schedule tolerates: flow at each yaw of :data:`ERROR_FLOWS` (mid-way between grid yaws),
 measured yaw ``flow - e`` for e in :data:`YAW_ERRORS` (``aero.yaw_deg = flow - e``,
 ``robust.mismatch.yaw.bias = e``): the largest |e| up to which, at both signs, lambda_max is not
 lower than the error-free one by more than one grid step (0.02 lambda_cr of the flow for the
@@ -50,7 +50,8 @@ GAINS = ("exact", "fixed", "scheduled")
 GRID = (0.0, 30.0, 60.0, 90.0)
 FIXED_YAW = 0.0
 YAWS = tuple(float(y) for y in range(0, 91, 15))
-ERROR_FLOW_YAW = 45.0
+#: flow yaws of the yaw-error measure (45: mid-way between grid yaws), quick mode's
+ERROR_FLOWS, QUICK_ERROR_FLOWS = (45.0, 15.0), (45.0,)
 YAW_ERRORS = (-10.0, -5.0, -2.0, 2.0, 5.0, 10.0)
 #: linear grid step as a fraction of lambda_cr(yaw 0) (the protocol's step), quick mode's, last grid multiple
 LIN_STEP, QUICK_LIN_STEP, LIN_MAX = 0.02, 0.1, 5.0
@@ -137,11 +138,25 @@ def tolerated(errors, values, ref: float, step: float) -> float:
     return tol
 
 
+def yaw_error(base, cap: LinearCap, nl: dict, yaws, flow: float, errors, lambda_step: float, jobs: int) -> dict:
+    """The yaw-error measure of the module docstring at flow yaw ``flow`` [deg]: ``flow, errors, error_free``
+    (:func:`protocol_point` of the error-free schedule), ``nonlinear`` (one per error), ``error_free_lambda_lin``,
+    ``lambda_lin``, ``tolerated_deg``, ``tolerated_linear_deg``."""
+    ref = nl["scheduled"][yaws.index(flow)] if flow in yaws else protocol_point(base, "scheduled", flow, jobs=jobs)
+    pts = [protocol_point(base, "scheduled", flow - e, e, jobs) for e in errors]
+    ref_lin, lin = cap("scheduled", flow, flow), [cap("scheduled", flow, flow - e) for e in errors]
+    return {"flow": flow, "errors": list(errors), "error_free": ref, "nonlinear": pts, "error_free_lambda_lin": ref_lin,
+            "lambda_lin": lin,
+            "tolerated_deg": tolerated(errors, [p["lambda_max"] for p in pts], ref["lambda_max"],
+                                       lambda_step * ref["lambda_cr"]),
+            "tolerated_linear_deg": tolerated(errors, lin, ref_lin, cap.step * cap.lcr0)}
+
+
 def main(quick: bool = False, jobs: int = 2) -> dict:
     base = QUICK_OV if quick else []
     case = common.case(CASE, base)
     model = common.model_of(case)
-    yaws, errors = (QUICK_YAWS, QUICK_ERRORS) if quick else (YAWS, YAW_ERRORS)
+    yaws, errors, flows = (QUICK_YAWS, QUICK_ERRORS, QUICK_ERROR_FLOWS) if quick else (YAWS, YAW_ERRORS, ERROR_FLOWS)
     lcr = [float(flutter_boundary(model, y, case.aero.ca).lambda_cr) for y in yaws]
     cap = LinearCap(model, case, QUICK_LIN_STEP if quick else LIN_STEP)
     lin = {g: [cap(g, y, y) for y in yaws] for g in GAINS}
@@ -149,34 +164,28 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     exact = {y: protocol_point(base, "exact", y, jobs=jobs) for y in yaws}
     nl = {g: [exact[y] if same_as_exact(g, y) else protocol_point(base, g, y, jobs=jobs) for y in yaws]
           for g in GAINS}
-    ef = ERROR_FLOW_YAW
-    ref_nl = nl["scheduled"][yaws.index(ef)] if ef in yaws else protocol_point(base, "scheduled", ef, jobs=jobs)
-    err_nl = [protocol_point(base, "scheduled", ef - e, e, jobs) for e in errors]
-    ref_lin = cap("scheduled", ef, ef)
-    err_lin = [cap("scheduled", ef, ef - e) for e in errors]
-    step_nl = case.simulation.lambda_step * ref_nl["lambda_cr"]
-    tol_nl = tolerated(errors, [p["lambda_max"] for p in err_nl], ref_nl["lambda_max"], step_nl)
-    tol_lin = tolerated(errors, err_lin, ref_lin, cap.step * cap.lcr0)
+    errs = [yaw_error(base, cap, nl, yaws, f, errors, case.simulation.lambda_step, jobs) for f in flows]
     summary = [(f"linear: {g} gains, min over yaw 0..90 of lambda_lin / lambda_cr", float(min(r)), None)
                for g, r in lin_ratio.items()]
     summary += [(f"nonlinear: {g} gains, lambda_max / lambda_cr at yaw {y:g}", p["ratio"], None)
                 for g in GAINS for y, p in zip(yaws, nl[g])]
     summary += [(f"nonlinear: {g} gains, min over yaw 0..90 of lambda_max / lambda_cr",
                  float(min(p["ratio"] for p in nl[g])), None) for g in GAINS]
-    summary += [(f"nonlinear: scheduled at flow yaw {ef:g}, measured {ef - e:g}: lambda_max / lambda_cr", p["ratio"],
-                 None) for e, p in zip(errors, err_nl)]
-    summary += [(f"nonlinear: yaw error tolerated by the schedule at {ef:g} deg (lambda_max within one step) [deg]",
-                 tol_nl, None),
-                (f"linear: yaw error tolerated by the schedule at {ef:g} deg (lambda_lin within one step) [deg]",
-                 tol_lin, None),
-                ("(info) wall time of the computed lambda_max searches [s]",
-                 float(sum(p["wall_s"] for p in {id(p): p for p in [*nl["exact"], *nl["fixed"], *nl["scheduled"],
-                                                                    ref_nl, *err_nl]}.values())), None)]
+    for m in errs:
+        f = m["flow"]
+        summary += [(f"nonlinear: scheduled at flow yaw {f:g}, measured {f - e:g}: lambda_max / lambda_cr",
+                     p["ratio"], None) for e, p in zip(m["errors"], m["nonlinear"])]
+        summary += [(f"nonlinear: yaw error tolerated by the schedule at {f:g} deg (lambda_max within one step) [deg]",
+                     m["tolerated_deg"], None),
+                    (f"linear: yaw error tolerated by the schedule at {f:g} deg (lambda_lin within one step) [deg]",
+                     m["tolerated_linear_deg"], None)]
+    searches = {id(p): p for p in [*nl["exact"], *nl["fixed"], *nl["scheduled"]]
+                + [p for m in errs for p in (m["error_free"], *m["nonlinear"])]}
+    summary += [("(info) wall time of the computed lambda_max searches [s]",
+                 float(sum(p["wall_s"] for p in searches.values())), None)]
     out = {"quick": quick, "yaw_deg": list(yaws), "lambda_cr": lcr, "grid": list(GRID), "fixed_yaw_deg": FIXED_YAW,
-           "lin_step": cap.step, "lambda_step": case.simulation.lambda_step, "lin_lcr0": cap.lcr0, "lambda_lin": lin, "lambda_lin_ratio": lin_ratio,
-           "nonlinear": nl, "error_flow_yaw_deg": ef, "yaw_errors": list(errors), "error_free": ref_nl,
-           "yaw_error_nonlinear": err_nl, "error_free_lambda_lin": ref_lin, "yaw_error_lambda_lin": err_lin,
-           "tolerated_yaw_error_deg": tol_nl, "tolerated_yaw_error_linear_deg": tol_lin, "summary": summary}
+           "lin_step": cap.step, "lambda_step": case.simulation.lambda_step, "lin_lcr0": cap.lcr0, "lambda_lin": lin,
+           "lambda_lin_ratio": lin_ratio, "nonlinear": nl, "yaw_error": errs, "summary": summary}
     common.save_json(NAME + ("_quick" if quick else ""), out)
     return out
 
@@ -200,19 +209,20 @@ def plot(out: dict) -> None:
     axs[0].legend(fontsize=7)
     axs[0].set_title(f"grouped patches, LQR/EKF; fixed at {out['fixed_yaw_deg']:g} deg, schedule on "
                      f"{'/'.join(f'{g:g}' for g in out['grid'])} deg", fontsize=8)
-    e = [0.0] + out["yaw_errors"]
-    order = np.argsort(e)
-    ref = out["error_free"]
-    nl = np.array([ref["ratio"]] + [p["lambda_max"] / ref["lambda_cr"] for p in out["yaw_error_nonlinear"]])
-    lin = np.array([out["error_free_lambda_lin"]] + out["yaw_error_lambda_lin"]) / ref["lambda_cr"]
-    axs[1].plot(np.array(e)[order], nl[order], "C0^-", label="scheduled: lambda_max (protocol)")
-    axs[1].plot(np.array(e)[order], lin[order], "C0^--", mfc="none", lw=0.9, label="scheduled: lambda_lin (linear)")
-    axs[1].axhline(ref["ratio"] - out["lambda_step"], color="k", ls=":", lw=0.8, label="error-free lambda_max - one grid step")
-    axs[1].set_xlabel(f"flow yaw - measured yaw [deg] (flow at {out['error_flow_yaw_deg']:g} deg)")
-    axs[1].set_ylabel(r"$\lambda/\lambda_{cr}$ (flow yaw)")
+    for m, c in zip(out["yaw_error"], ("C0", "C2")):
+        e, ref = np.array([0.0] + m["errors"]), m["error_free"]
+        order = np.argsort(e)
+        nl = np.array([ref["ratio"]] + [p["lambda_max"] / ref["lambda_cr"] for p in m["nonlinear"]])
+        lin = np.array([m["error_free_lambda_lin"]] + m["lambda_lin"]) / ref["lambda_cr"]
+        axs[1].plot(e[order], nl[order], color=c, marker="^", ls="-",
+                    label=f"flow {m['flow']:g} deg: lambda_max (protocol); tolerated {m['tolerated_deg']:g} deg")
+        axs[1].plot(e[order], lin[order], color=c, marker="^", ls="--", mfc="none", lw=0.9,
+                    label=f"flow {m['flow']:g} deg: lambda_lin (linear); tolerated {m['tolerated_linear_deg']:g} deg")
+        axs[1].axhline(ref["ratio"] - out["lambda_step"], color=c, ls=":", lw=0.8)
+    axs[1].set_xlabel("flow yaw - measured yaw [deg]")
+    axs[1].set_ylabel(r"$\lambda/\lambda_{cr}$ (flow yaw), scheduled")
     axs[1].legend(fontsize=7)
-    axs[1].set_title(f"tolerated yaw error: {out['tolerated_yaw_error_deg']:g} deg (protocol), "
-                     f"{out['tolerated_yaw_error_linear_deg']:g} deg (linear)", fontsize=8)
+    axs[1].set_title("error of the measured yaw (dotted: error-free lambda_max - one grid step)", fontsize=8)
     fig.tight_layout()
     common.save_png(fig, NAME + ("_quick" if out["quick"] else ""))
 
