@@ -26,8 +26,8 @@ from panelflutter_cli.control.suppression import MAP_FIELDS, SuppressionMap
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.errors import CaseError, NumericalError
 from panelflutter_cli.stages.base import Stage, StageRun, load_or_run, lookup, stage_blas
-from panelflutter_cli.stages.control import CONTROL_SECTIONS, check_closed_loop
-from panelflutter_cli.stages.lambda_max import find_lambda_max
+from panelflutter_cli.stages.control import check_closed_loop
+from panelflutter_cli.stages.lambda_max import LAMBDA_MAX, find_lambda_max
 from panelflutter_cli.stages.lco import LCO, harmonic_balance
 from panelflutter_cli.stages.modal import MODAL, ModalResult
 from panelflutter_cli.stages.parallel import dispatch_calls
@@ -187,7 +187,7 @@ def _compute_task(run: StageRun, modal: ModalResult):
 #: The point stages by task kind: the modal key plus the sections each task reads (those of the lco
 #: stage for ``base``, of the closed-loop stages for ``lmax``).
 POINT_STAGES = {"base": Stage("sweep_point", LCO.sections, _compute_task, BasePoint, MODAL),
-                "lmax": Stage("sweep_point", CONTROL_SECTIONS, _compute_task, LmaxPoint, MODAL)}
+                "lmax": Stage("sweep_point", LAMBDA_MAX.sections, _compute_task, LmaxPoint, MODAL)}
 
 
 def point_key(kind: str, case_pt: Case) -> str:
