@@ -117,6 +117,11 @@ class Robust(_Model):
     schedule: Literal["interpolate", "switch"] = Field("interpolate", description=(
         "scheduled gains: linear interpolation of the LQR and Kalman gains between the grid neighbours, "
         "or the gains of the nearest grid yaw"))
+    initial_state: Literal["plant", "design"] = Field("plant", description=(
+        "initial-condition family of a sample (phase0..phase3 of the open-loop LCO, small): plant: the open-loop "
+        "LCO of the sample's simulated (perturbed) plant at its own lambda and yaw (a plant whose open loop "
+        "decays has nothing to suppress and counts as suppressed, counted in plant_stable_open_loop); design: "
+        "the design model's LCO at the nominal lambda (both are the same without mismatch)"))
     early_exit: StrictBool = Field(True, description=(
         "noise-free runs may stop early as suppressed (simulation.early_exit rules); runs with noise or a "
         "failed patch never do"))

@@ -24,7 +24,9 @@ def table(out: dict) -> str:
         w, v = out["wmax_after_percentiles"][i], out["peak_voltage_percentiles"][i]
         rows.append(f"{lam:9.1f} {out['lambda_ratio'][i]:6.3f} {out['p_suppressed'][i]:6.3f} "
                     f"[{out['ci_low'][i]:6.3f}, {out['ci_high'][i]:6.3f}] {w[2]:13.3e} {w[4]:9.3e} {v[2]:7.1f}")
-    rows += [f"lambda_cr  = {out['lambda_cr']:.1f}",
+    rows += [f"initial states: {out['initial_state']}'s open-loop LCO; plant open loop decays (suppressed without a "
+             f"run): {', '.join(map(str, out['plant_stable_open_loop']))} of {out['runs']} per lambda",
+             f"lambda_cr  = {out['lambda_cr']:.1f}",
              f"lambda_max (P >= {out['confidence']:g}) = {_lmax(out['lambda_max_p'], out)}; with the interval's lower "
              f"end: {_lmax(out['lambda_max_lcb'], out)} (needs >= {out['runs_needed_for_lcb']} runs without failure)",
              f"{out['simulations']} simulations in {out['wall_s']:.1f} s ({out['simulations_per_s']:.2f} per s)"]

@@ -23,7 +23,7 @@ from panelflutter_cli.control.noise import NoiseLevels, estimator_intensities, p
 from panelflutter_cli.control.robust_stats import PERCENTILES, first_crossing, interval, percentiles, runs_needed
 from panelflutter_cli.control.schedule import gain_design
 from panelflutter_cli.control.statespace import design_model
-from panelflutter_cli.control.suppression import OUTCOME_CODES, PASSES
+from panelflutter_cli.control.suppression import OPEN_LOOP_CODES, OUTCOME_CODES, PASSES
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.errors import CaseError, NumericalError
 from panelflutter_cli.stages.base import Stage, StageRun, stage_blas
@@ -33,11 +33,12 @@ from panelflutter_cli.stages.robust_runs import SampleSetup, run_sample
 
 #: Per-run arrays of the artifact, shape (k lambdas, N runs): name -> units.
 RUN_UNITS = {"outcome": "1", "suppressed": "1", "wmax_before": "1", "wmax_after": "1", "peak_voltage": "V",
-             "decay_rate": "1/s", "est_error_rms": "1", "wall_s": "s",
+             "decay_rate": "1/s", "est_error_rms": "1", "wall_s": "s", "open_loop": "1", "wmax_open_loop": "1",
              **{f"draw_{k}": ("deg" if k == "yaw" else "1") for k in PARAMETERS}}
 #: Per-lambda arrays: name -> units.
 LAMBDA_UNITS = {"lambda": "1", "lambda_ratio": "1", "p_suppressed": "1", "ci_low": "1", "ci_high": "1",
-                "wmax_after_percentiles": "1", "peak_voltage_percentiles": "V", "percentiles": "%"}
+                "wmax_after_percentiles": "1", "peak_voltage_percentiles": "V", "percentiles": "%",
+                "plant_stable_open_loop": "1"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,12 +146,12 @@ def setups(model, case, progress=None) -> tuple[list[SampleSetup], float]:
             design, why = None, str(exc)
         out.append(SampleSetup(
             lam_index=i, model=model, lam=lam, yaw_deg=yaw, ca=ca, controller=ctl, kw=kw, design=design,
-            states=start.states, open_loop=start.open_loop, levels=levels,
+            start=start, levels=levels,
             load_acc=np.linalg.solve(ss.M, -load), mismatch=rb.mismatch, dead_actuators=dead_a,
             dead_sensor_rows=dead_s, seed=rb.seed, horizon_s=sim.duration, control_on_s=sim.control_on,
             wmax_tol_noise=rb.wmax_tol or sim.wmax_tol,
             early_ok=bool(sim.early_exit and rb.early_exit and not levels.any and not (dead_a or dead_s)),
-            no_design=why, exact_gains=rb.gains == "exact"))
+            no_design=why, exact_gains=rb.gains == "exact", initial_state=rb.initial_state))
     return out, float(fl.lambda_cr)
 
 
@@ -184,6 +185,8 @@ def assemble(case, sets, samples, lambda_cr: float, wall_s: float) -> RobustResu
            "wmax_before": get(lambda x: x.point.wmax_before), "wmax_after": get(lambda x: x.point.wmax_after),
            "peak_voltage": get(lambda x: x.point.peak_voltage), "decay_rate": get(lambda x: x.point.decay_rate),
            "est_error_rms": get(lambda x: x.est_rms), "wall_s": get(lambda x: x.wall_s),
+           "open_loop": get(lambda x: OPEN_LOOP_CODES[x.point.open_loop]).astype(np.int64),
+           "wmax_open_loop": get(lambda x: x.wmax_open_loop),
            **{f"draw_{p}": get(lambda x, p=p: getattr(x.draw, p)) for p in PARAMETERS}}
     lam = np.array([s.lam for s in sets])
     ks = arr["suppressed"].sum(axis=1)
@@ -191,11 +194,13 @@ def assemble(case, sets, samples, lambda_cr: float, wall_s: float) -> RobustResu
     p = ks / n
     arr.update({"lambda": lam, "lambda_ratio": lam / lambda_cr, "p_suppressed": p, "ci_low": ci[:, 0],
                 "ci_high": ci[:, 1], "wmax_after_percentiles": percentiles(arr["wmax_after"]),
-                "peak_voltage_percentiles": percentiles(arr["peak_voltage"]), "percentiles": np.array(PERCENTILES)})
+                "peak_voltage_percentiles": percentiles(arr["peak_voltage"]), "percentiles": np.array(PERCENTILES),
+                "plant_stable_open_loop": np.sum(arr["open_loop"] == OPEN_LOOP_CODES["decayed"], axis=1)})
     n_runs = int(sum(len(x.point.runs) for x in samples))
     summary = {
         "lambda_cr": lambda_cr, "yaw_deg": case.aero.yaw_deg, "controller": case.control.controller,
         "runs": n, "seed": rb.seed, "confidence": rb.confidence, "interval": rb.interval, "gains": rb.gains,
+        "initial_state": rb.initial_state,
         "lambda_max_p": first_crossing(lam, p >= rb.confidence),
         "lambda_max_lcb": first_crossing(lam, ci[:, 0] >= rb.confidence),
         "runs_needed_for_lcb": runs_needed(rb.confidence, rb.confidence, rb.interval),
@@ -208,9 +213,13 @@ def assemble(case, sets, samples, lambda_cr: float, wall_s: float) -> RobustResu
 def protocol(case) -> dict:
     """The rules of the Monte Carlo as text."""
     rb = case.robust
+    family = {"plant": "the open-loop LCO of the sample's simulated plant at its own lambda and yaw",
+              "design": "the design model's open-loop LCO at the nominal lambda"}[rb.initial_state]
     return {"sample": "one draw of mismatch and noise through the lambda_max protocol's initial-condition family "
-                      "(phase0..phase3, small; the design model's open-loop states), stopping at the first failing "
-                      "run; the sample takes the worst outcome",
+                      f"(phase0..phase3, small; {family}), stopping at the first failing run; the sample takes the "
+                      "worst outcome",
+            "plant_stable_open_loop": "samples whose initial-condition family decays in open loop (no LCO to "
+                                      "suppress): counted as suppressed, their number per lambda reported",
             "seed": f"numpy SeedSequence({rb.seed}, spawn_key=(lambda index, run))",
             "classification": ("with noise: suppressed when W_max/h over the last 10% of the horizon < "
                                f"{rb.wmax_tol or case.simulation.wmax_tol:g}; without noise: the lambda_max "

@@ -4,9 +4,16 @@ A sample at grid lambda index i, run j draws, from ``numpy.random.SeedSequence(r
 spawn_key=(i, j))`` (so the numbers do not depend on the worker or the order), first the mismatch
 (:func:`panelflutter_cli.control.mismatch.draw`), then per initial condition the sensor and process
 noise (:func:`panelflutter_cli.control.noise.sequences`). It runs the initial-condition family of the
-lambda_max protocol (``phase0`` .. ``phase3``, ``small``: the design model's open-loop states at
-that lambda; the open-loop phase before switch-on runs on the simulated plant) up to the first
-failing run, as :func:`panelflutter_cli.stages.lambda_max.evaluate` does, and takes the worst outcome:
+lambda_max protocol (``phase0`` .. ``phase3``, ``small``) up to the first failing run, as
+:func:`panelflutter_cli.stages.lambda_max.evaluate` does, and takes the worst outcome. The family
+(:func:`initial_family`) is, with ``robust.initial_state: plant``, the open-loop LCO of the sample's
+simulated plant at its own lambda and yaw (:class:`panelflutter_cli.stages.control.OpenLoopLCO` of
+the perturbed model), with ``design`` the design model's at the nominal lambda; both are the design
+model's family, the same arrays, when the draw is nominal. The open-loop phase before switch-on
+always runs on the simulated plant. A plant whose own open loop decays (its lambda below its own
+lambda_cr) has no LCO to suppress: the sample is ``suppressed`` without a run, as a decaying open
+loop is in the lambda_max protocol, and its ``open_loop`` is ``decayed`` (counted per lambda as
+``plant_stable_open_loop`` by the stage). Classification:
 
 * without noise: the protocol's classification (:func:`panelflutter_cli.control.suppression.classify`);
   early exit where the case allows it and no patch failed (the sampled linear closed loop of the
@@ -31,7 +38,7 @@ from panelflutter_cli.control.noise import NoiseLevels, sequences
 from panelflutter_cli.control.statespace import design_model
 from panelflutter_cli.control.suppression import FAILURES, RunOutcome, classify_run, map_point
 from panelflutter_cli.stages.base import stage_blas
-from panelflutter_cli.stages.control import IC_NAMES
+from panelflutter_cli.stages.control import IC_NAMES, OpenLoopLCO, OpenLoopStart
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,9 +57,9 @@ class SampleSetup:
         :func:`panelflutter_cli.stages.control.sim_kwargs` of the case.
     design : ControllerDesign or None
         None: ``no_design`` holds why.
-    states : tuple of (str, ndarray)
-        Initial-condition family; empty when the open loop decays or diverges.
-    open_loop : str
+    start : OpenLoopStart
+        The design model's initial-condition family at ``lam`` (no states when its open loop decays
+        or diverges).
     levels : NoiseLevels
     load_acc : ndarray, shape (n,)
         ``M^-1 F`` per Pa of the uniform pressure [m/s^2/Pa].
@@ -67,6 +74,8 @@ class SampleSetup:
         Why there is no design (empty otherwise).
     exact_gains : bool
         ``robust.gains: exact`` (the design's model is the nominal plant's).
+    initial_state : {"plant", "design"}
+        ``robust.initial_state``: whose open-loop LCO the family comes from.
     """
 
     lam_index: int
@@ -77,8 +86,7 @@ class SampleSetup:
     controller: str
     kw: dict
     design: object
-    states: tuple
-    open_loop: str
+    start: OpenLoopStart
     levels: NoiseLevels
     load_acc: np.ndarray
     mismatch: object
@@ -91,6 +99,17 @@ class SampleSetup:
     early_ok: bool
     no_design: str = ""
     exact_gains: bool = True
+    initial_state: str = "plant"
+
+    @property
+    def states(self) -> tuple:
+        """The design model's family: ``(name, [q, q'])`` pairs."""
+        return self.start.states
+
+    @property
+    def open_loop(self) -> str:
+        """The design model's open-loop status at ``lam``."""
+        return self.start.open_loop
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,6 +128,9 @@ class Sample:
         RMS of the scaled estimation error ``||x_hat - x||`` over the last 10 % of the horizon of the
         last run, over ``omega_1 h`` [1] (nan for LQR or without runs).
     wall_s : float
+        Seconds of the sample, its open-loop LCO included [s].
+    wmax_open_loop : float
+        Open-loop W_max/h of the LCO the family comes from [1] (0 when it decays).
     """
 
     lam_index: int
@@ -118,6 +140,7 @@ class Sample:
     draw: Draw
     est_rms: float
     wall_s: float
+    wmax_open_loop: float = float("nan")
 
 
 def _noisy_outcome(ic: str, sim, tol: float) -> RunOutcome:
@@ -131,6 +154,13 @@ def _noisy_outcome(ic: str, sim, tol: float) -> RunOutcome:
                       f"{sim.message}; with noise: W_max/h after {sim.wmax_after:.3g} against {tol:g}")
 
 
+def initial_family(s: SampleSetup, d: Draw, truth) -> OpenLoopStart:
+    """The initial-condition family of a sample with draw ``d`` and simulated plant ``truth`` (module docstring)."""
+    if s.initial_state == "design" or d.nominal:
+        return s.start
+    return OpenLoopLCO(truth.model, truth.yaw_deg, s.ca).family(truth.lam)
+
+
 def run_sample(s: SampleSetup, j: int, omega1_h: float) -> Sample:
     """Sample ``j`` at the lambda of ``s`` (module docstring); a joblib task (stage BLAS threads)."""
     import time
@@ -138,16 +168,21 @@ def run_sample(s: SampleSetup, j: int, omega1_h: float) -> Sample:
     t0 = time.perf_counter()
     rng = np.random.default_rng(np.random.SeedSequence(s.seed, spawn_key=(s.lam_index, j)))
     d = draw(rng, s.mismatch)
-    if s.design is None or not s.states:
-        outcome = {"diverged": "open-loop diverged", "decayed": "suppressed"}.get(s.open_loop, "no design")
-        pt = map_point(s.lam, s.open_loop, (), IC_NAMES, s.horizon_s, outcome, s.no_design or s.open_loop)
-        return Sample(s.lam_index, j, outcome, pt, d, float("nan"), time.perf_counter() - t0)
     model, kw = s.model, s.kw
     failed = bool(s.dead_actuators or s.dead_sensor_rows)
     truth = None
-    if not d.nominal or failed or not s.exact_gains:
+    if s.design is not None and (not d.nominal or failed or not s.exact_gains):
         truth = true_plant(model, s.lam, s.yaw_deg, s.ca, kw["actuators"], kw["sensors"], d, s.dead_actuators,
                            s.dead_sensor_rows)
+    with stage_blas():
+        start = s.start if truth is None else initial_family(s, d, truth)
+    if s.design is None or not start.states:
+        outcome = {"diverged": "open-loop diverged", "decayed": "suppressed"}.get(start.open_loop, "no design")
+        why = s.no_design or start.open_loop
+        if start is not s.start and start.open_loop == "decayed":
+            why = "the simulated plant's open loop decays (its lambda below its own lambda_cr): nothing to suppress"
+        pt = map_point(s.lam, start.open_loop, (), IC_NAMES, s.horizon_s, outcome, why)
+        return Sample(s.lam_index, j, outcome, pt, d, float("nan"), time.perf_counter() - t0, start.amplitude)
     early = None
     if s.early_ok:
         plant = truth.ss if truth is not None else s.design.ss if kw["design_lam"] in (None, s.lam) else \
@@ -157,7 +192,7 @@ def run_sample(s: SampleSetup, j: int, omega1_h: float) -> Sample:
     ns = int(round(s.horizon_s / dt))
     runs, est = [], float("nan")
     with stage_blas():
-        for name, x0 in s.states:
+        for name, x0 in start.states:
             noise = sequences(rng, s.levels, s.load_acc, dt, ns) if s.levels.any else None
             r = simulate(model, s.lam, s.yaw_deg, s.ca, controller=s.controller, duration=s.horizon_s,
                          control_on=s.control_on_s, x0=x0, design=s.design, early_exit=early, truth=truth,
@@ -170,5 +205,5 @@ def run_sample(s: SampleSetup, j: int, omega1_h: float) -> Sample:
                 est = float(np.sqrt(np.mean(r.est_error[tail] ** 2)) / omega1_h)
             if ro.outcome in FAILURES:
                 break
-    pt = map_point(s.lam, s.open_loop, tuple(runs), tuple(IC_NAMES[len(runs):]), s.horizon_s)
-    return Sample(s.lam_index, j, pt.outcome, pt, d, est, time.perf_counter() - t0)
+    pt = map_point(s.lam, start.open_loop, tuple(runs), tuple(IC_NAMES[len(runs):]), s.horizon_s)
+    return Sample(s.lam_index, j, pt.outcome, pt, d, est, time.perf_counter() - t0, start.amplitude)
