@@ -17,12 +17,21 @@ The realistic levels (:data:`REALISTIC`):
   (flow-angle measurement), all normal (standard deviations).
 
 The levels are case keys (``robust.*``), so a larger mismatch (a sheet's own tolerances, thickness 2 %
-and modulus 3 %, frequencies about 3 % off) is one override away.
-Full run: 16 modes, 1.0 s horizon, :data:`RUNS` runs per lambda (``--full-n``: :data:`RUNS_FULL`);
-quick: 4 modes, 0.2 s, 3 runs.
+and modulus 3 %, frequencies about 3 % off) is one override away. Each sample starts from its
+simulated plant's own open-loop LCO (``robust.initial_state: plant``); a plant whose open loop
+decays counts as suppressed and is counted (``plant_stable_open_loop``).
+
+Full run: 16 modes, 1.0 s horizon, the realistic Monte Carlo at :data:`FULL_GRID` (yaw, lambda / lambda_cr),
+one artifact per point (so every point has the same draws: sample j is the same panel at every lambda),
+:data:`RUNS` runs per point (``--full-n`` or ``FLUTTER_ROBUST_FULL_N=1``: :data:`RUNS_FULL`); the
+noise-free map (one run) on the union of :data:`RATIOS` and that grid; the failed samples at yaw 0 and
+:data:`HORIZON_RATIOS` rerun with a :data:`HORIZON_LONG_S` s horizon (same seeds: the same mismatch,
+the noise of the same distribution); the noise-free map with patch 90TE failed.
+Quick: 4 modes, 0.2 s, one grid of 3 lambdas, 3 runs.
 """
 from __future__ import annotations
 
+import json
 import os
 import sys
 
@@ -32,8 +41,10 @@ try:
     from studies import common
 except ImportError:  # run as a script from studies/
     import common
+from panelflutter_cli.control.robust_stats import first_crossing
 from panelflutter_cli.stages.base import load_or_run
-from panelflutter_cli.stages.robust import ROBUST
+from panelflutter_cli.stages.robust import ROBUST, setups
+from panelflutter_cli.stages.robust_runs import run_sample
 
 NAME = "robust_mc"
 CASE = "isotropic_grouped_patches"
@@ -43,9 +54,18 @@ REALISTIC = ["robust.sensor_noise.density=1e-9", "robust.pressure_noise.rms=2.0"
              "robust.mismatch.lambda.scatter=0.05", "robust.mismatch.yaw.scatter=2.0"]
 FAILED = ["robust.failed.actuators=[90TE]", "robust.failed.sensors=[90TE]"]
 RATIOS = [1.6, 2.2, 2.8, 3.4]
+#: lambda / lambda_cr of the noise-free map of the full mode (both yaws).
+NOISE_FREE = sorted(set(RATIOS) | {1.03, 1.06, 1.10, 1.30, 1.45})
+#: (yaw [deg], lambda / lambda_cr) of the full-mode Monte Carlo, in run order.
+FULL_GRID = ((45.0, 1.30), (45.0, 1.10), (0.0, 1.10), (0.0, 1.06), (0.0, 1.03))
 RUNS, RUNS_FULL = 8, 80
+#: Yaw 0 lambdas / lambda_cr whose failed samples are rerun with the horizon HORIZON_LONG_S [s].
+HORIZON_RATIOS, HORIZON_LONG_S = (1.03, 1.06), 2.0
 QUICK_OV = ["modes.count=4", "modes.mn_max=[2, 2]", "simulation.duration=0.2"]
 YAWS = (0.0, 45.0)
+#: Per-run arrays of a Monte Carlo kept in the study's output.
+PER_RUN = ("suppressed", "open_loop", "wmax_after", "peak_voltage", "draw_thickness", "draw_modulus",
+           "draw_density", "draw_modal_damping", "draw_lam", "draw_yaw")
 
 
 def full_n() -> bool:
@@ -54,33 +74,132 @@ def full_n() -> bool:
 
 
 def run(overrides, jobs: int = 2) -> dict:
+    """``flutter robust`` of the case with ``overrides``: its JSON plus the :data:`PER_RUN` arrays."""
     case = common.case(CASE, overrides)
     res, path, cached = load_or_run(ROBUST, case, common.cache_dir(), jobs=jobs, progress=print)
-    return dict(res.to_json(), artifact=str(path), cached=cached)
+    return dict(res.to_json(), artifact=str(path), cached=cached,
+                per_run={k: res.arrays[k].tolist() for k in PER_RUN})
 
 
-def main(quick: bool = False) -> dict:
-    n = 3 if quick else (RUNS_FULL if full_n() else RUNS)
-    base = QUICK_OV if quick else []
-    ratios = [1.2, 2.0, 2.8] if quick else RATIOS
-    grid = [f"robust.lambda_ratio=[{', '.join(map(str, ratios))}]"]
-    out = {"quick": quick, "runs": n, "realistic": REALISTIC, "curves": {}}
+def grid(ratios) -> str:
+    return f"robust.lambda_ratio=[{', '.join(f'{r:g}' for r in sorted(ratios))}]"
+
+
+def combine(points: list[dict]) -> dict:
+    """One P(suppressed) curve of single-lambda results of a yaw: the per-lambda arrays concatenated in
+    lambda order, lambda_max at the level from them (:func:`first_crossing`), the cost summed."""
+    pts = sorted(points, key=lambda r: r["lambda"][0])
+    out = {k: pts[0][k] for k in ("lambda_cr", "yaw_deg", "controller", "confidence", "interval", "runs",
+                                  "runs_needed_for_lcb", "initial_state")}
+    for k in ("lambda", "lambda_ratio", "p_suppressed", "ci_low", "ci_high", "wmax_after_percentiles",
+              "peak_voltage_percentiles", "plant_stable_open_loop", "outcome_counts"):
+        out[k] = [r[k][0] for r in pts]
+    lam, level = np.array(out["lambda"]), out["confidence"]
+    out["lambda_max_p"] = first_crossing(lam, np.array(out["p_suppressed"]) >= level)
+    out["lambda_max_lcb"] = first_crossing(lam, np.array(out["ci_low"]) >= level)
+    for k in ("simulations", "samples", "wall_s"):
+        out[k] = float(sum(r[k] for r in pts))
+    out["simulations_per_s"] = out["simulations"] / out["wall_s"]
+    out["samples_per_s"] = out["samples"] / out["wall_s"]
+    out["per_run"] = [r["per_run"] for r in pts]
+    return out
+
+
+def horizon_rerun(overrides, failed: list[int], duration: float) -> dict:
+    """Samples ``failed`` of the one-lambda case ``overrides`` rerun with the horizon ``duration`` [s]
+    (same seeds: the same mismatch draw; the noise sequences are drawn for the longer horizon).
+
+    Each sample's outcome is kept in ``<cache>/robust_mc_horizon-<robust key>.json`` as it completes,
+    so an interrupted rerun resumes."""
+    case = common.case(CASE, list(overrides) + [f"simulation.duration={duration:g}"])
+    memo_path = common.cache_dir() / f"{NAME}_horizon-{ROBUST.key(case)[:16]}.json"
+    memo = json.loads(memo_path.read_text()) if memo_path.exists() else {}
+    todo = [j for j in failed if str(j) not in memo]
+    if todo:
+        model = common.model_of(case)
+        s = setups(model, case, print)[0][0]
+        for j in todo:
+            x = run_sample(s, j, float(np.min(model.omega)) * model.h)
+            memo[str(j)] = {"outcome": x.outcome, "wmax_after": float(x.point.wmax_after), "wall_s": x.wall_s}
+            tmp = memo_path.with_suffix(".tmp")
+            tmp.write_text(json.dumps(memo))
+            tmp.replace(memo_path)
+            print(f"horizon {duration:g} s, run {j}: {x.outcome}, W/h after {x.point.wmax_after:.3g}")
+    got = [memo[str(j)] for j in failed]
+    return {"runs": list(failed), "duration_s": duration, "outcome": [g["outcome"] for g in got],
+            "wmax_after": [g["wmax_after"] for g in got], "wall_s": float(sum(g["wall_s"] for g in got)),
+            "suppressed": int(sum(g["outcome"] == "suppressed" for g in got))}
+
+
+def drivers(per_run: dict) -> dict:
+    """Mean draw of the failed and the suppressed samples per mismatch parameter (relative [1], yaw [deg])."""
+    ok = np.asarray(per_run["suppressed"], bool)
+    out = {}
+    for k in PER_RUN:
+        if k.startswith("draw_"):
+            v = np.asarray(per_run[k], float)
+            out[k[5:]] = [float(v[~ok].mean()) if (~ok).any() else float("nan"),
+                          float(v[ok].mean()) if ok.any() else float("nan")]
+    return out
+
+
+def _summary(yaw: float, ref: dict, mc: dict, n: int) -> list:
+    drop = 1 - mc["lambda_max_p"] / ref["lambda_max_p"] if ref["lambda_max_p"] else float("nan")
+    return [(f"yaw {yaw:g}: noise-free lambda_max / lambda_cr (grid)", ref["lambda_max_p"] / ref["lambda_cr"], None),
+            (f"yaw {yaw:g}: realistic lambda_max(P >= 0.95) / lambda_cr (grid, N = {n})",
+             mc["lambda_max_p"] / mc["lambda_cr"], None),
+            (f"yaw {yaw:g}: fall of lambda_max at 95 % below the noise-free value", drop, None),
+            (f"yaw {yaw:g}: lambda_max lower confidence bound (needs N >= {mc['runs_needed_for_lcb']})",
+             mc["lambda_max_lcb"], None),
+            (f"(info) yaw {yaw:g}: simulations per second", mc["simulations_per_s"], None)]
+
+
+def _quick(out: dict) -> list:
+    """Quick mode: one grid of 3 lambdas per yaw (one artifact each)."""
+    summary, g, n = [], [grid([1.2, 2.0, 2.8])], out["runs"]
+    for yaw in YAWS:
+        ov = QUICK_OV + g + [f"aero.yaw_deg={yaw:g}"]
+        ref, mc = run(ov + ["robust.runs=1"]), run(ov + REALISTIC + [f"robust.runs={n}"])
+        out["curves"][f"{yaw:g}"] = {"noise_free": ref, "realistic": mc}
+        summary += _summary(yaw, ref, mc, n)
+    out["failed_90TE_yaw0"] = run(QUICK_OV + g + ["aero.yaw_deg=0", "robust.runs=1"] + FAILED)
+    return summary
+
+
+def _full(out: dict, jobs: int) -> list:
+    n = out["runs"]
+    points = {yaw: {} for yaw in YAWS}
+    for yaw, ratio in FULL_GRID:
+        points[yaw][ratio] = run([grid([ratio]), f"aero.yaw_deg={yaw:g}", f"robust.runs={n}"] + REALISTIC, jobs)
     summary = []
     for yaw in YAWS:
-        ov = base + grid + [f"aero.yaw_deg={yaw:g}"]
-        ref = run(ov + ["robust.runs=1"])
-        mc = run(ov + REALISTIC + [f"robust.runs={n}"])
+        ref = run([grid(NOISE_FREE), f"aero.yaw_deg={yaw:g}", "robust.runs=1"], jobs)
+        mc = combine(list(points[yaw].values()))
+        mc["drivers"] = {f"{r:g}": drivers(p["per_run"]) for r, p in points[yaw].items()}
         out["curves"][f"{yaw:g}"] = {"noise_free": ref, "realistic": mc}
-        drop = 1 - mc["lambda_max_p"] / ref["lambda_max_p"] if ref["lambda_max_p"] else float("nan")
-        summary += [(f"yaw {yaw:g}: noise-free lambda_max / lambda_cr (grid)", ref["lambda_max_p"] / ref["lambda_cr"], None),
-                    (f"yaw {yaw:g}: realistic lambda_max(P >= 0.95) / lambda_cr (grid, N = {n})",
-                     mc["lambda_max_p"] / mc["lambda_cr"], None),
-                    (f"yaw {yaw:g}: fall of lambda_max at 95 % below the noise-free value", drop, None),
-                    (f"yaw {yaw:g}: lambda_max lower confidence bound (needs N >= {mc['runs_needed_for_lcb']})",
-                     mc["lambda_max_lcb"], None),
-                    (f"(info) yaw {yaw:g}: simulations per second", mc["simulations_per_s"], None)]
-    fail = run(base + grid + ["aero.yaw_deg=0", "robust.runs=1"] + FAILED)
-    out["failed_90TE_yaw0"] = fail
+        summary += _summary(yaw, ref, mc, n)
+        summary += [(f"(info) yaw {yaw:g}: P_hat at {r:g} lambda_cr [{p['ci_low'][0]:.2f}, {p['ci_high'][0]:.2f}]",
+                     p["p_suppressed"][0], None) for r, p in sorted(points[yaw].items())]
+    out["horizon"] = {}
+    for ratio in HORIZON_RATIOS:
+        p = points[0.0].get(ratio)
+        if p is None:
+            continue
+        failed = [j for j, ok in enumerate(p["per_run"]["suppressed"]) if not ok]
+        h = horizon_rerun([grid([ratio]), "aero.yaw_deg=0"] + REALISTIC + [f"robust.runs={n}"], failed, HORIZON_LONG_S)
+        out["horizon"][f"{ratio:g}"] = h
+        summary.append((f"yaw 0, {ratio:g} lambda_cr: failed samples at 1 s suppressed at {HORIZON_LONG_S:g} s "
+                        f"({h['suppressed']} of {len(failed)})", h["suppressed"] / len(failed) if failed else None,
+                        None))
+    out["failed_90TE_yaw0"] = run([grid(RATIOS), "aero.yaw_deg=0", "robust.runs=1"] + FAILED, jobs)
+    return summary
+
+
+def main(quick: bool = False, jobs: int = 2) -> dict:
+    n = 3 if quick else (RUNS_FULL if full_n() else RUNS)
+    out = {"quick": quick, "runs": n, "realistic": REALISTIC, "curves": {}}
+    summary = _quick(out) if quick else _full(out, jobs)
+    fail = out["failed_90TE_yaw0"]
     summary.append(("yaw 0, patch 90TE failed (actuator and sensor): lambda_max / lambda_cr (grid)",
                     fail["lambda_max_p"] / fail["lambda_cr"], None))
     out["summary"] = summary
@@ -100,9 +219,10 @@ def plot(out: dict) -> None:
     for k, (yaw, c) in enumerate(out["curves"].items()):
         ax = axs[k]
         p_curve(ax, c["noise_free"], "noise-free (1 run)", "k")
-        p_curve(ax, c["realistic"], f"realistic (N = {out['runs']})", "C0")
+        p_curve(ax, c["realistic"], f"realistic (N = {out['runs']}, Wilson 95 %)", "C0")
         if k == 0:
             p_curve(ax, out["failed_90TE_yaw0"], "90TE failed, noise-free", "C3")
+        ax.set_xscale("log")
         ax.set_title(f"grouped, LQR/EKF, yaw {yaw} deg")
         ax.legend(fontsize=8)
     for yaw, c in out["curves"].items():
