@@ -74,7 +74,7 @@ def full_n() -> bool:
 
 
 def run(overrides, jobs: int = 2) -> dict:
-    """``flutter robust`` of the case with ``overrides``: its JSON plus the :data:`PER_RUN` arrays."""
+    """``flutter robust`` of the case with ``overrides``: its JSON plus the :data:`PER_RUN` arrays (k lambdas, N runs)."""
     case = common.case(CASE, overrides)
     res, path, cached = load_or_run(ROBUST, case, common.cache_dir(), jobs=jobs, progress=print)
     return dict(res.to_json(), artifact=str(path), cached=cached,
@@ -185,7 +185,7 @@ def _full(out: dict, jobs: int) -> list:
         p = points[0.0].get(ratio)
         if p is None:
             continue
-        failed = [j for j, ok in enumerate(p["per_run"]["suppressed"]) if not ok]
+        failed = [j for j, ok in enumerate(p["per_run"]["suppressed"][0]) if not ok]
         h = horizon_rerun([grid([ratio]), "aero.yaw_deg=0"] + REALISTIC + [f"robust.runs={n}"], failed, HORIZON_LONG_S)
         out["horizon"][f"{ratio:g}"] = h
         summary.append((f"yaw 0, {ratio:g} lambda_cr: failed samples at 1 s suppressed at {HORIZON_LONG_S:g} s "
