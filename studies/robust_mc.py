@@ -41,6 +41,8 @@ try:
     from studies import common
 except ImportError:  # run as a script from studies/
     import common
+from panelflutter_cli.control.early_exit import sampled_radius
+from panelflutter_cli.control.mismatch import draw, true_plant
 from panelflutter_cli.control.robust_stats import first_crossing
 from panelflutter_cli.stages.base import load_or_run
 from panelflutter_cli.stages.robust import ROBUST, setups
@@ -57,7 +59,7 @@ RATIOS = [1.6, 2.2, 2.8, 3.4]
 #: lambda / lambda_cr of the noise-free map of the full mode (both yaws).
 NOISE_FREE = sorted(set(RATIOS) | {1.03, 1.06, 1.10, 1.30, 1.45})
 #: (yaw [deg], lambda / lambda_cr) of the full-mode Monte Carlo, in run order.
-FULL_GRID = ((45.0, 1.30), (45.0, 1.10), (0.0, 1.10), (0.0, 1.06), (0.0, 1.03))
+FULL_GRID = ((45.0, 1.30), (45.0, 1.10), (0.0, 1.10), (0.0, 1.06), (0.0, 1.03), (45.0, 1.45), (0.0, 1.30))
 RUNS, RUNS_FULL = 8, 80
 #: Yaw 0 lambdas / lambda_cr whose failed samples are rerun with the horizon HORIZON_LONG_S [s].
 HORIZON_RATIOS, HORIZON_LONG_S = (1.03, 1.06), 2.0
@@ -131,6 +133,22 @@ def horizon_rerun(overrides, failed: list[int], duration: float) -> dict:
             "suppressed": int(sum(g["outcome"] == "suppressed" for g in got))}
 
 
+def closed_loop_radius(overrides, n: int) -> list[float]:
+    """Per sample j < n of the one-lambda case ``overrides``: the spectral radius of the sampled linear
+    closed loop about rest, the design's gains on the sample's simulated plant (>= 1: linearly unstable;
+    :func:`panelflutter_cli.control.early_exit.sampled_radius`); the draws as
+    :func:`panelflutter_cli.stages.robust_runs.run_sample` seeds them."""
+    case = common.case(CASE, overrides)
+    model = common.model_of(case)
+    s = setups(model, case)[0][0]
+    kw, out = s.kw, []
+    for j in range(n):
+        d = draw(np.random.default_rng(np.random.SeedSequence(s.seed, spawn_key=(s.lam_index, j))), s.mismatch)
+        tp = true_plant(model, s.lam, s.yaw_deg, s.ca, kw["actuators"], kw["sensors"], d)
+        out.append(sampled_radius(s.design, tp.ss, s.controller, 1.0 / kw["sample_rate_hz"]))
+    return out
+
+
 def drivers(per_run: dict) -> dict:
     """Mean draw of the failed and the suppressed samples per mismatch parameter (relative [1], yaw [deg])."""
     ok = np.asarray(per_run["suppressed"], bool)
@@ -176,6 +194,16 @@ def _full(out: dict, jobs: int) -> list:
         ref = run([grid(NOISE_FREE), f"aero.yaw_deg={yaw:g}", "robust.runs=1"], jobs)
         mc = combine(list(points[yaw].values()))
         mc["drivers"] = {f"{r:g}": drivers(p["per_run"]) for r, p in points[yaw].items()}
+        mc["radius"] = {}
+        for r in sorted(points[yaw]):
+            rho = np.array(closed_loop_radius([grid([r]), f"aero.yaw_deg={yaw:g}", f"robust.runs={n}"] + REALISTIC, n))
+            ok = np.asarray(points[yaw][r]["per_run"]["suppressed"][0], bool)
+            mc["radius"][f"{r:g}"] = {"rho": rho.tolist(), "failed_unstable": int(np.sum(~ok & (rho >= 1))),
+                                      "failed": int(np.sum(~ok)), "suppressed_unstable": int(np.sum(ok & (rho >= 1)))}
+            summary.append((f"(info) yaw {yaw:g}, {r:g} lambda_cr: failed samples whose linear closed loop is unstable "
+                            f"({mc['radius'][f'{r:g}']['failed_unstable']} of {int(np.sum(~ok))}; suppressed ones: "
+                            f"{mc['radius'][f'{r:g}']['suppressed_unstable']} of {int(np.sum(ok))})",
+                            mc["radius"][f"{r:g}"]["failed_unstable"] / max(1, int(np.sum(~ok))), None))
         out["curves"][f"{yaw:g}"] = {"noise_free": ref, "realistic": mc}
         summary += _summary(yaw, ref, mc, n)
         summary += [(f"(info) yaw {yaw:g}: P_hat at {r:g} lambda_cr [{p['ci_low'][0]:.2f}, {p['ci_high'][0]:.2f}]",
