@@ -26,7 +26,11 @@ one artifact per point (so every point has the same draws: sample j is the same 
 :data:`RUNS` runs per point (``--full-n`` or ``FLUTTER_ROBUST_FULL_N=1``: :data:`RUNS_FULL`); the
 noise-free map (one run) on the union of :data:`RATIOS` and that grid; the failed samples at yaw 0 and
 :data:`HORIZON_RATIOS` rerun with a :data:`HORIZON_LONG_S` s horizon (same seeds: the same mismatch,
-the noise of the same distribution); the noise-free map with patch 90TE failed.
+the noise of the same distribution); the spectral radius of each sample's sampled linear closed loop
+(design gains on its plant); the noise-free map with patch 90TE failed. The 1 s horizon is kept: with
+2 s, 2 of the 49 failed samples at 1.03 and 1.06 lambda_cr were suppressed and the others kept their
+residual W_max/h (median ratio 2 s / 1 s 1.01). ``--full-n`` cost about 55 min on one core (560
+samples, 49 reruns); the default 8 runs about a tenth of it.
 Quick: 4 modes, 0.2 s, one grid of 3 lambdas, 3 runs.
 """
 from __future__ import annotations
