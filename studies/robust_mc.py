@@ -50,7 +50,7 @@ from panelflutter_cli.control.mismatch import draw, true_plant
 from panelflutter_cli.control.robust_stats import first_crossing
 from panelflutter_cli.stages.base import load_or_run
 from panelflutter_cli.stages.robust import ROBUST, setups
-from panelflutter_cli.stages.robust_runs import run_sample
+from panelflutter_cli.stages.robust_runs import run_sample, sample_rng
 
 NAME = "robust_mc"
 CASE = "isotropic_grouped_patches"
@@ -140,14 +140,14 @@ def horizon_rerun(overrides, failed: list[int], duration: float) -> dict:
 def closed_loop_radius(overrides, n: int) -> list[float]:
     """Per sample j < n of the one-lambda case ``overrides``: the spectral radius of the sampled linear
     closed loop about rest, the design's gains on the sample's simulated plant (>= 1: linearly unstable;
-    :func:`panelflutter_cli.control.early_exit.sampled_radius`); the draws as
-    :func:`panelflutter_cli.stages.robust_runs.run_sample` seeds them."""
+    :func:`panelflutter_cli.control.early_exit.sampled_radius`); the draws of
+    :func:`panelflutter_cli.stages.robust_runs.sample_rng`."""
     case = common.case(CASE, overrides)
     model = common.model_of(case)
     s = setups(model, case)[0][0]
     kw, out = s.kw, []
     for j in range(n):
-        d = draw(np.random.default_rng(np.random.SeedSequence(s.seed, spawn_key=(s.lam_index, j))), s.mismatch)
+        d = draw(sample_rng(s, j), s.mismatch)
         tp = true_plant(model, s.lam, s.yaw_deg, s.ca, kw["actuators"], kw["sensors"], d)
         out.append(sampled_radius(s.design, tp.ss, s.controller, 1.0 / kw["sample_rate_hz"]))
     return out
@@ -202,12 +202,12 @@ def _full(out: dict, jobs: int) -> list:
         for r in sorted(points[yaw]):
             rho = np.array(closed_loop_radius([grid([r]), f"aero.yaw_deg={yaw:g}", f"robust.runs={n}"] + REALISTIC, n))
             ok = np.asarray(points[yaw][r]["per_run"]["suppressed"][0], bool)
-            mc["radius"][f"{r:g}"] = {"rho": rho.tolist(), "failed_unstable": int(np.sum(~ok & (rho >= 1))),
-                                      "failed": int(np.sum(~ok)), "suppressed_unstable": int(np.sum(ok & (rho >= 1)))}
+            bad, good = int(np.sum(~ok & (rho >= 1))), int(np.sum(ok & (rho >= 1)))
+            mc["radius"][f"{r:g}"] = {"rho": rho.tolist(), "failed_unstable": bad, "failed": int(np.sum(~ok)),
+                                      "suppressed_unstable": good}
             summary.append((f"(info) yaw {yaw:g}, {r:g} lambda_cr: failed samples whose linear closed loop is unstable "
-                            f"({mc['radius'][f'{r:g}']['failed_unstable']} of {int(np.sum(~ok))}; suppressed ones: "
-                            f"{mc['radius'][f'{r:g}']['suppressed_unstable']} of {int(np.sum(ok))})",
-                            mc["radius"][f"{r:g}"]["failed_unstable"] / max(1, int(np.sum(~ok))), None))
+                            f"({bad} of {int(np.sum(~ok))}; suppressed ones: {good} of {int(np.sum(ok))})",
+                            bad / max(1, int(np.sum(~ok))), None))
         out["curves"][f"{yaw:g}"] = {"noise_free": ref, "realistic": mc}
         summary += _summary(yaw, ref, mc, n)
         summary += [(f"(info) yaw {yaw:g}: P_hat at {r:g} lambda_cr [{p['ci_low'][0]:.2f}, {p['ci_high'][0]:.2f}]",

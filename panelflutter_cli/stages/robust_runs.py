@@ -154,6 +154,11 @@ def _noisy_outcome(ic: str, sim, tol: float) -> RunOutcome:
                       f"{sim.message}; with noise: W_max/h after {sim.wmax_after:.3g} against {tol:g}")
 
 
+def sample_rng(s: SampleSetup, j: int) -> np.random.Generator:
+    """The generator of sample ``j`` at the lambda of ``s``: the mismatch is its first draw (module docstring)."""
+    return np.random.default_rng(np.random.SeedSequence(s.seed, spawn_key=(s.lam_index, j)))
+
+
 def initial_family(s: SampleSetup, d: Draw, truth) -> OpenLoopStart:
     """The initial-condition family of a sample with draw ``d`` and simulated plant ``truth`` (module docstring)."""
     if s.initial_state == "design" or d.nominal:
@@ -166,7 +171,7 @@ def run_sample(s: SampleSetup, j: int, omega1_h: float) -> Sample:
     import time
 
     t0 = time.perf_counter()
-    rng = np.random.default_rng(np.random.SeedSequence(s.seed, spawn_key=(s.lam_index, j)))
+    rng = sample_rng(s, j)
     d = draw(rng, s.mismatch)
     model, kw = s.model, s.kw
     failed = bool(s.dead_actuators or s.dead_sensor_rows)
