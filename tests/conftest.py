@@ -1,7 +1,10 @@
-"""Shared fixtures: hypothesis CI profile, random ModalModel, fake modal builder, case writer."""
+"""Shared fixtures: hypothesis CI profile, random ModalModel, fake modal builder, case writer, the quick reproduction."""
 from __future__ import annotations
 
 from pathlib import Path
+
+import importlib
+import json
 
 import numpy as np
 import pytest
@@ -87,3 +90,24 @@ TINY_CASE = {
     "control": {"controller": "lqr", "r": 1.0}, "simulation": {"duration": 0.05, "control_on": 0.01},
 }
 """A tiny piezo case (4 x 4 mesh, 2 modes, two patches) shared by the CLI fault and determinism tests."""
+
+
+@pytest.fixture(scope="session")
+def quick_reproduction(tmp_path_factory):
+    """``run_all.main(["--quick", "--out-dir=..."])`` once per session in a private cache: (exit status, out dir,
+    summary). ``make reproduce``'s quick run: ``tests/test_reproduce.py`` checks its figures and JSON,
+    ``tests/test_regression.py`` its numbers against the records."""
+    tmp = tmp_path_factory.mktemp("reproduce")
+    run_all = importlib.import_module("studies.run_all")
+    rt = importlib.import_module("studies.readme_tables")
+    readme_calls = []
+    mp = pytest.MonkeyPatch()
+    mp.setenv("FLUTTER_CACHE_DIR", str(tmp / "cache"))
+    mp.setattr(run_all, "SUMMARY_FULL", tmp / "summary_full.json")
+    mp.setattr(rt, "update_readme", lambda *a, **k: readme_calls.append(a))
+    try:
+        rc = run_all.main(["--quick", f"--out-dir={tmp / 'out'}"])
+    finally:
+        mp.undo()
+    assert not readme_calls and not (tmp / "summary_full.json").exists(), "a quick run must not touch the README"
+    return rc, tmp / "out", json.loads((tmp / "out" / "summary.json").read_text())

@@ -16,9 +16,16 @@ CASES = [n for n in regress.STUDIES if regress.record_path(n).exists()]
 
 
 @pytest.mark.parametrize("name", CASES)
-def test_study_matches_record(name):
+def test_study_matches_record(name, quick_reproduction):
+    """The study's numbers in the session's quick reproduction (``make reproduce --quick``, one cache for all
+    studies, as a user runs it) against its record; a study the reproduction does not run is run alone."""
     rec = regress.load(name)
-    got = regress.compute(name)
+    runs = {r["study"]: r for r in quick_reproduction[2]["studies"]}
+    if name in runs:
+        assert runs[name]["ok"], f"{name} failed in the quick reproduction: {runs[name].get('error')}"
+        got = regress.values_of(runs[name]["summary"])
+    else:
+        got = regress.compute(name)
     diff = regress.differences(rec, got)
     assert not diff, f"{name} moved:\n" + "\n".join(diff)
 

@@ -2,7 +2,8 @@
 of the committed full-run summary, and the README's regression recipe catches a change of lambda.
 
 The quick reproduction (``studies/run_all.py --quick``, all studies, private cache and output
-folder) runs once per module (about 40 s on 2 cores).
+folder) runs once per test session (``quick_reproduction`` in ``tests/conftest.py``, shared with
+``tests/test_regression.py``; about 2 min on 2 cores).
 """
 from __future__ import annotations
 
@@ -35,23 +36,10 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 MIN_PNG_BYTES = 20_000
 
 
-@pytest.fixture(scope="module")
-def quick_run(tmp_path_factory):
-    """``run_all.main(["--quick", "--out-dir=..."])`` in a private cache; (exit status, out dir, summary)."""
-    tmp = tmp_path_factory.mktemp("reproduce")
-    run_all = importlib.import_module("studies.run_all")
-    rt = importlib.import_module("studies.readme_tables")
-    readme_calls = []
-    mp = pytest.MonkeyPatch()
-    mp.setenv("FLUTTER_CACHE_DIR", str(tmp / "cache"))
-    mp.setattr(run_all, "SUMMARY_FULL", tmp / "summary_full.json")
-    mp.setattr(rt, "update_readme", lambda *a, **k: readme_calls.append(a))
-    try:
-        rc = run_all.main(["--quick", f"--out-dir={tmp / 'out'}"])
-    finally:
-        mp.undo()
-    assert not readme_calls and not (tmp / "summary_full.json").exists(), "a quick run must not touch the README"
-    return rc, tmp / "out", json.loads((tmp / "out" / "summary.json").read_text())
+@pytest.fixture
+def quick_run(quick_reproduction):
+    """The session's quick reproduction (``tests/conftest.py``): (exit status, out dir, summary)."""
+    return quick_reproduction
 
 
 def test_quick_reproduction_succeeds(quick_run):

@@ -195,7 +195,12 @@ def compute(name: str) -> dict:
                 os.environ.pop("FLUTTER_CACHE_DIR", None)
             else:
                 os.environ["FLUTTER_CACHE_DIR"] = old
-    return {str(q): _plain(ours) for q, ours, _paper in res["summary"] if not str(q).startswith(INFO_PREFIX)}
+    return values_of(res["summary"])
+
+
+def values_of(summary) -> dict:
+    """{quantity: value} of a study's summary rows ``(quantity, ours, paper)``, "(info) " rows left out."""
+    return {str(q): _plain(ours) for q, ours, _paper in summary if not str(q).startswith(INFO_PREFIX)}
 
 
 def record_path(name: str) -> Path:
