@@ -8,7 +8,7 @@ LOCK   := requirements.lock
 NASTRAN := pyNastran==1.4.1 cpylog==1.6.0 docopt-ng==0.9.0 colorama==0.4.6
 
 .DEFAULT_GOAL := help
-.PHONY: help install test test-all test-portable docs reproduce reproduce-all reproduce-quick results bench clean regression-update lock table2
+.PHONY: help install test test-all test-portable docs reproduce reproduce-all reproduce-quick reproduce-campaign results bench clean regression-update lock table2
 
 help:  ## list the targets
 	@grep -E '^[a-z0-9-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
@@ -56,6 +56,9 @@ reproduce-all: install  ## the paper's figures and tables and every study beyond
 
 reproduce-quick: install  ## the quick variant of every study (a few minutes; studies/out/)
 	$(PY) studies/run_all.py --all --quick
+
+reproduce-campaign: install  ## the layout studies at campaign size: 7 yaws, larger searches (hours on 2 cores; studies/out/*_campaign.*)
+	FLUTTER_LAYOUT_CAMPAIGN=1 $(PY) studies/run_all.py --all layout_
 
 results: install  ## developers: commit the last `make reproduce-all` (studies/summary_full.json, studies/timings.json, README blocks)
 	$(PY) studies/run_all.py --results

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from panelflutter_cli.store.atomic import replace_atomically
 from panelflutter_cli.store.cache import cache_dir as _resolve_cache_dir
 from panelflutter_cli.case import load_case
 from panelflutter_cli.plots.common import case_title, save_figure
@@ -70,7 +71,9 @@ def _jsonable(obj):
 def save_json(name: str, obj) -> Path:
     """Write ``studies/out/<name>.json`` (numpy arrays as lists, non-finite floats as null)."""
     path = out_dir() / f"{name}.json"
-    path.write_text(json.dumps(_jsonable(obj), indent=1))
+    text = json.dumps(_jsonable(obj), indent=1)
+    with replace_atomically(path, lambda exc: exc) as tmp:   # an interrupted study leaves no half-written file
+        tmp.write_text(text)
     return path
 
 
@@ -80,7 +83,10 @@ def save_png(fig, name: str, cases=()) -> Path:
     if cases:
         title = fig._suptitle.get_text() if fig._suptitle is not None else ""
         fig.suptitle(case_title(tuple(cases), title), y=1.0, va="bottom", fontsize=10)
-    return save_figure(fig, out_dir() / f"{name}.png", dpi=120)
+    path = out_dir() / f"{name}.png"
+    with replace_atomically(path, lambda exc: exc) as tmp:
+        save_figure(fig, tmp, dpi=120, format="png")
+    return path
 
 
 def print_summary(rows) -> None:
@@ -116,6 +122,20 @@ LAYOUT_QUICK = ["mesh.nx=6", "mesh.ny=6", "modes.count=4", "modes.mn_max=null", 
                 "simulation.lambda_step=0.05",
                 "simulation.recheck_duration=0.2", "optimize.population=4", "optimize.generations=1",
                 "placement.n_elements=4"]
+
+
+def layout_campaign() -> bool:
+    """Whether the layout studies run at their campaign size: ``--campaign`` on the command line or
+    ``FLUTTER_LAYOUT_CAMPAIGN=1`` (``make reproduce-campaign``: hours on 2 cores). Otherwise their full
+    mode is the smaller search that ``make reproduce-all`` runs within its budget."""
+    import sys
+
+    return "--campaign" in sys.argv[1:] or os.environ.get("FLUTTER_LAYOUT_CAMPAIGN") == "1"
+
+
+def layout_name(name: str, quick: bool) -> str:
+    """File stem of a layout study's outputs: ``name``, ``name_quick`` or ``name_campaign``."""
+    return name + ("_quick" if quick else "_campaign" if layout_campaign() else "")
 
 
 def run_layout_search(case_obj, jobs: int = 2):
@@ -159,7 +179,8 @@ def min_bracket_ratio(res, i: int, scale=None) -> list:
 def save_layout_study(name: str, out: dict, res, quick: bool) -> dict:
     """Write a layout study's JSON (``name`` or ``name_quick``) and keep its
     :class:`panelflutter_cli.stages.optimize_result.OptimizationResult` for :func:`plot_layout_study`."""
-    save_json(name + ("_quick" if quick else ""), out)
+    out["campaign"] = layout_campaign() and not quick
+    save_json(layout_name(name, quick), out)
     out["_result"] = res
     return out
 
@@ -168,4 +189,4 @@ def plot_layout_study(out: dict, name: str) -> None:
     """The optimisation figure of a layout study (front or proxy against verdict, the best layouts)."""
     from panelflutter_cli.plots.optimize import optimization_figure
 
-    save_png(optimization_figure(out["_result"]), name + ("_quick" if out["quick"] else ""))
+    save_png(optimization_figure(out["_result"]), layout_name(name, out["quick"]))

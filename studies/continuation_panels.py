@@ -33,6 +33,8 @@ from panelflutter_cli.stages.base import stage_blas
 from panelflutter_cli.stages.lco import LcoBifurcation, LcoBranch, continuation_settings
 
 NAME = "continuation_panels"
+#: one process, no workers: `run_all.py` may run it beside another one-core study
+CORES = 1
 #: Continuation settings of the quick (coarse) models; the full models use the case's lco keys.
 QUICK = ["lco.continuation_points=60"]
 FULL = ["lco.continuation_points=150"]

@@ -21,6 +21,8 @@ from panelflutter_cli.dynamics.lco_time import OpenLoop, lco_time
 from panelflutter_cli.plots.lco import lco_validation
 
 NAME = "fig01_lco_validation"
+#: one process, no workers: `run_all.py` may run it beside another one-core study
+CORES = 1
 #: Reference value from the paper's text (section IV.C): 16-mode isotropic panel, c_a = 0.01.
 PAPER = {"lambda_cr_isotropic_16mode_ca001": 512.0}
 

@@ -21,6 +21,8 @@ from panelflutter_cli.dynamics.lco_freq import lco_curve
 from panelflutter_cli.plots.lco import modal_convergence
 
 NAME = "fig03_modal_convergence"
+#: one process, no workers: `run_all.py` may run it beside another one-core study
+CORES = 1
 TARGET = 1.0  # W_max/h
 
 

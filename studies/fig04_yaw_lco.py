@@ -25,6 +25,8 @@ from panelflutter_cli.dynamics.lco_time import lco_time
 from panelflutter_cli.plots.lco import yaw_lco
 
 NAME = "fig04_yaw_lco"
+#: one process, no workers: `run_all.py` may run it beside another one-core study
+CORES = 1
 #: Paper, section IV.C.2: lambda_cr of the composite rectangle at yaw 0, 45, 90 deg.
 PAPER_COMPOSITE_LCR = {0: 315.0, 45: 250.0, 90: 185.0}
 #: Paper, section IV.C: lambda_cr of the isotropic panel (16 modes, yaw 0).

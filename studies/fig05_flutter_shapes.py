@@ -16,6 +16,8 @@ from panelflutter_cli.dynamics.lco_freq import lco_curve
 from panelflutter_cli.plots.modes import flutter_shapes
 
 NAME = "fig05_flutter_shapes"
+#: one process, no workers: `run_all.py` may run it beside another one-core study
+CORES = 1
 YAWS = (0, 15, 30, 45)
 N_THETA = 720
 

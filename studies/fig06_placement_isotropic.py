@@ -27,6 +27,8 @@ from panelflutter_cli.plots.placement import placement_grid
 from panelflutter_cli.stages.placement import run_placement
 
 NAME = "fig06_placement_isotropic"
+#: one process, no workers: `run_all.py` may run it beside another one-core study
+CORES = 1
 YAWS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
 QUICK = ["mesh.nx=6", "mesh.ny=6", "modes.count=9", "modes.mn_max=[3,3]", "placement.n_elements=6"]
 

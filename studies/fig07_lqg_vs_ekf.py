@@ -25,6 +25,8 @@ from panelflutter_cli.stages.control import run_simulation
 from panelflutter_cli.plots.control import lqg_vs_ekf
 
 NAME = "fig07_lqg_vs_ekf"
+#: one process, no workers: `run_all.py` may run it beside another one-core study
+CORES = 1
 LAMBDAS = (1500.0, 900.0)
 CONTROLLERS = ("lqg", "lqr-ekf")
 

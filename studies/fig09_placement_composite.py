@@ -19,6 +19,8 @@ except ImportError:
 from panelflutter_cli.plots.placement import placement_grid
 
 NAME = "fig09_placement_composite"
+#: one process, no workers: `run_all.py` may run it beside another one-core study
+CORES = 1
 
 
 def main(quick: bool = False) -> dict:

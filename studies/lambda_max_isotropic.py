@@ -32,6 +32,8 @@ from panelflutter_cli.control.statespace import design_model
 from panelflutter_cli.plots.control import lambda_max_search
 
 NAME = "lambda_max_isotropic"
+#: one process, no workers: `run_all.py` may run it beside another one-core study
+CORES = 1
 CASE = "isotropic_le_te_patches"
 PAPER = {"lambda_cr_al": 512.0, "lambda_cr_pzt": 449.0, "lqg": 920.0, "lqr-ekf": 1750.0, "lqg fast filter": 920.0}
 #: R_e factor of the fast LQG filter (``control.re_scale``)

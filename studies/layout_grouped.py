@@ -10,6 +10,10 @@ the case's grouped frame (today's NFCG grouping, 0LE 0TE 90LE 90TE), and the NFC
 Fig. 6a LE/TE) and opt45 configurations. Reported: the best verified min over yaw of
 lambda_max / lambda_cr_host, and with the host's yaw-0 lambda_cr for every yaw (Fig. 8's scale, where
 the grouped frame reached 3.21 and the paper 3.52), evaluations and wall time.
+Campaign (:func:`studies.common.layout_campaign`, ``make reproduce-campaign``; hours on 2 cores): the
+seven yaws 0..90, a 20 x 6 search (population x generations), 6 verified beside the case, opt0 and
+opt45 (what the paragraph above describes). Full mode (``make reproduce-all``, within its budget): the
+yaws :data:`FULL_YAWS`, an 8 x 2 search, the best candidate verified beside the case.
 Quick mode: 6 x 6, 4 modes, yaws 0 and 90, two patches, a 4 x 2 search, 1 verified beside the case.
 """
 from __future__ import annotations
@@ -20,8 +24,13 @@ except ImportError:  # run as a script from studies/
     import common
 
 NAME = "layout_grouped"
+#: quick mode runs in this process (no workers): `run_all.py` may run it beside another one-core study
+CORES_QUICK = 1
 CASE = "isotropic_grouped_patches"
 YAWS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
+#: yaws of the full mode that `make reproduce-all` runs: where the grouped layouts' minima over yaw lie
+#: (Fig. 8's grouped frame at 0 and 90 deg, Fig. 10's configurations at 90 deg)
+FULL_YAWS = [0.0, 90.0]
 
 
 def overrides(quick: bool) -> list[str]:
@@ -32,9 +41,13 @@ def overrides(quick: bool) -> list[str]:
             "{name: 90LE, cells: [1, 2, 3, 4]}, {name: 90TE, cells: [31, 32, 33, 34]}]",
             "optimize.yaw_deg=[0, 90]", "optimize.n_patches=2", "optimize.min_patch_cells=3",
             "optimize.max_area_fraction=0.45", "optimize.n_verify=1", "optimize.references=[case]"]
-    return ov + [f"optimize.yaw_deg={YAWS}", "modes.mn_max=null", "modes.count=16", "optimize.n_patches=4",
-                 "optimize.min_patch_cells=4", "optimize.max_area_fraction=0.47", "optimize.population=20",
-                 "optimize.generations=6", "optimize.n_verify=6", "optimize.references=[case, opt0, opt45]"]
+    ov += ["modes.mn_max=null", "modes.count=16", "optimize.n_patches=4", "optimize.min_patch_cells=4",
+           "optimize.max_area_fraction=0.47"]
+    if common.layout_campaign():
+        return ov + [f"optimize.yaw_deg={YAWS}", "optimize.population=20", "optimize.generations=6",
+                     "optimize.n_verify=6", "optimize.references=[case, opt0, opt45]"]
+    return ov + [f"optimize.yaw_deg={FULL_YAWS}", "optimize.population=8", "optimize.generations=2",
+                 "optimize.n_verify=1", "optimize.references=[case]"]
 
 
 def main(quick: bool = False, jobs: int | None = None) -> dict:

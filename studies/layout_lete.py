@@ -8,9 +8,11 @@ case file, which then cannot be selected), LQR/EKF, horizon 1 s): the search spa
 overlapping; the case's own LE/TE pair is the reference (``optimize.references: [case]``), verified in
 the same run. Objective: lambda_max / lambda_cr_host at yaw 0 (strict lambda_max of the protocol).
 Reported: the best verified bracket against the LE/TE's, the family its first failure belongs to, the
-rank correlation of the proxies with the verdict over every verified layout (full mode: 30 from the
-search and the reference), evaluations and wall time.
-Quick mode: 6 x 6 mesh, 4 modes, two 4-cell patches, 0.1 s horizon, a 4 x 2 search, 2 verified.
+rank correlation of the proxies with the verdict over every verified layout, evaluations and wall time.
+Full mode (``make reproduce-all``): an 8 x 3 search (population x generations), the 3 best candidates
+verified beside the reference; campaign (:func:`studies.common.layout_campaign`, ``make
+reproduce-campaign``): a 16 x 5 search, 30 verified (hours on 2 cores). Quick mode: 6 x 6 mesh, 4 modes,
+two 4-cell patches, 0.1 s horizon, a 4 x 2 search, 2 verified.
 """
 from __future__ import annotations
 
@@ -24,6 +26,8 @@ except ImportError:  # run as a script from studies/
     from lambda_max_isotropic import le_te_overrides
 
 NAME = "layout_lete"
+#: quick mode runs in this process (no workers): `run_all.py` may run it beside another one-core study
+CORES_QUICK = 1
 CASE = "isotropic_le_te_patches"
 
 
@@ -35,8 +39,11 @@ def overrides(quick: bool) -> list[str]:
             "optimize.patch_cells=4", "optimize.min_patch_cells=4", "optimize.max_area_fraction=0.23",
             "optimize.n_verify=2"]
     # the lowest 16 modes of each layout's panel, as Fig. 8 (PZT off the mirror mixes the (m, n) box)
-    return ov + ["modes.mn_max=null", "modes.count=16", "optimize.patch_cells=12", "optimize.min_patch_cells=12", "optimize.max_area_fraction=0.24",
-                 "optimize.population=16", "optimize.generations=5", "optimize.n_verify=30"]
+    ov += ["modes.mn_max=null", "modes.count=16", "optimize.patch_cells=12", "optimize.min_patch_cells=12",
+           "optimize.max_area_fraction=0.24"]
+    if common.layout_campaign():
+        return ov + ["optimize.population=16", "optimize.generations=5", "optimize.n_verify=30"]
+    return ov + ["optimize.population=8", "optimize.generations=3", "optimize.n_verify=3"]
 
 
 def main(quick: bool = False, jobs: int | None = None) -> dict:

@@ -51,6 +51,8 @@ from panelflutter_cli.errors import NumericalError
 from panelflutter_cli.plots.estimator import lqg_gap_figure
 
 NAME = "lqg_gap"
+#: one process, no workers: `run_all.py` may run it beside another one-core study
+CORES = 1
 #: `studies/run_all.py --quick` skips this study: it measures the full model only
 HAS_QUICK = False
 CASE = "isotropic_le_te_patches"

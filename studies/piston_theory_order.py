@@ -26,6 +26,8 @@ from panelflutter_cli.dynamics.lco_time import lco_time
 from panelflutter_cli.rom.piston import PistonTheory
 
 NAME = "piston_theory_order"
+#: one process, no workers: `run_all.py` may run it beside another one-core study
+CORES = 1
 MACHS = (2.0, 5.0, 8.0)
 
 

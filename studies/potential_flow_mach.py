@@ -36,6 +36,8 @@ from panelflutter_cli.dynamics.lco_time import lco_time
 from panelflutter_cli.stages.base import stage_blas
 
 NAME = "potential_flow_mach"
+#: one process, no workers: `run_all.py` may run it beside another one-core study
+CORES = 1
 #: Beyond the paper (the lead's reproduce split reads this).
 IS_PAPER = False
 RHO_SEA_LEVEL, C_SEA_LEVEL = 1.225, 340.294

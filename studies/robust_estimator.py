@@ -26,6 +26,8 @@ from panelflutter_cli.control.noise import NoiseLevels
 from panelflutter_cli.dynamics.linear import flutter_boundary
 
 NAME = "robust_estimator"
+#: one process, no workers: `run_all.py` may run it beside another one-core study
+CORES = 1
 CASE = "isotropic_grouped_patches"
 #: charge noise density [C/sqrt(Hz)], pressure RMS [Pa], band edge [Hz]
 NOISE = {"density": 1e-9, "rms": 1.0, "band_hz": 4000.0}

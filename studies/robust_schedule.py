@@ -44,6 +44,7 @@ from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.errors import NumericalError
 from panelflutter_cli.stages.base import load_or_run
 from panelflutter_cli.stages.lambda_max import LAMBDA_MAX
+from panelflutter_cli.stages.parallel import compute_cases
 
 NAME = "robust_schedule"
 CASE = "isotropic_grouped_patches"
@@ -113,15 +114,31 @@ def same_as_exact(gains: str, yaw: float) -> bool:
     return gains == "exact" or (gains == "fixed" and yaw == FIXED_YAW) or (gains == "scheduled" and yaw in GRID)
 
 
-def protocol_point(base, gains: str, yaw_measured: float, bias: float = 0.0, jobs: int = 1) -> dict:
+def point_case(base, gains: str, yaw_measured: float, bias: float = 0.0):
+    """The case of one protocol point: measured yaw ``yaw_measured`` [deg], flow ``yaw_measured + bias``."""
+    ov = base + [f"aero.yaw_deg={yaw_measured:g}", f"robust.gains={gains}", f"robust.fixed_yaw_deg={FIXED_YAW:g}",
+                 f"robust.schedule_yaw_deg=[{', '.join(map(str, GRID))}]", f"robust.mismatch.yaw.bias={bias:g}"]
+    return common.case(CASE, ov)
+
+
+def points(yaws, errors, flows) -> list[tuple]:
+    """Every (gains, measured yaw, bias) whose lambda_max search :func:`main` needs, each once."""
+    pts = [("exact", y, 0.0) for y in yaws]
+    pts += [(g, y, 0.0) for g in GAINS for y in yaws if not same_as_exact(g, y)]
+    pts += [("scheduled", f, 0.0) for f in flows if f not in yaws]
+    pts += [("scheduled", f - e, e) for f in flows for e in errors]
+    return list(dict.fromkeys(pts))
+
+
+def protocol_point(base, gains: str, yaw_measured: float, bias: float = 0.0, jobs: int = 1, walls=None) -> dict:
     """lambda_max of the protocol at measured yaw ``yaw_measured`` [deg], flow ``yaw_measured + bias``:
     ``lambda_max, lambda_cr, ratio, first_failure, first_failure_outcome, peak_v_first_failure`` [V],
     ``lambda_suppressed_max, monotone_ok, lambda_lin_stage`` (the stage's linear cap, exact only),
-    ``evaluated, rechecks, wall_s`` (0 when read from the cache)."""
-    ov = base + [f"aero.yaw_deg={yaw_measured:g}", f"robust.gains={gains}", f"robust.fixed_yaw_deg={FIXED_YAW:g}",
-                 f"robust.schedule_yaw_deg=[{', '.join(map(str, GRID))}]", f"robust.mismatch.yaw.bias={bias:g}"]
+    ``evaluated, rechecks, wall_s`` (0 when read from the cache; ``walls`` the walls of a
+    :func:`panelflutter_cli.stages.parallel.compute_cases` run by (gains, yaw, bias))."""
     t0 = time.perf_counter()
-    res, _, cached = load_or_run(LAMBDA_MAX, common.case(CASE, ov), common.cache_dir(), jobs=jobs)
+    res, _, cached = load_or_run(LAMBDA_MAX, point_case(base, gains, yaw_measured, bias), common.cache_dir(), jobs=jobs)
+    wall = (walls or {}).get((gains, yaw_measured, bias), 0.0) if cached else time.perf_counter() - t0
     s = res.search
     ff = [h for h in s.history if h.lam == s.first_failure]
     return {"lambda_max": s.lambda_max, "lambda_cr": s.lambda_cr, "ratio": s.lambda_max / s.lambda_cr,
@@ -129,7 +146,7 @@ def protocol_point(base, gains: str, yaw_measured: float, bias: float = 0.0, job
             "peak_v_first_failure": ff[-1].peak_voltage if ff else float("nan"),
             "lambda_suppressed_max": s.lambda_suppressed_max, "monotone_ok": s.monotone_ok,
             "lambda_lin_stage": res.lambda_lin, "evaluated": len(s.history), "rechecks": len(s.recheck),
-            "wall_s": 0.0 if cached else time.perf_counter() - t0}
+            "wall_s": wall}
 
 
 def tolerated(errors, values, ref: float, step: float) -> float:
@@ -142,12 +159,14 @@ def tolerated(errors, values, ref: float, step: float) -> float:
     return tol
 
 
-def yaw_error(base, cap: LinearCap, nl: dict, yaws, flow: float, errors, lambda_step: float, jobs: int) -> dict:
+def yaw_error(base, cap: LinearCap, nl: dict, yaws, flow: float, errors, lambda_step: float, jobs: int,
+              walls=None) -> dict:
     """The yaw-error measure of the module docstring at flow yaw ``flow`` [deg]: ``flow, errors, error_free``
     (:func:`protocol_point` of the error-free schedule), ``nonlinear`` (one per error), ``error_free_lambda_lin``,
     ``lambda_lin``, ``tolerated_deg``, ``tolerated_linear_deg``."""
-    ref = nl["scheduled"][yaws.index(flow)] if flow in yaws else protocol_point(base, "scheduled", flow, jobs=jobs)
-    pts = [protocol_point(base, "scheduled", flow - e, e, jobs) for e in errors]
+    ref = nl["scheduled"][yaws.index(flow)] if flow in yaws else protocol_point(base, "scheduled", flow, jobs=jobs,
+                                                                                  walls=walls)
+    pts = [protocol_point(base, "scheduled", flow - e, e, jobs, walls) for e in errors]
     ref_lin, lin = cap("scheduled", flow, flow), [cap("scheduled", flow, flow - e) for e in errors]
     return {"flow": flow, "errors": list(errors), "error_free": ref, "nonlinear": pts, "error_free_lambda_lin": ref_lin,
             "lambda_lin": lin,
@@ -165,10 +184,14 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     cap = LinearCap(model, case, QUICK_LIN_STEP if quick else LIN_STEP)
     lin = {g: [cap(g, y, y) for y in yaws] for g in GAINS}
     lin_ratio = {g: (np.array(v) / np.array(lcr)).tolist() for g, v in lin.items()}
-    exact = {y: protocol_point(base, "exact", y, jobs=jobs) for y in yaws}
-    nl = {g: [exact[y] if same_as_exact(g, y) else protocol_point(base, g, y, jobs=jobs) for y in yaws]
+    # the searches side by side, one worker each (a search on 2 workers keeps them 1.6-1.8 busy, measured)
+    todo = points(yaws, errors, flows)
+    walls = dict(zip(todo, compute_cases(LAMBDA_MAX, [point_case(base, *p) for p in todo], common.cache_dir(), jobs,
+                                           progress=print)))
+    exact = {y: protocol_point(base, "exact", y, walls=walls) for y in yaws}
+    nl = {g: [exact[y] if same_as_exact(g, y) else protocol_point(base, g, y, walls=walls) for y in yaws]
           for g in GAINS}
-    errs = [yaw_error(base, cap, nl, yaws, f, errors, case.simulation.lambda_step, jobs) for f in flows]
+    errs = [yaw_error(base, cap, nl, yaws, f, errors, case.simulation.lambda_step, 1, walls) for f in flows]
     summary = [(f"linear: {g} gains, min over yaw 0..90 of lambda_lin / lambda_cr", float(min(r)), None)
                for g, r in lin_ratio.items()]
     summary += [(f"nonlinear: {g} gains, lambda_max / lambda_cr at yaw {y:g}", p["ratio"], None)

@@ -2,7 +2,7 @@
 
 Usage::
 
-    python studies/run_all.py [--all] [--quick] [--out-dir=DIR] [NAME_SUBSTRING ...]
+    python studies/run_all.py [--all] [--quick] [--out-dir=DIR] [--slots=N] [NAME_SUBSTRING ...]
     python studies/run_all.py --results [--out-dir=DIR]
 
 * default (``make reproduce``): every figure and table of the paper (:data:`PAPER_PATTERNS`), full mode;
@@ -31,8 +31,10 @@ import importlib.util
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import threading
 import time
 import traceback
 from pathlib import Path
@@ -51,6 +53,15 @@ SUMMARY_FULL = HERE / "summary_full.json"
 TIMINGS = HERE / "timings.json"
 #: timing records kept per (target, cache state) in :data:`TIMINGS`
 N_TIMINGS = 4
+#: cores the studies share (:func:`run_scheduled`): this machine's, at most 2 unless ``--slots=N``
+SLOTS = max(1, min(2, os.cpu_count() or 1))
+#: environment variables that set a child's BLAS threads (one-core studies run with one)
+BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _terminate(signum, frame):
+    """SIGTERM: unwind like Ctrl-C."""
+    raise KeyboardInterrupt
 
 
 def discover(filters=(), all_studies: bool = True) -> list[Path]:
@@ -77,18 +88,31 @@ def _pngs(out: Path) -> dict[Path, int]:
     return {p: p.stat().st_mtime_ns for p in out.glob("*.png")} if out.is_dir() else {}
 
 
-def run(paths, quick: bool = False) -> tuple[list[dict], list[str]]:
-    """Run each study's ``main`` and ``plot``; returns per-study records and the names of those that failed.
+def cores(mod, quick: bool) -> int:
+    """Cores a study keeps busy: its module's ``CORES`` (both modes), in quick mode ``CORES_QUICK`` when
+    it sets one; default :data:`SLOTS` (a study that runs loky workers or is not marked)."""
+    full = getattr(mod, "CORES", SLOTS)
+    return int(getattr(mod, "CORES_QUICK", full) if quick else full)
+
+
+def run(paths, quick: bool = False, slots: int = 1, tags=None) -> tuple[list[dict], list[str]]:
+    """Run each study's ``main`` and ``plot``; returns per-study records (in the order of ``paths``) and
+    the names of those that failed.
 
     A record: ``study, ok, wall_s`` (main), ``plot_wall_s``, ``summary`` rows, ``figures`` (file
-    names of the PNGs written or rewritten by ``plot``), ``facts`` (see
-    :func:`studies.readme_tables.facts`) and, when it failed, ``error``.
+    names of the PNGs written or rewritten by ``plot``, those whose name begins with the study's),
+    ``facts`` (see :func:`studies.readme_tables.facts`) and, when it failed, ``error``.
+
+    ``slots`` > 1: each study runs in a child process (:func:`run_scheduled`), two one-core studies side
+    by side; ``slots`` = 1: one after the other in this process.
     """
+    if slots > 1:
+        return run_scheduled(paths, quick, slots)
     from studies import common, readme_tables
 
     records, failed = [], []
     for k, path in enumerate(paths, 1):
-        tag = f"[{k}/{len(paths)}] {path.stem}"
+        tag = tags[k - 1] if tags else f"[{k}/{len(paths)}] {path.stem}"
         print(f"{tag} ...", flush=True)
         rec = {"study": path.stem, "ok": False, "wall_s": None, "plot_wall_s": None, "summary": [],
                "figures": [], "facts": {}}
@@ -113,7 +137,8 @@ def run(paths, quick: bool = False) -> tuple[list[dict], list[str]]:
                 plot(res)
                 rec["plot_wall_s"] = time.perf_counter() - t1
                 after = _pngs(common.out_dir())
-                rec["figures"] = sorted(p.name for p, t in after.items() if before.get(p) != t)
+                rec["figures"] = sorted(p.name for p, t in after.items()
+                                        if before.get(p) != t and p.name.startswith(path.stem))
                 if not rec["figures"]:
                     raise RuntimeError(f"{path.stem}.plot wrote no PNG into {common.out_dir()}")
                 print(f"{tag} plotted {', '.join(rec['figures'])} in {rec['plot_wall_s']:.1f} s", flush=True)
@@ -128,6 +153,119 @@ def run(paths, quick: bool = False) -> tuple[list[dict], list[str]]:
     return records, failed
 
 
+def _child(path: Path, quick: bool, tag: str, record: Path) -> list[str]:
+    """The command line of a child that runs one study and writes its record (JSON) to ``record``."""
+    from studies import common
+
+    return [sys.executable, str(Path(__file__).resolve()), f"--one={path}", f"--record={record}",
+            f"--tag={tag}", f"--out-dir={common.out_dir()}", *(["--quick"] if quick else [])]
+
+
+def run_scheduled(paths, quick: bool = False, slots: int = SLOTS) -> tuple[list[dict], list[str]]:
+    """:func:`run` with each study in a child process and ``slots`` cores shared among them.
+
+    A study takes :func:`cores` slots (one for a study marked ``CORES = 1``, whose child then has one
+    BLAS thread; all of them otherwise); the next study started is the first in ``paths`` order that fits
+    the free slots, so two one-core studies run side by side and a study of all the cores runs alone.
+    The children share the artifact cache (its locks let one compute an artifact the other then reads)
+    and the output folder; their output lines are passed through as they come. Records come back in
+    ``paths`` order whatever the finishing order. An interrupt ends the children (each exits with its
+    own status) and is re-raised here.
+    """
+    import tempfile
+
+    paths = [Path(p) for p in paths]
+    need = [min(slots, cores(load(p), quick)) for p in paths]
+    tags = [f"[{k}/{len(paths)}] {p.stem}" for k, p in enumerate(paths, 1)]
+    records: list[dict | None] = [None] * len(paths)
+    # one-core studies first, longest first by the last recorded run (unknown ones first): two of them
+    # side by side end together (longest-processing-time order); the rest in ``paths`` order
+    est = _estimates(quick)
+    waiting = sorted(range(len(paths)), key=lambda i: (need[i] != 1, -est.get(paths[i].stem, float("inf"))
+                                                       if need[i] == 1 else i))
+    running = {}
+    lock = threading.Lock()
+
+    def pump(proc):
+        for line in proc.stdout:
+            with lock:
+                sys.stdout.write(line)
+                sys.stdout.flush()
+
+    with tempfile.TemporaryDirectory(prefix="run_all-") as tmp:
+        try:
+            while waiting or running:
+                free = slots - sum(need[i] for i in running)
+                start = next((i for i in waiting if need[i] <= free), None)
+                if start is not None:
+                    waiting.remove(start)
+                    env = dict(os.environ)
+                    if need[start] == 1:
+                        env.update({v: "1" for v in BLAS_ENV})
+                    rec = Path(tmp) / f"{start}.json"
+                    proc = subprocess.Popen(_child(paths[start], quick, tags[start], rec), env=env, text=True,
+                                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, bufsize=1)
+                    th = threading.Thread(target=pump, args=(proc,), daemon=True)
+                    th.start()
+                    running[start] = (proc, th, rec)
+                    continue
+                time.sleep(0.2)
+                for i, (proc, th, rec) in list(running.items()):
+                    if proc.poll() is None:
+                        continue
+                    th.join()
+                    del running[i]
+                    try:
+                        records[i] = json.loads(rec.read_text())
+                    except (OSError, ValueError):
+                        records[i] = {"study": paths[i].stem, "ok": False, "wall_s": None, "plot_wall_s": None,
+                                      "summary": [], "figures": [], "facts": {},
+                                      "error": f"child: exited with status {proc.returncode} and no record"}
+                        print(f"{tags[i]} FAILED: its process exited with status {proc.returncode}", flush=True)
+        except BaseException:
+            for proc, th, _ in running.values():
+                if proc.poll() is None:
+                    proc.terminate()
+            for proc, th, _ in running.values():
+                try:
+                    proc.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+                th.join(timeout=5)
+            raise
+    failed = [r["study"] for r in records if not r["ok"]]
+    return records, failed
+
+
+def _estimates(quick: bool) -> dict[str, float]:
+    """Wall time [s] of each study in the newest timing record of a run of the same mode (quick or full):
+    this output folder's, else the committed :data:`TIMINGS`; empty when there is none."""
+    from studies import common
+
+    for path in (common.out_dir() / "timings.json", TIMINGS):
+        try:
+            recs = [t for t in json.loads(path.read_text()) if t["target"].endswith("-quick") == quick]
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        got: dict[str, float] = {}
+        for t in recs:                      # newer records override older ones
+            got.update({k: float(v) for k, v in t.get("studies", {}).items() if v is not None})
+        if got:
+            return got
+    return {}
+
+
+def _one(argv: list[str]) -> int:
+    """``--one=PATH --record=FILE --tag=TAG [--quick]``: a child of :func:`run_scheduled`."""
+    opt = {a.split("=", 1)[0]: a.split("=", 1)[1] for a in argv if a.startswith("--") and "=" in a}
+    records, failed = run([Path(opt["--one"])], "--quick" in argv, tags=[opt["--tag"]])
+    from studies import common
+
+    Path(opt["--record"]).write_text(json.dumps(common._jsonable(records[0])))
+    return 0
+
+
 def target_name(all_studies: bool, quick: bool) -> str:
     """``paper`` / ``all``, with ``-quick`` for quick runs."""
     return ("all" if all_studies else "paper") + ("-quick" if quick else "")
@@ -138,13 +276,17 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     quick, all_studies, results = "--quick" in argv, "--all" in argv, "--results" in argv
     out_dir = next((a.split("=", 1)[1] for a in argv if a.startswith("--out-dir=")), None)
+    valued = ("--out-dir=", "--slots=", "--one=", "--record=", "--tag=")
     unknown = [a for a in argv if a.startswith("--") and a not in ("--quick", "--all", "--results")
-               and not a.startswith("--out-dir=")]
-    if unknown:
-        print(f"run_all.py: unknown option(s) {unknown}; allowed: --all, --quick, --out-dir=DIR, --results",
-              file=sys.stderr)
+               and not a.startswith(valued)]
+    slots = next((a.split("=", 1)[1] for a in argv if a.startswith("--slots=")), str(SLOTS))
+    if unknown or not slots.isdigit() or int(slots) < 1:
+        print(f"run_all.py: unknown option(s) {unknown or [f'--slots={slots}']}; allowed: --all, --quick, "
+              "--out-dir=DIR, --slots=N (N >= 1 cores shared by the studies), --results", file=sys.stderr)
         return 2
     filters = [a for a in argv if not a.startswith("--")]
+    main_thread = threading.current_thread() is threading.main_thread()
+    old_term = signal.signal(signal.SIGTERM, _terminate) if main_thread else None  # SIGTERM ends it as Ctrl-C
     if str(HERE.parent) not in sys.path:
         sys.path.insert(0, str(HERE.parent))
     from studies import common, readme_tables
@@ -153,11 +295,19 @@ def main(argv=None) -> int:
     if out_dir is not None:
         common.OUT = Path(out_dir).resolve()
     try:
+        if any(a.startswith("--one=") for a in argv):
+            return _one(argv)
         if results:
             return _results(common, readme_tables)
-        return _main(quick, all_studies, filters, common)
+        return _main(quick, all_studies, filters, common, int(slots))
+    except KeyboardInterrupt:
+        print("run_all.py: interrupted; the finished studies' files are in the output folder, the "
+              "interrupted ones wrote nothing half-done (their artifacts are atomic)", file=sys.stderr)
+        return 130
     finally:
         common.OUT = old_out
+        if main_thread:
+            signal.signal(signal.SIGTERM, old_term)
 
 
 def _load() -> float | None:
@@ -168,12 +318,12 @@ def _load() -> float | None:
         return None
 
 
-def _main(quick: bool, all_studies: bool, filters: list[str], common) -> int:
+def _main(quick: bool, all_studies: bool, filters: list[str], common, slots: int = SLOTS) -> int:
     n_cached = sum(1 for _ in common.cache_dir().glob("*.h5"))
     target = target_name(all_studies, quick)
     load0, started = _load(), time.time()
     t0 = time.perf_counter()
-    records, failed = run(discover(filters, all_studies), quick)
+    records, failed = run(discover(filters, all_studies), quick, slots=slots)
     print()
     print(f"{'study':<26} {'quantity':<44} {'ours':>12} {'paper':>12}")
     for r in records:
@@ -196,6 +346,7 @@ def _main(quick: bool, all_studies: bool, filters: list[str], common) -> int:
               "started_unix": round(started, 3),
               "load_at_start": load0, "load_at_end": _load(), "cpus": os.cpu_count(),
               "finished_utc": summary["finished_utc"], "git_commit": commit, "complete": not filters and not failed,
+              "slots": slots,
               "studies": {r["study"]: round(r["wall_s"], 1) for r in records if r["wall_s"] is not None}}
     path = common.out_dir() / "timings.json"
     try:

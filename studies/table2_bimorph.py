@@ -14,6 +14,8 @@ from panelflutter_cli.rom.static import static_piezo_deflection
 from pathlib import Path
 
 CASE = Path(__file__).resolve().parents[1] / "configs" / "bimorph.yaml"
+#: one process, no workers: `run_all.py` may run it beside another one-core study
+CORES = 1
 X_CM = [2.0, 4.0, 6.0, 8.0, 10.0]
 # paper Table 2 (1e-7 m): reference values for comparison only
 PAPER_MIN3 = [0.149, 0.587, 1.289, 2.256, 3.48]

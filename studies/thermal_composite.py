@@ -23,6 +23,8 @@ from panelflutter_cli.dynamics.thermal_map import LABELS
 from panelflutter_cli.plots.thermal import thermal_map_figure
 
 NAME = "thermal_composite"
+#: one process, no workers: `run_all.py` may run it beside another one-core study
+CORES = 1
 CASE = "composite_rect_thermal"
 #: lambda grid of the map in multiples of the unheated lambda_cr, and the temperature ratios
 QUICK_GRID = ((0.2, 0.5, 0.8, 1.1, 1.4, 1.7), (0.0, 0.5, 1.0, 1.5, 2.5))

@@ -29,6 +29,8 @@ from panelflutter_cli.stages.base import load_or_run
 from panelflutter_cli.stages.thermal_map import THERMAL_MAP
 
 NAME = "thermal_regions"
+#: quick mode runs in this process (no workers): `run_all.py` may run it beside another one-core study
+CORES_QUICK = 1
 CASE = "isotropic_square_thermal"
 
 

@@ -306,3 +306,79 @@ def test_regression_recipe_fails_when_lambda_changes(tmp_path):
     got = json.loads(sh("flutter lco my_case.yaml --json").stdout)["curve"]
     moved = max(abs(g / e - 1) for g, e in zip(got["lambda"], expected["lambda"]))
     assert moved > 1e-3 and got["wmax_over_h"] == pytest.approx(expected["wmax_over_h"], rel=1e-9)
+
+
+# --------------------------------------------------------------------------------------------------
+# the scheduler of studies/run_all.py: one-core studies side by side, the others alone
+
+_TIMED = ("import time\n{marker}\ndef main(quick=False):\n    t0 = time.time()\n    time.sleep({sleep})\n"
+          "    {fail}return {{'summary': [('t0', t0, None), ('t1', time.time(), None)]}}\n")
+
+
+def _timed_study(d: Path, name: str, cores=None, sleep: float = 1.5, fail: bool = False) -> Path:
+    p = d / f"{name}.py"
+    p.write_text(_TIMED.format(marker=f"CORES = {cores}" if cores else "", sleep=sleep,
+                               fail="raise RuntimeError('broken study')\n    " if fail else ""))
+    return p
+
+
+def test_one_core_studies_run_side_by_side_and_the_others_alone(tmp_path, monkeypatch):
+    """With 2 slots two ``CORES = 1`` studies overlap in time, a study without the mark runs alone, the
+    records come back in the given order, and a study that raises in its child is reported by name."""
+    run_all = importlib.import_module("studies.run_all")
+    common = importlib.import_module("studies.common")
+    monkeypatch.setattr(common, "OUT", tmp_path / "out")
+    a, b = _timed_study(tmp_path, "fig91_one_a", 1), _timed_study(tmp_path, "fig92_one_b", 1)
+    c = _timed_study(tmp_path, "fig93_all_cores", None, sleep=0.5)
+    bad = _timed_study(tmp_path, "fig94_broken", 1, sleep=0.1, fail=True)
+    records, failed = run_all.run([a, c, b, bad], quick=True, slots=2)
+    assert [r["study"] for r in records] == ["fig91_one_a", "fig93_all_cores", "fig92_one_b", "fig94_broken"]
+    assert failed == ["fig94_broken"] and "broken study" in records[3]["error"]
+    span = {r["study"]: (r["summary"][0][1], r["summary"][1][1]) for r in records[:3]}
+    (a0, a1), (b0, b1), (c0, c1) = span["fig91_one_a"], span["fig92_one_b"], span["fig93_all_cores"]
+    assert max(a0, b0) < min(a1, b1), "the two one-core studies did not run side by side"
+    assert c0 >= max(a1, b1) or c1 <= min(a0, b0), "the all-cores study ran beside another one"
+
+
+def _processes_with(arg: str) -> list[int]:
+    """Pids of the live processes with ``arg`` among their command-line arguments (Linux /proc)."""
+    pids = []
+    for d in Path("/proc").glob("[0-9]*"):
+        try:
+            if arg in d.joinpath("cmdline").read_bytes().decode(errors="replace").split("\0"):
+                pids.append(int(d.name))
+        except OSError:
+            continue
+    return pids
+
+
+@pytest.mark.skipif(not Path("/proc/self/cmdline").exists(), reason="needs /proc to find the study processes")
+def test_a_terminated_reproduction_ends_its_studies_and_exits_130(tmp_path):
+    """SIGTERM to ``run_all.py`` while two studies run: exit status 130, no study process left, no
+    half-written file in the output folder."""
+    a = _timed_study(tmp_path, "fig91_one_a", 1, sleep=60)
+    b = _timed_study(tmp_path, "fig92_one_b", 1, sleep=60)
+    out = tmp_path / "out"
+    code = ("import sys; from pathlib import Path; sys.path.insert(0, sys.argv[1])\n"
+            "from studies import run_all\n"
+            "run_all.discover = lambda filters=(), all_studies=True: [Path(sys.argv[2]), Path(sys.argv[3])]\n"
+            "sys.exit(run_all.main(['--quick', '--out-dir=' + sys.argv[4]]))\n")
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-c", code, str(REPO), str(a), str(b), str(out)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            preexec_fn=lambda: __import__("signal").signal(__import__("signal").SIGINT,
+                                                                          __import__("signal").SIG_DFL))
+    seen = []
+    for line in proc.stdout:                       # both studies started
+        seen.append(line)
+        if sum(" ..." in ln for ln in seen) == 2:
+            break
+    children = _processes_with(f"--one={a}")
+    proc.terminate()
+    rest, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130, "".join(seen) + rest
+    assert "interrupted" in rest
+    assert children, "the study processes were not found while running"
+    left = _processes_with(f"--one={a}") + _processes_with(f"--one={b}")
+    assert not left, f"study processes left running: {left}"
+    assert not list(out.glob(".*.tmp")), "a half-written file was left in the output folder"

@@ -6,8 +6,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 
 
-def save_figure(fig, path, dpi: int = 120) -> Path:
-    """Write ``fig`` to ``path`` (format from the suffix, tight bounding box) and close it.
+def save_figure(fig, path, dpi: int = 120, format: str | None = None) -> Path:
+    """Write ``fig`` to ``path`` (format from the suffix unless given, tight bounding box) and close it.
 
     Parameters
     ----------
@@ -15,13 +15,15 @@ def save_figure(fig, path, dpi: int = 120) -> Path:
     path : str or Path
     dpi : int
         Resolution [dots per inch].
+    format : str, optional
+        File format (``"png"``, ...) when the suffix does not say it (a temporary file).
 
     Returns
     -------
     Path
     """
     path = Path(path)
-    fig.savefig(path, dpi=dpi, bbox_inches="tight")
+    fig.savefig(path, dpi=dpi, bbox_inches="tight", format=format)
     plt.close(fig)
     return path
 

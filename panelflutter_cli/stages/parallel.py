@@ -3,13 +3,14 @@
 Used by the yaw sweep (:mod:`panelflutter_cli.stages.sweep`), the Monte Carlo runs
 (:mod:`panelflutter_cli.stages.robust`), the rows of the thermal map
 (:mod:`panelflutter_cli.stages.thermal_map`) and the runs of one lambda of the lambda_max protocol
-(:func:`batch_runner`); results come back unordered, callers sort them by task.
+(:func:`batch_runner`), and the artifacts of many cases of one stage (:func:`compute_cases`); results
+come back unordered, callers sort them by task.
 """
 from __future__ import annotations
 
 from panelflutter_cli.errors import CaseError
 
-__all__ = ["SCHEDULER_TIMEOUT_S", "batch_runner", "dispatch_calls"]
+__all__ = ["SCHEDULER_TIMEOUT_S", "batch_runner", "compute_cases", "dispatch_calls"]
 
 
 #: Seconds to wait for a Dask scheduler before the address is reported unreachable (exit 2).
@@ -62,3 +63,44 @@ def batch_runner(jobs: int, backend: str = "loky", scheduler=None):
         return [r for _, r in sorted(dispatch_calls(calls, jobs, backend, scheduler), key=lambda kr: kr[0])]
 
     return run_batch
+
+
+def _compute_case(stage, case, cache_dir: str) -> float:
+    """Compute or read the artifact of ``stage`` for ``case`` (one worker); wall [s], 0 when read."""
+    import time
+
+    from panelflutter_cli.stages.base import load_or_run
+
+    t0 = time.perf_counter()
+    _, _, cached = load_or_run(stage, case, cache_dir)
+    return 0.0 if cached else time.perf_counter() - t0
+
+
+def compute_cases(stage, cases, cache_dir, jobs: int, progress=None) -> list[float]:
+    """Compute (or read back) the cached artifact of ``stage`` for every case of ``cases``, ``jobs``
+    cases side by side on loky workers, each case on one worker (its stage options at their defaults:
+    for the lambda_max protocol one worker per search, whose result does not depend on it).
+
+    Returns the wall time [s] of each case in ``cases`` order, 0 for one read from the cache. The
+    caller then reads the artifacts back with :func:`panelflutter_cli.stages.base.load_or_run`.
+    With ``jobs`` 1 the cases run here, one after the other. ``progress(line)`` receives a line per
+    finished case.
+    """
+    from joblib import delayed
+
+    cases, cache_dir = list(cases), str(cache_dir)
+    walls = [0.0] * len(cases)
+
+    def done(n: int, k: int, wall: float) -> None:
+        walls[k] = wall
+        if progress is not None:
+            progress(f"{stage.kind}: {n}/{len(cases)} cases ({'read from the cache' if wall == 0 else f'{wall:.1f} s'})")
+
+    if jobs <= 1 or len(cases) <= 1:
+        for k, c in enumerate(cases):
+            done(k + 1, k, _compute_case(stage, c, cache_dir))
+        return walls
+    calls = (delayed(_indexed)(k, _compute_case, (stage, c, cache_dir)) for k, c in enumerate(cases))
+    for n, (k, wall) in enumerate(dispatch_calls(calls, jobs, "loky", None), 1):
+        done(n, k, wall)
+    return walls

@@ -1,0 +1,154 @@
+"""Portability of the full Figs. 8 and 10 where it matters: the points that set each lambda_max.
+
+Usage::
+
+    python -m tests.regression.full_points [--jobs N] [--perturb NAME ...] [STUDY ...]
+
+STUDY: ``fig08_lambda_max_isotropic`` and/or ``fig10_lambda_max_composite`` (default both). Reads the
+full run of each study (``studies/out/<study>.json``, written by ``make reproduce``: its
+configurations and, per configuration and yaw, the grid bracket [lambda_max, first failure]),
+rebuilds every (configuration, yaw) case as the sweep plans it (:func:`panelflutter_cli.stages.sweep.plan`)
+and evaluates the protocol's point (the initial-condition family through the closed loop up to the
+first failing run; :func:`panelflutter_cli.stages.lambda_max.evaluate`) at both lambdas of the
+bracket, at the protocol horizon and at the re-check horizon, once unperturbed and once under each
+perturbation of :mod:`tests.regression.perturb` (BLAS threads, 1e-13 matrix noise, renumbered and
+mirrored meshes), each with its own modal model built under the perturbation (no cache).
+
+A bracket is **portable** when every run gives the same four outcomes, the lambda_max point passes
+at both horizons and the first failure fails at both (so lambda_max, its first failure and their
+classes are the same on every perturbed path). Writes ``studies/out/full_points.json``, prints a
+table; exit status 1 when a bracket is not portable. Cost: 7 runs x 4 evaluations per bracket (about
+40 min for the 42 brackets of both figures on 2 idle cores).
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+STUDIES = ("fig08_lambda_max_isotropic", "fig10_lambda_max_composite")
+#: the case file each study's sweep starts from
+BASE_CASE = {"fig08_lambda_max_isotropic": "isotropic_le_te_patches",
+             "fig10_lambda_max_composite": "composite_rect_patches"}
+
+
+def brackets(study: str) -> list[dict]:
+    """``{study, configuration, yaw_deg, case, lambdas}`` of every (configuration, yaw) of the full run
+    with a bracket, in sweep order."""
+    sys.path.insert(0, str(ROOT))
+    from panelflutter_cli.stages.sweep import plan
+    from panelflutter_cli.stages.sweep_plan import with_configurations
+    from studies import common
+
+    mod = importlib.import_module(f"studies.{study}")
+    path = common.out_dir() / f"{mod.NAME}.json"
+    d = json.loads(path.read_text())
+    if d.get("quick"):
+        raise SystemExit(f"{path} is a quick run: run `make reproduce` (full mode) first")
+    yaws, got = d["yaw_deg"], d["lambda_max_grid_bracket"]
+    case = with_configurations(common.case(BASE_CASE[study], mod.overrides(False)), d["configurations"], yaws)
+    out = []
+    for t in plan(case):
+        if t.kind != "lmax":
+            continue
+        lam = got[t.configuration][yaws.index(t.yaw_deg)]
+        if lam and all(x == x for x in lam):
+            out.append({"study": study, "configuration": t.configuration, "yaw_deg": t.yaw_deg, "case": t.case,
+                        "lambdas": [float(x) for x in lam]})
+    return out
+
+
+def outcomes(case_dict: dict, lambdas, perturbation: str) -> dict:
+    """The four outcomes (lambda x horizon) of one bracket under ``perturbation`` ("none": unperturbed),
+    with the modal model built under it; ``{outcomes: {"<lambda>@<horizon>": outcome}, wall_s}``."""
+    sys.path.insert(0, str(ROOT))
+    from panelflutter_cli.case.validate import validate_case
+    from panelflutter_cli.dynamics.open_loop import OpenLoopLCO
+    from panelflutter_cli.stages.base import load_or_run, stage_blas
+    from panelflutter_cli.stages.families import case_family_report
+    from panelflutter_cli.stages.lambda_max import evaluate, flow_yaw, protocol_config
+    from panelflutter_cli.stages.modal import MODAL
+    from tests.regression import perturb
+
+    t0 = time.perf_counter()
+    ctx = contextlib.nullcontext() if perturbation == "none" else perturb.PERTURBATIONS[perturbation]()
+    got = {}
+    with ctx:
+        case = validate_case(case_dict, source="full_points")
+        model = load_or_run(MODAL, case, None, no_cache=True)[0].model
+        with stage_blas():
+            yaw = flow_yaw(case)
+            ol = OpenLoopLCO(model, yaw, case.aero.ca)
+            config = protocol_config(model, case)
+            families = case_family_report(case, model, yaw)
+            for lam in lambdas:
+                for h in (case.simulation.duration, case.simulation.recheck_duration):
+                    got[f"{lam!r}@{h:g}"] = str(evaluate(model, case, lam, ol, config.with_horizon(h),
+                                                         families=families).outcome)
+    return {"outcomes": got, "wall_s": time.perf_counter() - t0}
+
+
+def _task(k: int, case_dict, lambdas, perturbation):
+    return k, perturbation, outcomes(case_dict, lambdas, perturbation)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m tests.regression.full_points", description=__doc__.split("\n")[0])
+    ap.add_argument("studies", nargs="*", metavar="STUDY", help=f"one of {', '.join(STUDIES)} (default: both)")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--perturb", nargs="*", default=None, help="perturbations (default: all)")
+    ap.add_argument("--out-dir", default=None, help="the full run's output folder (default studies/out)")
+    args = ap.parse_args(argv)
+    if set(args.studies) - set(STUDIES):
+        ap.error(f"unknown study {sorted(set(args.studies) - set(STUDIES))}; allowed: {', '.join(STUDIES)}")
+    sys.path.insert(0, str(ROOT))
+    from joblib import Parallel, delayed
+
+    from studies import common
+    from tests.regression import perturb
+
+    if args.out_dir:
+        common.OUT = Path(args.out_dir).resolve()
+
+    perts = ["none"] + list(args.perturb if args.perturb is not None else perturb.PERTURBATIONS)
+    pts = [b for s in (args.studies or STUDIES) for b in brackets(s)]
+    print(f"{len(pts)} brackets x {len(perts)} runs ({', '.join(perts)}), {args.jobs} workers", flush=True)
+    t0 = time.perf_counter()
+    calls = [delayed(_task)(k, b["case"], b["lambdas"], p) for k, b in enumerate(pts) for p in perts]
+    res: dict = {}
+    for n, (k, p, r) in enumerate(Parallel(n_jobs=args.jobs, return_as="generator_unordered")(calls), 1):
+        res.setdefault(k, {})[p] = r
+        if n % 10 == 0 or n == len(calls):
+            print(f"{n}/{len(calls)} evaluations ({time.perf_counter() - t0:.0f} s)", flush=True)
+    rows, bad = [], 0
+    for k, b in enumerate(pts):
+        runs = res[k]
+        ref = runs["none"]["outcomes"]
+        lmax, ff = b["lambdas"]
+        same = all(r["outcomes"] == ref for r in runs.values())
+        passes = all(v in ("suppressed", "decaying slowly") for key, v in ref.items() if key.startswith(f"{lmax!r}@"))
+        fails = all(v not in ("suppressed", "decaying slowly", "open-loop diverged")
+                    for key, v in ref.items() if key.startswith(f"{ff!r}@"))
+        ok = same and passes and fails
+        bad += not ok
+        differing = sorted(p for p, r in runs.items() if r["outcomes"] != ref)
+        rows.append({k2: b[k2] for k2 in ("study", "configuration", "yaw_deg", "lambdas")}
+                    | {"outcomes": ref, "same_in_every_run": same, "lambda_max_passes": passes,
+                       "first_failure_fails": fails, "portable": ok, "differing_runs": differing,
+                       "wall_s": {p: r["wall_s"] for p, r in runs.items()}})
+        print(f"{b['study'][:5]} {b['configuration']:<8} yaw {b['yaw_deg']:>4g}  [{lmax:8.2f}, {ff:8.2f}]  "
+              f"{' / '.join(ref.values()):<70} {'OK' if ok else 'NOT PORTABLE'}"
+              + (f" (differs under {', '.join(differing)})" if differing else ""), flush=True)
+    out = {"perturbations": perts, "brackets": rows, "not_portable": bad, "wall_s": time.perf_counter() - t0}
+    common.save_json("full_points", out)
+    print(f"{len(rows) - bad}/{len(rows)} brackets portable; {common.out_dir() / 'full_points.json'}")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
