@@ -57,8 +57,8 @@ reproduce-all: install  ## the paper's figures and tables and every study beyond
 reproduce-quick: install  ## the quick variant of every study (a few minutes; studies/out/)
 	$(PY) studies/run_all.py --all --quick
 
-reproduce-campaign: install  ## the layout studies at campaign size: 7 yaws, larger searches (hours on 2 cores; studies/out/*_campaign.*)
-	FLUTTER_LAYOUT_CAMPAIGN=1 $(PY) studies/run_all.py --all layout_
+reproduce-campaign: install  ## the studies with a campaign size at it: layout searches over 7 yaws, the whole yaw schedule (hours on 2 cores; studies/out/*_campaign.*)
+	FLUTTER_CAMPAIGN=1 $(PY) studies/run_all.py --all layout_ robust_schedule
 
 results: install  ## developers: commit the last `make reproduce-all` (studies/summary_full.json, studies/timings.json, README blocks)
 	$(PY) studies/run_all.py --results

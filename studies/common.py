@@ -124,18 +124,19 @@ LAYOUT_QUICK = ["mesh.nx=6", "mesh.ny=6", "modes.count=4", "modes.mn_max=null", 
                 "placement.n_elements=4"]
 
 
-def layout_campaign() -> bool:
-    """Whether the layout studies run at their campaign size: ``--campaign`` on the command line or
-    ``FLUTTER_LAYOUT_CAMPAIGN=1`` (``make reproduce-campaign``: hours on 2 cores). Otherwise their full
-    mode is the smaller search that ``make reproduce-all`` runs within its budget."""
+def campaign() -> bool:
+    """Whether the studies with a campaign size run at it: ``--campaign`` on the command line or
+    ``FLUTTER_CAMPAIGN=1`` (``make reproduce-campaign``: hours on 2 cores; the layout searches over seven
+    yaws and the complete yaw schedule). Otherwise their full mode is the smaller one that
+    ``make reproduce-all`` runs within its budget."""
     import sys
 
-    return "--campaign" in sys.argv[1:] or os.environ.get("FLUTTER_LAYOUT_CAMPAIGN") == "1"
+    return "--campaign" in sys.argv[1:] or os.environ.get("FLUTTER_CAMPAIGN") == "1"
 
 
-def layout_name(name: str, quick: bool) -> str:
-    """File stem of a layout study's outputs: ``name``, ``name_quick`` or ``name_campaign``."""
-    return name + ("_quick" if quick else "_campaign" if layout_campaign() else "")
+def full_name(name: str, quick: bool) -> str:
+    """File stem of the outputs of a study with a campaign size: ``name``, ``name_quick`` or ``name_campaign``."""
+    return name + ("_quick" if quick else "_campaign" if campaign() else "")
 
 
 def run_layout_search(case_obj, jobs: int = 2):
@@ -179,8 +180,8 @@ def min_bracket_ratio(res, i: int, scale=None) -> list:
 def save_layout_study(name: str, out: dict, res, quick: bool) -> dict:
     """Write a layout study's JSON (``name`` or ``name_quick``) and keep its
     :class:`panelflutter_cli.stages.optimize_result.OptimizationResult` for :func:`plot_layout_study`."""
-    out["campaign"] = layout_campaign() and not quick
-    save_json(layout_name(name, quick), out)
+    out["campaign"] = campaign() and not quick
+    save_json(full_name(name, quick), out)
     out["_result"] = res
     return out
 
@@ -189,4 +190,4 @@ def plot_layout_study(out: dict, name: str) -> None:
     """The optimisation figure of a layout study (front or proxy against verdict, the best layouts)."""
     from panelflutter_cli.plots.optimize import optimization_figure
 
-    save_png(optimization_figure(out["_result"]), layout_name(name, out["quick"]))
+    save_png(optimization_figure(out["_result"]), full_name(name, out["quick"]))

@@ -9,7 +9,7 @@ mass and min-over-yaw lambda_max / lambda_cr_host). References verified in the s
 grouped pair and the NFCG opt0 / opt45 actuators. Reported: the best verified min over yaw of
 lambda_max (absolute, as Fig. 10 reports it: its grouped minimum 500 today, 900 in the paper) and of
 lambda_max / lambda_cr_host, evaluations and wall time.
-Campaign (:func:`studies.common.layout_campaign`, ``make reproduce-campaign``; hours on 2 cores): the
+Campaign (:func:`studies.common.campaign`, ``make reproduce-campaign``; hours on 2 cores): the
 seven yaws 0..90, a 20 x 6 search (population x generations), 6 verified beside the case, opt0 and
 opt45 (what the paragraph above describes). Full mode (``make reproduce-all``, within its budget): the
 yaws :data:`FULL_YAWS`, an 8 x 2 search, the best candidate verified beside the case.
@@ -43,7 +43,7 @@ def overrides(quick: bool) -> list[str]:
             "optimize.yaw_deg=[0, 90]", "optimize.min_patch_cells=3", "optimize.max_area_fraction=0.23",
             "optimize.n_verify=1", "optimize.references=[case]"]
     ov += ["optimize.min_patch_cells=4", "optimize.max_area_fraction=0.23"]
-    if common.layout_campaign():
+    if common.campaign():
         return ov + [f"optimize.yaw_deg={YAWS}", "optimize.population=20", "optimize.generations=6",
                      "optimize.n_verify=6", "optimize.references=[case, opt0, opt45]"]
     return ov + [f"optimize.yaw_deg={FULL_YAWS}", "optimize.population=8", "optimize.generations=2",

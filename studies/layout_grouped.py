@@ -10,7 +10,7 @@ the case's grouped frame (today's NFCG grouping, 0LE 0TE 90LE 90TE), and the NFC
 Fig. 6a LE/TE) and opt45 configurations. Reported: the best verified min over yaw of
 lambda_max / lambda_cr_host, and with the host's yaw-0 lambda_cr for every yaw (Fig. 8's scale, where
 the grouped frame reached 3.21 and the paper 3.52), evaluations and wall time.
-Campaign (:func:`studies.common.layout_campaign`, ``make reproduce-campaign``; hours on 2 cores): the
+Campaign (:func:`studies.common.campaign`, ``make reproduce-campaign``; hours on 2 cores): the
 seven yaws 0..90, a 20 x 6 search (population x generations), 6 verified beside the case, opt0 and
 opt45 (what the paragraph above describes). Full mode (``make reproduce-all``, within its budget): the
 yaws :data:`FULL_YAWS`, an 8 x 2 search, the best candidate verified beside the case.
@@ -43,7 +43,7 @@ def overrides(quick: bool) -> list[str]:
             "optimize.max_area_fraction=0.45", "optimize.n_verify=1", "optimize.references=[case]"]
     ov += ["modes.mn_max=null", "modes.count=16", "optimize.n_patches=4", "optimize.min_patch_cells=4",
            "optimize.max_area_fraction=0.47"]
-    if common.layout_campaign():
+    if common.campaign():
         return ov + [f"optimize.yaw_deg={YAWS}", "optimize.population=20", "optimize.generations=6",
                      "optimize.n_verify=6", "optimize.references=[case, opt0, opt45]"]
     return ov + [f"optimize.yaw_deg={FULL_YAWS}", "optimize.population=8", "optimize.generations=2",

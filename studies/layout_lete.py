@@ -10,7 +10,7 @@ the same run. Objective: lambda_max / lambda_cr_host at yaw 0 (strict lambda_max
 Reported: the best verified bracket against the LE/TE's, the family its first failure belongs to, the
 rank correlation of the proxies with the verdict over every verified layout, evaluations and wall time.
 Full mode (``make reproduce-all``): an 8 x 3 search (population x generations), the 3 best candidates
-verified beside the reference; campaign (:func:`studies.common.layout_campaign`, ``make
+verified beside the reference; campaign (:func:`studies.common.campaign`, ``make
 reproduce-campaign``): a 16 x 5 search, 30 verified (hours on 2 cores). Quick mode: 6 x 6 mesh, 4 modes,
 two 4-cell patches, 0.1 s horizon, a 4 x 2 search, 2 verified.
 """
@@ -41,7 +41,7 @@ def overrides(quick: bool) -> list[str]:
     # the lowest 16 modes of each layout's panel, as Fig. 8 (PZT off the mirror mixes the (m, n) box)
     ov += ["modes.mn_max=null", "modes.count=16", "optimize.patch_cells=12", "optimize.min_patch_cells=12",
            "optimize.max_area_fraction=0.24"]
-    if common.layout_campaign():
+    if common.campaign():
         return ov + ["optimize.population=16", "optimize.generations=5", "optimize.n_verify=30"]
     return ov + ["optimize.population=8", "optimize.generations=3", "optimize.n_verify=3"]
 

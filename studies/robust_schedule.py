@@ -22,8 +22,11 @@ measured yaw ``flow - e`` for e in :data:`YAW_ERRORS` (``aero.yaw_deg = flow - e
 lower than the error-free one by more than one grid step (0.02 lambda_cr of the flow for the
 protocol, the linear step x lambda_cr(yaw 0) for the linear measure).
 
-Full run: 16 modes, 1.0 s horizon, the case as shipped; quick: 4 modes, 0.2 s, re-check 0.4 s,
-yaws 0 / 45 / 90, errors +-5 deg, linear step :data:`QUICK_LIN_STEP`.
+Full run (``make reproduce-all``): 16 modes, 1.0 s horizon, the case as shipped, yaws :data:`FULL_YAWS`,
+errors :data:`FULL_ERRORS` at flow 45 deg (10 searches); campaign (``make reproduce-campaign``): every
+yaw of :data:`YAWS` and the errors :data:`YAW_ERRORS` at the flows :data:`ERROR_FLOWS` (28 searches, about
+25 min on 2 cores); quick: 4 modes, 0.2 s, re-check 0.4 s, yaws 0 / 45 / 90, errors +-5 deg, linear
+step :data:`QUICK_LIN_STEP`.
 """
 from __future__ import annotations
 
@@ -60,6 +63,9 @@ LIN_STEP, QUICK_LIN_STEP, LIN_MAX = 0.02, 0.1, 5.0
 QUICK_OV = ["modes.count=4", "modes.mn_max=[2, 2]", "simulation.duration=0.2", "simulation.recheck_duration=0.4"]
 QUICK_YAWS = (0.0, 45.0, 90.0)
 QUICK_ERRORS = (-5.0, 5.0)
+#: the full mode of ``make reproduce-all`` (within its budget): yaws, yaw errors and their flow yaws; the
+#: campaign (:func:`studies.common.campaign`, ``make reproduce-campaign``) runs YAWS, YAW_ERRORS, ERROR_FLOWS
+FULL_YAWS, FULL_ERRORS, FULL_ERROR_FLOWS = (0.0, 45.0, 90.0), (-5.0, -2.0, 2.0, 5.0), (45.0,)
 
 
 class LinearCap:
@@ -179,7 +185,9 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     base = QUICK_OV if quick else []
     case = common.case(CASE, base)
     model = common.model_of(case)
-    yaws, errors, flows = (QUICK_YAWS, QUICK_ERRORS, QUICK_ERROR_FLOWS) if quick else (YAWS, YAW_ERRORS, ERROR_FLOWS)
+    yaws, errors, flows = ((QUICK_YAWS, QUICK_ERRORS, QUICK_ERROR_FLOWS) if quick else
+                           (YAWS, YAW_ERRORS, ERROR_FLOWS) if common.campaign() else
+                           (FULL_YAWS, FULL_ERRORS, FULL_ERROR_FLOWS))
     lcr = [float(flutter_boundary(model, y, case.aero.ca).lambda_cr) for y in yaws]
     cap = LinearCap(model, case, QUICK_LIN_STEP if quick else LIN_STEP)
     lin = {g: [cap(g, y, y) for y in yaws] for g in GAINS}
@@ -213,7 +221,8 @@ def main(quick: bool = False, jobs: int = 2) -> dict:
     out = {"quick": quick, "yaw_deg": list(yaws), "lambda_cr": lcr, "grid": list(GRID), "fixed_yaw_deg": FIXED_YAW,
            "lin_step": cap.step, "lambda_step": case.simulation.lambda_step, "lin_lcr0": cap.lcr0, "lambda_lin": lin,
            "lambda_lin_ratio": lin_ratio, "nonlinear": nl, "yaw_error": errs, "summary": summary}
-    common.save_json(NAME + ("_quick" if quick else ""), out)
+    out["campaign"] = common.campaign() and not quick
+    common.save_json(common.full_name(NAME, quick), out)
     return out
 
 
@@ -251,7 +260,7 @@ def plot(out: dict) -> None:
     axs[1].legend(fontsize=7)
     axs[1].set_title("error of the measured yaw (dotted: error-free $\\lambda_{max}$ - one grid step)", fontsize=8)
     fig.tight_layout()
-    common.save_png(fig, NAME + ("_quick" if out["quick"] else ""), cases=(CASE,))
+    common.save_png(fig, common.full_name(NAME, out["quick"]), cases=(CASE,))
 
 
 if __name__ == "__main__":
