@@ -23,9 +23,9 @@ lower than the error-free one by more than one grid step (0.02 lambda_cr of the 
 protocol, the linear step x lambda_cr(yaw 0) for the linear measure).
 
 Full run (``make reproduce-all``): 16 modes, 1.0 s horizon, the case as shipped, yaws :data:`FULL_YAWS`,
-errors :data:`FULL_ERRORS` at flow 45 deg (10 searches); campaign (``make reproduce-campaign``): every
+errors :data:`FULL_ERRORS` at flow 45 deg (8 searches, about 6 min on 2 cores); campaign (``make reproduce-campaign``): every
 yaw of :data:`YAWS` and the errors :data:`YAW_ERRORS` at the flows :data:`ERROR_FLOWS` (28 searches, about
-25 min on 2 cores); quick: 4 modes, 0.2 s, re-check 0.4 s, yaws 0 / 45 / 90, errors +-5 deg, linear
+20 min on 2 cores by the full run's time per search, not measured); quick: 4 modes, 0.2 s, re-check 0.4 s, yaws 0 / 45 / 90, errors +-5 deg, linear
 step :data:`QUICK_LIN_STEP`.
 """
 from __future__ import annotations
@@ -65,7 +65,7 @@ QUICK_YAWS = (0.0, 45.0, 90.0)
 QUICK_ERRORS = (-5.0, 5.0)
 #: the full mode of ``make reproduce-all`` (within its budget): yaws, yaw errors and their flow yaws; the
 #: campaign (:func:`studies.common.campaign`, ``make reproduce-campaign``) runs YAWS, YAW_ERRORS, ERROR_FLOWS
-FULL_YAWS, FULL_ERRORS, FULL_ERROR_FLOWS = (0.0, 45.0, 90.0), (-5.0, -2.0, 2.0, 5.0), (45.0,)
+FULL_YAWS, FULL_ERRORS, FULL_ERROR_FLOWS = (0.0, 45.0, 90.0), (-5.0, 5.0), (45.0,)
 
 
 class LinearCap:

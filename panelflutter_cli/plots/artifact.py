@@ -243,7 +243,8 @@ def aero_figure(ds: dict, attrs: dict, res):
     from panelflutter_cli.plots.potential_flow import gaf_figure
 
     return gaf_figure(res.k, res.Q, res.fit, res.Q_piston,
-                      f"M = {res.mach:g}, yaw {res.yaw_deg:g} deg, {res.fit.poles.size} lag roots")
+                      case_title(attrs.get("case_name"),
+                                 f"M = {res.mach:g}, yaw {res.yaw_deg:g} deg, {res.fit.poles.size} lag roots"))
 
 
 def layout_proxy_figure(ds: dict, attrs: dict, result=None):
@@ -259,6 +260,11 @@ def layout_proxy_figure(ds: dict, attrs: dict, result=None):
         axes[1].semilogy(yaw, np.maximum(share[:, k], 1e-16), "o-", label=name)
     axes[1].set(xlabel="yaw [deg]", ylabel="actuator force share", title="PBH family shares")
     axes[1].legend(fontsize=8)
+    if yaw.size == 1:                    # one yaw: a readable axis around it, not a sliver of round-off width
+        for ax in axes:
+            ax.set_xlim(yaw[0] - 10.0, yaw[0] + 10.0)
+            ax.set_xticks([yaw[0]])
+    fig.suptitle(case_title(attrs.get("case_name"), "layout proxies"), fontsize=10)
     return fig
 
 
