@@ -2,7 +2,7 @@
 
 Usage::
 
-    python -m tests.regression.full_points [--jobs N] [--perturb NAME ...] [STUDY ...]
+    python -m tests.regression.full_points [--jobs N] [--perturb NAME ...] [--minima] [STUDY ...]
 
 STUDY: ``fig08_lambda_max_isotropic`` and/or ``fig10_lambda_max_composite`` (default both). Reads the
 full run of each study (``studies/out/<study>.json``, written by ``make reproduce``: its
@@ -13,6 +13,8 @@ first failing run; :func:`panelflutter_cli.stages.lambda_max.evaluate`) at both 
 bracket, at the protocol horizon and at the re-check horizon, once unperturbed and once under each
 perturbation of :mod:`tests.regression.perturb` (BLAS threads, 1e-13 matrix noise, renumbered and
 mirrored meshes), each with its own modal model built under the perturbation (no cache).
+
+``--minima``: only the bracket at each configuration's minimum over yaw (the figures' headline numbers).
 
 A bracket is **portable** when every run gives the same four outcomes, the lambda_max point passes
 at both horizons and the first failure fails at both (so lambda_max, its first failure and their
@@ -103,6 +105,7 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--perturb", nargs="*", default=None, help="perturbations (default: all)")
     ap.add_argument("--out-dir", default=None, help="the full run's output folder (default studies/out)")
+    ap.add_argument("--minima", action="store_true", help="only each configuration's minimum over yaw")
     args = ap.parse_args(argv)
     if set(args.studies) - set(STUDIES):
         ap.error(f"unknown study {sorted(set(args.studies) - set(STUDIES))}; allowed: {', '.join(STUDIES)}")
@@ -117,6 +120,13 @@ def main(argv=None) -> int:
 
     perts = ["none"] + list(args.perturb if args.perturb is not None else perturb.PERTURBATIONS)
     pts = [b for s in (args.studies or STUDIES) for b in brackets(s)]
+    if args.minima:
+        low = {}
+        for b in pts:
+            key = (b["study"], b["configuration"])
+            if key not in low or b["lambdas"][0] < low[key]["lambdas"][0]:
+                low[key] = b
+        pts = [b for b in pts if b in low.values()]
     print(f"{len(pts)} brackets x {len(perts)} runs ({', '.join(perts)}), {args.jobs} workers", flush=True)
     t0 = time.perf_counter()
     calls = [delayed(_task)(k, b["case"], b["lambdas"], p) for k, b in enumerate(pts) for p in perts]
