@@ -109,8 +109,16 @@ def simulation_figure(ds: dict, attrs: dict, result=None):
             ax.axvline(on, color="tab:green", lw=0.9, label=f"switch-on {on:g} s" if k == 0 else None)
     axes[0].legend(fontsize=7, loc="lower left")
     axes[0].set_title(case_title(attrs.get("case_name"), f"{s.get('controller', '')} at {LAMBDA} = "
-                                 f"{s.get('lambda', float('nan')):g}: suppressed {s.get('suppressed')}"), fontsize=10)
+                                 f"{s.get('lambda', float('nan')):g}: {_run_outcome(s)}"), fontsize=10)
     return fig
+
+
+def _run_outcome(summary: dict) -> str:
+    """The run's outcome class (the verdict of control/suppression.py); artifacts written before the
+    classes say only whether the run was suppressed."""
+    if summary.get("outcome"):
+        return str(summary["outcome"])
+    return "suppressed" if summary.get("suppressed") else "not suppressed"
 
 
 def _outcome_scatter(ax, lam, outcome_codes, y, codes: dict, early=None) -> None:

@@ -24,8 +24,11 @@ def gaf_figure(k, Q, fit=None, Q_piston=None, title: str = ""):
                 ax.plot(kf, part(Qf[:, r, r]), "-", lw=1, color=colour)
             if Q_piston is not None:
                 ax.plot(k, part(np.asarray(Q_piston)[:, r, r]), ":", lw=1, color=colour)
-    axes[0].set(xlabel="k = omega a / U", ylabel="Re Q_rr", title=title or "potential flow (o), fit (-), piston (:)")
-    axes[1].set(xlabel="k = omega a / U", ylabel="Im Q_rr")
+    key = "potential flow (o), rational fit (-), piston theory (:)"
+    axes[0].set(xlabel=r"$k = \omega a / U$", ylabel=r"Re $Q_{rr}$")
+    axes[1].set(xlabel=r"$k = \omega a / U$", ylabel=r"Im $Q_{rr}$", title=key)
+    axes[1].title.set_fontsize(9)
+    fig.suptitle(title or key, fontsize=10)
     axes[0].legend(fontsize=8)
     return fig
 

@@ -16,9 +16,11 @@ mirrored meshes), each with its own modal model built under the perturbation (no
 
 ``--minima``: only the bracket at each configuration's minimum over yaw (the figures' headline numbers).
 
-A bracket is **portable** when every run gives the same four outcomes, the lambda_max point passes
-at both horizons and the first failure fails at both (so lambda_max, its first failure and their
-classes are the same on every perturbed path). Writes ``studies/out/full_points.json``, prints a
+A bracket is **portable** when in every run the lambda_max point passes at both horizons and the first
+failure fails at both (so lambda_max and its first failure are the same on every perturbed path);
+whether the *classes* of the four outcomes are the same in every run is reported beside it (a failure
+class that changes under round-off, e.g. "persistent" against "not suppressed" near the boundary
+W/h after = 0.5 W/h before, is not a result: ``classes_identical`` false). Writes ``studies/out/full_points.json``, prints a
 table; exit status 1 when a bracket is not portable. Cost: 7 runs x 4 evaluations per bracket (about
 40 min for the 42 brackets of both figures on 2 idle cores).
 """
@@ -35,6 +37,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 STUDIES = ("fig08_lambda_max_isotropic", "fig10_lambda_max_composite")
 #: the case file each study's sweep starts from
+#: the outcomes that pass (the protocol's)
+PASS = ("suppressed", "decaying slowly")
 BASE_CASE = {"fig08_lambda_max_isotropic": "isotropic_le_te_patches",
              "fig10_lambda_max_composite": "composite_rect_patches"}
 
@@ -141,19 +145,23 @@ def main(argv=None) -> int:
         ref = runs["none"]["outcomes"]
         lmax, ff = b["lambdas"]
         same = all(r["outcomes"] == ref for r in runs.values())
-        passes = all(v in ("suppressed", "decaying slowly") for key, v in ref.items() if key.startswith(f"{lmax!r}@"))
-        fails = all(v not in ("suppressed", "decaying slowly", "open-loop diverged")
-                    for key, v in ref.items() if key.startswith(f"{ff!r}@"))
-        ok = same and passes and fails
+        passes = all(v in PASS for r in runs.values() for key, v in r["outcomes"].items()
+                     if key.startswith(f"{lmax!r}@"))
+        fails = all(v not in PASS + ("open-loop diverged",) for r in runs.values()
+                    for key, v in r["outcomes"].items() if key.startswith(f"{ff!r}@"))
+        ok = passes and fails
         bad += not ok
         differing = sorted(p for p, r in runs.items() if r["outcomes"] != ref)
         rows.append({k2: b[k2] for k2 in ("study", "configuration", "yaw_deg", "lambdas")}
-                    | {"outcomes": ref, "same_in_every_run": same, "lambda_max_passes": passes,
+                    | {"outcomes": ref, "classes_identical": same, "lambda_max_passes": passes,
                        "first_failure_fails": fails, "portable": ok, "differing_runs": differing,
+                       "runs": {p: r["outcomes"] for p, r in runs.items()},
                        "wall_s": {p: r["wall_s"] for p, r in runs.items()}})
         print(f"{b['study'][:5]} {b['configuration']:<8} yaw {b['yaw_deg']:>4g}  [{lmax:8.2f}, {ff:8.2f}]  "
               f"{' / '.join(ref.values()):<70} {'OK' if ok else 'NOT PORTABLE'}"
-              + (f" (differs under {', '.join(differing)})" if differing else ""), flush=True)
+              + (f" (classes differ under {', '.join(differing)}: "
+                 + "; ".join(f"{p}: {' / '.join(runs[p]['outcomes'].values())}" for p in differing) + ")"
+                 if differing else ""), flush=True)
     out = {"perturbations": perts, "brackets": rows, "not_portable": bad, "wall_s": time.perf_counter() - t0}
     common.save_json("full_points", out)
     print(f"{len(rows) - bad}/{len(rows)} brackets portable; {common.out_dir() / 'full_points.json'}")
