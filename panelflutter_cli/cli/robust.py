@@ -73,7 +73,7 @@ def robust(run: Run, jobs: int, backend: str | None, scheduler: str | None, png:
         from panelflutter_cli.plots.common import save_figure
         from panelflutter_cli.plots.robust import robust_figure
 
-        out["png"] = str(save_figure(robust_figure(out), png_parent(png)))
+        out["png"] = str(save_figure(robust_figure(out, run.case.name), png_parent(png)))
     run.emit(out, table(out, flow) + f"\nartifact {out['artifact']} ({'cache hit' if cached else 'computed'})",
              [csv_table(out)])
 

@@ -39,6 +39,10 @@ def robust_figure(out: dict, case: str | None = None):
         ax.set_xlabel(LAMBDA_RATIO)
         ax.set_ylabel(lab)
         ax.legend(fontsize=8)
+    vmax = (out.get("protocol") or {}).get("v_max_V")
+    if isinstance(vmax, (int, float)) and np.isfinite(vmax):
+        axs[2].axhline(vmax, color="k", ls=":", lw=0.8, label=r"$v_{max}$")
+        axs[2].legend(fontsize=8)
     axs[1].set_yscale("log")
     fig.suptitle(case_title(case, f"{out['controller']}, yaw {out['yaw_deg']:g} deg, gains {out['gains']}"))
     fig.tight_layout()

@@ -229,7 +229,7 @@ def protocol(case) -> dict:
                         "(same modes, nominal piezo coupling), lambda and yaw (control/mismatch.py)",
             "gains": rb.gains, "schedule_yaw_deg": list(rb.schedule_yaw_deg), "schedule": rb.schedule,
             "fixed_yaw_deg": rb.fixed_yaw_deg, "duration_s": case.simulation.duration,
-            "control_on_s": case.simulation.control_on}
+            "control_on_s": case.simulation.control_on, "v_max_V": float(case.v_max() or float("inf"))}
 
 
 def _compute(run: StageRun, modal) -> RobustResult:
