@@ -430,12 +430,27 @@ def load_timings(path: Path = TIMINGS) -> list:
         return []
 
 
+#: a run is "under load" when its mean load average exceeds this many times its cores: a reproduction
+#: alone keeps the load near the cores it uses (two one-core studies side by side, or one study on both)
+LOADED_FACTOR = 1.5
+
+
+def loaded(t: dict) -> bool:
+    """Whether the timing record ``t`` ran beside other work (``load_mean`` > :data:`LOADED_FACTOR` x
+    cores; a record without ``load_mean``, from before it was sampled, counts as alone)."""
+    mean, cpus = t.get("load_mean"), t.get("cpus") or 1
+    return mean is not None and mean > LOADED_FACTOR * cpus
+
+
 def _timing_cell(t: dict | None, budget) -> str:
     if t is None:
         return "not measured yet" + (f" (budget {budget / 60:.0f} min)" if budget and budget >= 120 else
                                      f" (budget {budget} s)" if budget else "")
-    load = t.get("load_at_start")
-    busy = "idle" if load is not None and load < 0.5 else f"load {load:g} at start" if load is not None else "load ?"
+    load, mean = t.get("load_at_start"), t.get("load_mean")
+    if mean is not None:
+        busy = f"mean load {mean:g}"
+    else:
+        busy = "idle" if load is not None and load < 0.5 else f"load {load:g} at start" if load is not None else "load ?"
     over = f", over its {budget / 60:.0f} min budget" if budget and t["total_wall_s"] > budget and budget >= 120 else \
         (f", over its {budget} s budget" if budget and t["total_wall_s"] > budget else "")
     return (f"{t['total_wall_s'] / 60:.1f} min ({busy}, {t.get('cpus', '?')} cores, {t['finished_utc'][:10]}, "
@@ -444,19 +459,24 @@ def _timing_cell(t: dict | None, budget) -> str:
 
 def render_reproduce(data: dict, timings: list | None = None) -> str:
     """The ``reproduce`` block: each reproduce target's wall time with a cold and a warm cache (the last
-    complete run of each, from ``studies/timings.json``) and its five slowest studies."""
+    complete run of each that ran alone, from ``studies/timings.json``), its five slowest studies there,
+    and the last cold run beside other work (:func:`loaded`)."""
     timings = load_timings() if timings is None else timings
     lines = ["The studies alone (the install comes on top), from the timing records of the runs "
-             "(`studies/timings.json`, written by `make results`):", "",
-             "| target | runs | cold cache | warm cache | slowest studies (last cold run) |", "|---|---|---|---|---|"]
+             "(`studies/timings.json`, written by `make results`); \"under load\": a run whose mean load "
+             f"average was over {LOADED_FACTOR:g} x its cores (beside other work):", "",
+             "| target | runs | cold cache | warm cache | cold cache, under load | slowest studies (last cold run alone) |",
+             "|---|---|---|---|---|---|"]
     for name, make, what, cold_budget, warm_budget in TARGETS:
         runs = [t for t in timings if t.get("target") == name and t.get("complete", True)]
-        cold = [t for t in runs if t.get("cache") == "cold"]
-        warm = [t for t in runs if t.get("cache") == "warm"]
+        cold = [t for t in runs if t.get("cache") == "cold" and not loaded(t)]
+        warm = [t for t in runs if t.get("cache") == "warm" and not loaded(t)]
+        busy = [t for t in runs if t.get("cache") == "cold" and loaded(t)]
         last = cold[-1] if cold else None
         slow = sorted((last or {}).get("studies", {}).items(), key=lambda kv: -kv[1])[:5]
         lines.append(f"| `{make}` | {what} | {_timing_cell(last, cold_budget)} | "
                      f"{_timing_cell(warm[-1] if warm else None, warm_budget)} | "
+                     f"{_timing_cell(busy[-1], None) if busy else 'not measured yet'} | "
                      + (", ".join(f"{k} {v:.0f} s" for k, v in slow) or "-") + " |")
     return "\n".join(lines)
 

@@ -22,7 +22,10 @@ studies are listed).
 ``--results`` (``make results``, for the developers) turns the last runs into the committed record:
 ``summary-all.json`` of a complete full run becomes ``studies/summary_full.json``, the timing records
 join ``studies/timings.json``, and the generated blocks of the README and the docs are rewritten from both
-(:mod:`studies.readme_tables`). Nothing else writes outside the output folder.
+(:mod:`studies.readme_tables`); a folder with timing records but no full run (``make reproduce`` or
+``make reproduce-quick`` only) adds its records and keeps the committed summary. Nothing else writes
+outside the output folder. A timing record holds the load average at start, at the end and its mean
+over the run (``load_mean``, sampled every 15 s), which tells a run beside other work from one alone.
 """
 from __future__ import annotations
 
@@ -318,12 +321,46 @@ def _load() -> float | None:
         return None
 
 
+class _LoadSampler:
+    """The 1-minute load average sampled every :data:`LOAD_PERIOD_S` seconds while a reproduction
+    runs (a daemon thread); :attr:`mean` is the mean of the samples, the start's and the end's included
+    (None where the platform has no load average). It tells a run beside other work from one alone:
+    a reproduction alone keeps the load near the cores it uses."""
+
+    def __init__(self):
+        self.samples = [v for v in (_load(),) if v is not None]
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        while not self._stop.wait(LOAD_PERIOD_S):
+            v = _load()
+            if v is not None:
+                self.samples.append(v)
+
+    def stop(self) -> float | None:
+        self._stop.set()
+        v = _load()
+        if v is not None:
+            self.samples.append(v)
+        return round(sum(self.samples) / len(self.samples), 2) if self.samples else None
+
+
+#: period of the load samples of a run's timing record [s]
+LOAD_PERIOD_S = 15.0
+
+
 def _main(quick: bool, all_studies: bool, filters: list[str], common, slots: int = SLOTS) -> int:
     n_cached = sum(1 for _ in common.cache_dir().glob("*.h5"))
     target = target_name(all_studies, quick)
     load0, started = _load(), time.time()
+    sampler = _LoadSampler()
     t0 = time.perf_counter()
-    records, failed = run(discover(filters, all_studies), quick, slots=slots)
+    try:
+        records, failed = run(discover(filters, all_studies), quick, slots=slots)
+    finally:
+        load_mean = sampler.stop()
     print()
     print(f"{'study':<26} {'quantity':<44} {'ours':>12} {'paper':>12}")
     for r in records:
@@ -344,7 +381,7 @@ def _main(quick: bool, all_studies: bool, filters: list[str], common, slots: int
         common.save_json(f"summary-{target}", summary)
     timing = {"target": target, "cache": "warm" if n_cached else "cold", "total_wall_s": round(total, 1),
               "started_unix": round(started, 3),
-              "load_at_start": load0, "load_at_end": _load(), "cpus": os.cpu_count(),
+              "load_at_start": load0, "load_at_end": _load(), "load_mean": load_mean, "cpus": os.cpu_count(),
               "finished_utc": summary["finished_utc"], "git_commit": commit, "complete": not filters and not failed,
               "slots": slots,
               "studies": {r["study"]: round(r["wall_s"], 1) for r in records if r["wall_s"] is not None}}
@@ -364,18 +401,23 @@ def _results(common, readme_tables) -> int:
     """``--results``: the committed summary and timing records from the output folder, and the generated blocks."""
     src = common.out_dir() / "summary-all.json"
     try:
-        data = json.loads(src.read_text())
-    except (OSError, ValueError):
-        print(f"{src} is missing: run `make reproduce-all` first", file=sys.stderr)
-        return 1
-    if data.get("quick") or data.get("failed") or data.get("filters"):
-        print(f"{src} is not a complete full run (quick, failed or filtered): run `make reproduce-all`", file=sys.stderr)
-        return 1
-    shutil.copyfile(src, SUMMARY_FULL)
-    try:
         new = [t for t in json.loads((common.out_dir() / "timings.json").read_text()) if t.get("complete")]
     except (OSError, ValueError):
         new = []
+    try:
+        data = json.loads(src.read_text())
+    except (OSError, ValueError):
+        data = None
+    if data is None and not new:
+        print(f"{src} is missing: run `make reproduce-all` first", file=sys.stderr)
+        return 1
+    if data is not None and (data.get("quick") or data.get("failed") or data.get("filters")):
+        print(f"{src} is not a complete full run (quick, failed or filtered): run `make reproduce-all`", file=sys.stderr)
+        return 1
+    if data is not None:
+        shutil.copyfile(src, SUMMARY_FULL)
+    else:                                # timing records of other targets only: the committed summary stays
+        print(f"{src} is missing: {SUMMARY_FULL.name} kept, the timing records of this folder merged")
     try:
         old = json.loads(TIMINGS.read_text())
     except (OSError, ValueError):

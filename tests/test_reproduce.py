@@ -214,6 +214,14 @@ def test_runs_write_only_their_folder_and_results_commits_the_last_full_run(tmp_
     monkeypatch.setattr(rt, "update_pages", lambda path: calls.append(path) or True)
     out = tmp_path / "out"
     assert run_all.main([f"--out-dir={out}", "--results"]) == 1          # nothing to commit yet
+    paper_only = tmp_path / "paper_only"                                  # a `make reproduce` alone: its timing
+    assert run_all.main([f"--out-dir={paper_only}"]) == 0                 # record joins, no summary is copied
+    assert json.loads((paper_only / "timings.json").read_text())[0]["load_mean"] is not None
+    assert run_all.main([f"--out-dir={paper_only}", "--results"]) == 0
+    assert not full.exists() and [t["target"] for t in json.loads(timings.read_text())] == ["paper"]
+    assert calls == [full]
+    calls.clear()
+    timings.unlink()
     for argv in (["--all", "--quick"], [], ["--all"], ["--all"]):
         assert run_all.main([f"--out-dir={out}", *argv]) == 0
     assert not full.exists() and not timings.exists() and not calls
@@ -249,6 +257,18 @@ def test_reproduce_block_renders_the_timing_records():
     assert "25.0 min (idle, 2 cores, 2026-12-24, abcdef1, over its 20 min budget)" in row
     assert "0.8 min (load 3.2 at start" in row and "fig08 900 s, fig10 400 s, fig04 60 s" in row
     assert "not measured yet" in next(ln for ln in text.splitlines() if "reproduce-quick" in ln)
+    # a later cold run beside other work (mean load 4.2 > 1.5 x 2 cores) goes in its own column: the
+    # cold-cache cell and the slowest studies stay those of the run alone; a run at mean load 2.9 is alone
+    busy = dict(recs[0], total_wall_s=3000.0, load_mean=4.2, studies={"fig08": 2000.0})
+    alone = dict(recs[0], total_wall_s=1140.0, load_mean=2.9, studies={"fig10": 500.0})
+    assert rt.loaded(busy) and not rt.loaded(alone) and not rt.loaded(recs[0])
+    row = next(ln for ln in rt.render_reproduce({}, recs + [busy]).splitlines() if ln.startswith("| `make reproduce` |"))
+    cells = [c.strip() for c in row.split("|")]
+    assert cells[3].startswith("25.0 min (idle") and cells[5].startswith("50.0 min (mean load 4.2, 2 cores")
+    assert cells[6] == "fig08 900 s, fig10 400 s, fig04 60 s"
+    row = next(ln for ln in rt.render_reproduce({}, recs + [busy, alone]).splitlines()
+               if ln.startswith("| `make reproduce` |"))
+    assert "19.0 min (mean load 2.9, 2 cores" in row and "fig10 500 s |" in row
 
 
 # --------------------------------------------------------------------------------------------------
