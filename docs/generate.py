@@ -247,12 +247,17 @@ _MASKS = (
     (re.compile(r"\b[0-9a-f]{16,64}\b"), "<key>"),                       # cache keys, checksums
     (re.compile(r"\d+(\.\d+)?( ?)(s|min)\b(?!\w)"), r"<t>\2\3"),          # wall times and ages
     (re.compile(r'"(wall_s|age_s|t_end_s_wall)": [0-9.e+-]+'), r'"\1": <t>'),
+    # artifact sizes: an artifact's attributes hold floats whose shortest repr varies with round-off
+    # (17 or 15 digits of the same frequency), so its size in bytes does too
+    (re.compile(r"\b\d+(\.\d+)? ?(B|kB|MB|GB)\b"), r"<size> \2"),
+    (re.compile(r"\((\d+) (bytes|chars)\)"), r"(<size> \2)"),
+    (re.compile(r'"(size_bytes|bytes|total_bytes)": \d+'), r'"\1": <size>'),
 )
 
 
 def normalise(text: str) -> str:
-    """``text`` with wall times, ages and cache keys masked (what may differ between two runs) and runs of
-    blanks made one."""
+    """``text`` with wall times, ages, cache keys and artifact sizes masked (what may differ between two
+    runs) and runs of blanks made one."""
     for pat, rep in _MASKS:
         text = pat.sub(rep, text)
     return re.sub(r"[ \t]+", " ", text)             # column padding follows the masked widths
