@@ -139,6 +139,15 @@ def full_name(name: str, quick: bool) -> str:
     return name + ("_quick" if quick else "_campaign" if campaign() else "")
 
 
+def study_jobs(default: int = 2) -> int:
+    """Worker processes of a study's sweep: the cores ``run_all.py`` gave its child
+    (``FLUTTER_STUDY_CORES``), else ``default`` (the study run on its own)."""
+    try:
+        return max(1, int(os.environ["FLUTTER_STUDY_CORES"]))
+    except (KeyError, ValueError):
+        return default
+
+
 def run_layout_search(case_obj, jobs: int = 2):
     """``flutter optimize`` of a case in the studies' cache: the OptimizationResult and the run's wall time [s]."""
     import time

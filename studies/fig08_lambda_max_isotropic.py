@@ -37,6 +37,11 @@ from panelflutter_cli.stages.sweep import run_sweep
 from panelflutter_cli.stages.sweep_plan import with_configurations
 
 NAME = "fig08_lambda_max_isotropic"
+#: full mode: one core (``run_all.py`` runs it beside the other lambda_max figure, each sweep in
+#: its own process: the two end together instead of each leaving a core idle while its last searches
+#: finish); quick mode: both cores (its sweep is a handful of searches)
+CORES = 1
+CORES_QUICK = 2
 CASE = "isotropic_le_te_patches"
 YAWS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
 PAPER = {"opt0": {0.0: 3.41, 45.0: 3.03, 90.0: 1.56}, "opt45": {0.0: 3.0, 45.0: 3.71, 90.0: 3.0},
@@ -111,7 +116,9 @@ def outcome_counts(res) -> dict:
     return {"outcomes": counts, "non_periodic_open_loop": non_periodic}
 
 
-def main(quick: bool = False, jobs: int = 2) -> dict:
+def main(quick: bool = False, jobs: int | None = None) -> dict:
+    """The study (``jobs``: sweep workers; default the cores ``run_all.py`` gave it, else 2)."""
+    jobs = common.study_jobs() if jobs is None else jobs
     yaws = [0.0, 45.0] if quick else YAWS
     ov = overrides(quick)
     base = common.case(CASE, ov)

@@ -29,6 +29,11 @@ except ImportError:  # run as a script from studies/
     from fig08_lambda_max_isotropic import grid_brackets, per_yaw, sweep_record
 
 NAME = "fig10_lambda_max_composite"
+#: full mode: one core (``run_all.py`` runs it beside the other lambda_max figure, each sweep in
+#: its own process: the two end together instead of each leaving a core idle while its last searches
+#: finish); quick mode: both cores (its sweep is a handful of searches)
+CORES = 1
+CORES_QUICK = 2
 YAWS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
 PAPER = {"opt45_min": 750.0, "grouped_min": 900.0, "open_min": 185.0, "open": {0.0: 315.0, 45.0: 250.0, 90.0: 185.0}}
 
@@ -44,7 +49,9 @@ def overrides(quick: bool) -> list[str]:
     return ov + ["mesh.nx=10", "mesh.ny=10", "simulation.duration=1.0"]
 
 
-def main(quick: bool = False, jobs: int = 2) -> dict:
+def main(quick: bool = False, jobs: int | None = None) -> dict:
+    """The study (``jobs``: sweep workers; default the cores ``run_all.py`` gave it, else 2)."""
+    jobs = common.study_jobs() if jobs is None else jobs
     yaws = [0.0, 90.0] if quick else YAWS
     ov = overrides(quick)
     base = common.case("composite_rect_patches", ov)

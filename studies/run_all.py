@@ -58,6 +58,8 @@ TIMINGS = HERE / "timings.json"
 N_TIMINGS = 4
 #: cores the studies share (:func:`run_scheduled`): this machine's, at most 2 unless ``--slots=N``
 SLOTS = max(1, min(2, os.cpu_count() or 1))
+#: environment variable that tells a study's child the cores it was given (:func:`studies.common.study_jobs`)
+STUDY_CORES_ENV = "FLUTTER_STUDY_CORES"
 #: environment variables that set a child's BLAS threads (one-core studies run with one)
 BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
@@ -168,7 +170,8 @@ def run_scheduled(paths, quick: bool = False, slots: int = SLOTS) -> tuple[list[
     """:func:`run` with each study in a child process and ``slots`` cores shared among them.
 
     A study takes :func:`cores` slots (one for a study marked ``CORES = 1``, whose child then has one
-    BLAS thread; all of them otherwise); the next study started is the first in ``paths`` order that fits
+    BLAS thread; all of them otherwise; the child finds its number in :data:`STUDY_CORES_ENV`, and a
+    study with workers runs that many, :func:`studies.common.study_jobs`); the next study started is the first in ``paths`` order that fits
     the free slots, so two one-core studies run side by side and a study of all the cores runs alone.
     The children share the artifact cache (its locks let one compute an artifact the other then reads)
     and the output folder; their output lines are passed through as they come. Records come back in
@@ -202,7 +205,7 @@ def run_scheduled(paths, quick: bool = False, slots: int = SLOTS) -> tuple[list[
                 start = next((i for i in waiting if need[i] <= free), None)
                 if start is not None:
                     waiting.remove(start)
-                    env = dict(os.environ)
+                    env = dict(os.environ, **{STUDY_CORES_ENV: str(need[start])})
                     if need[start] == 1:
                         env.update({v: "1" for v in BLAS_ENV})
                     rec = Path(tmp) / f"{start}.json"
