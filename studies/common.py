@@ -186,12 +186,13 @@ def min_bracket_ratio(res, i: int, scale=None) -> list:
     return [float(np.min(res.lambda_max[i] / s)), float(np.min(res.first_failure[i] / s))]
 
 
-def save_layout_study(name: str, out: dict, res, quick: bool) -> dict:
+def save_layout_study(name: str, out: dict, res, quick: bool, case: str | None = None) -> dict:
     """Write a layout study's JSON (``name`` or ``name_quick``) and keep its
-    :class:`panelflutter_cli.stages.optimize_result.OptimizationResult` for :func:`plot_layout_study`."""
+    :class:`panelflutter_cli.stages.optimize_result.OptimizationResult` and its case's name (the figure's
+    title) for :func:`plot_layout_study`."""
     out["campaign"] = campaign() and not quick
     save_json(full_name(name, quick), out)
-    out["_result"] = res
+    out["_result"], out["_case"] = res, case
     return out
 
 
@@ -199,4 +200,5 @@ def plot_layout_study(out: dict, name: str) -> None:
     """The optimisation figure of a layout study (front or proxy against verdict, the best layouts)."""
     from panelflutter_cli.plots.optimize import optimization_figure
 
-    save_png(optimization_figure(out["_result"]), full_name(name, out["quick"]))
+    res = out["_result"]
+    save_png(optimization_figure(res, case=out.get("_case")), full_name(name, out["quick"]))

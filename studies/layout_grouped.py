@@ -80,7 +80,7 @@ def main(quick: bool = False, jobs: int | None = None) -> dict:
     ]
     out["summary"] = summary
     out["lambda_cr_host_yaw0"] = lcr0
-    return common.save_layout_study(NAME, out, res, quick)
+    return common.save_layout_study(NAME, out, res, quick, case.name)
 
 
 def plot(out: dict) -> None:

@@ -72,7 +72,7 @@ def main(quick: bool = False, jobs: int | None = None) -> dict:
         ("(info) wall time of the search and verification [s]", [s["wall_s"]["search"], s["wall_s"]["verify"]], None),
     ]
     out["summary"] = summary
-    return common.save_layout_study(NAME, out, res, quick)
+    return common.save_layout_study(NAME, out, res, quick, case.name)
 
 
 def plot(out: dict) -> None:

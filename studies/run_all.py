@@ -443,7 +443,8 @@ def _results(common, readme_tables) -> int:
         print(f"{SUMMARY_FULL} written, but the README and docs blocks not updated: {exc}\nfix studies/readme_tables.py and "
               "run `python studies/readme_tables.py` (no recomputation needed)", file=sys.stderr)
         return 1
-    print(f"{SUMMARY_FULL} and {TIMINGS} written; README and docs blocks {'updated' if changed else 'unchanged'}")
+    print(f"{SUMMARY_FULL} {'written' if data is not None else 'kept'}, {TIMINGS} written; README and docs blocks "
+          f"{'updated' if changed else 'unchanged'}")
     return 0
 
 

@@ -74,7 +74,7 @@ def optimize(run: Run, jobs: int, backend: str | None, scheduler: str | None, pn
         from panelflutter_cli.plots.common import save_figure
         from panelflutter_cli.plots.optimize import optimization_figure
 
-        out["png"] = str(save_figure(optimization_figure(res), png_parent(png)))
+        out["png"] = str(save_figure(optimization_figure(res, case=run.case.name), png_parent(png)))
     text = table(out) + f"\nartifact {out['artifact']} ({'cache hit' if cached else 'computed'})"
     if png is not None:
         text += f"\nfigure {out['png']}"

@@ -281,7 +281,7 @@ def optimization_figure(ds: dict, attrs: dict, res):
     the decoded :class:`panelflutter_cli.stages.optimize_result.OptimizationResult`)."""
     from panelflutter_cli.plots.optimize import optimization_figure as draw
 
-    return draw(res)
+    return draw(res, case=attrs.get("case_name"))
 
 
 #: kind -> figure function.

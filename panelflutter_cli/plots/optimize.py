@@ -9,6 +9,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Rectangle
 
+from panelflutter_cli.plots.common import case_title
+
 #: Marker of each reference layout on the front.
 REF_MARKERS = {"case": "s", "opt0": "^", "opt45": "v", "grouped": "D"}
 PATCH_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive")
@@ -36,6 +38,17 @@ def _ref_name(role: str) -> str | None:
     return role.split("reference:", 1)[1] if "reference:" in role else None
 
 
+def reference_label(name: str) -> str:
+    """Legend and layout label of a reference layout: ``"case"`` is the case file's own layout, any other
+    name an NFCG / NKFEG layout of the placement (``opt0``, ``opt45``, ``grouped``)."""
+    return "the case's own layout" if name == "case" else f"NFCG layout {name}"
+
+
+def _role_label(role: str) -> str:
+    name = _ref_name(role)
+    return role if name is None else ("case's layout" if name == "case" else f"NFCG {name}")
+
+
 def front_axes(ax, res, paper: dict | None = None) -> None:
     """Added mass [g] against the objective: every verified layout, the pruned ones at their bound,
     the front joined, the references marked; ``paper``: label -> objective drawn as horizontal lines."""
@@ -52,7 +65,7 @@ def front_axes(ax, res, paper: dict | None = None) -> None:
     for i, role in enumerate(res.roles):
         name = _ref_name(role)
         if name is not None and np.isfinite(obj[i]):
-            ax.plot(m[i], obj[i], REF_MARKERS.get(name, "P"), mfc="none", mec="k", ms=9, label=f"NFCG / case: {name}")
+            ax.plot(m[i], obj[i], REF_MARKERS.get(name, "P"), mfc="none", mec="k", ms=9, label=reference_label(name))
     for label, v in (paper or {}).items():
         ax.axhline(v, ls=":", color="tab:red", lw=1)
         ax.annotate(label, (ax.get_xlim()[0], v), fontsize=7, color="tab:red", va="bottom")
@@ -83,8 +96,9 @@ def shown_layouts(res, n: int = 4) -> list[int]:
     return f + [i for i, r in enumerate(res.roles) if _ref_name(r) is not None and i not in f]
 
 
-def optimization_figure(res, paper: dict | None = None):
-    """Front (two objectives) or proxy-vs-verdict scatter (one), beside the best layouts drawn on the panel."""
+def optimization_figure(res, paper: dict | None = None, case: str | None = None):
+    """Front (two objectives) or proxy-vs-verdict scatter (one), beside the best layouts drawn on the panel;
+    titled with ``case`` (the case's name) and the yaws of the objective."""
     nx, ny, a, b = res.grid
     show = shown_layouts(res)
     ncol = max(2, len(show))
@@ -103,7 +117,10 @@ def optimization_figure(res, paper: dict | None = None):
         role = res.roles[i]
         obj = res.objective[i]
         draw_layout(axl, lay[i], nx, ny, a, b,
-                    f"#{i} {role.replace('reference:', 'ref ')}\n{1e3 * res.added_mass[i]:.0f} g, "
+                    f"#{i} {_role_label(role)}\n{1e3 * res.added_mass[i]:.0f} g, "
                     + (f"{obj:.2f}" if np.isfinite(obj) else "-"))
+    yaws = res.summary.get("settings", {}).get("yaw_deg")
+    over = f" over yaw {', '.join(f'{float(y):g}' for y in yaws)} deg" if yaws else ""
+    fig.suptitle(case_title(case, "layout search: min " + r"$\lambda_{max}/\lambda_{cr,host}$" + over), fontsize=10)
     fig.tight_layout()
     return fig
