@@ -154,3 +154,23 @@ def test_no_flutter_boundary_is_undefined_without_evaluations():
 def test_suppressed_everywhere_has_no_failure():
     with pytest.raises(NumericalError, match="no failure"):
         search_lambda_max(Counting(lambda lam: "suppressed"), LCR)
+
+
+def test_full_points_rule_is_the_protocols():
+    """The portability rule of ``tests.regression.full_points`` (lambda_max passes at the horizon or at its
+    re-check; the first failure fails at both) judges the protocol's own bracket as the protocol does,
+    including a lambda_max point that fails at the horizon and passes its re-check (the case of three
+    full-figure brackets), and it rejects a bracket whose first failure passes its re-check."""
+    from tests.regression.full_points import protocol_verdicts
+
+    lmax_fails_short = lambda lam: "persistent" if 792 <= lam < 808 or lam >= 808 else "suppressed"  # noqa: E731
+    rechecked = lambda lam: "suppressed" if lam < 801 else "not suppressed"  # noqa: E731
+    r = search_lambda_max(Counting(lmax_fails_short), LCR, coarse=1, recheck=rechecked, recheck_s=2.0)
+    assert r.lambda_max == pytest.approx(800.0) and r.first_failure == pytest.approx(808.0)
+    lams = (r.lambda_max, r.first_failure)
+    out = {f"{lam!r}@{h:g}": (lmax_fails_short if h == 1.0 else rechecked)(lam) for lam in lams for h in (1.0, 2.0)}
+    assert out[f"{r.lambda_max!r}@1"] == "persistent"        # fails at the horizon, passes its re-check
+    assert protocol_verdicts(out, lams, (1.0, 2.0)) == (True, True)
+    assert protocol_verdicts(dict(out, **{f"{r.lambda_max!r}@2": "persistent"}), lams, (1.0, 2.0))[0] is False
+    assert protocol_verdicts(dict(out, **{f"{r.first_failure!r}@2": "decaying slowly"}), lams, (1.0, 2.0))[1] is False
+    assert protocol_verdicts(dict(out, **{f"{r.first_failure!r}@1": "open-loop diverged"}), lams, (1.0, 2.0))[1] is False

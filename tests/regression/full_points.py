@@ -15,14 +15,19 @@ perturbation of :mod:`tests.regression.perturb` (BLAS threads, 1e-13 matrix nois
 mirrored meshes), each with its own modal model built under the perturbation (no cache).
 
 ``--minima``: only the bracket at each configuration's minimum over yaw (the figures' headline numbers).
+``--rejudge FILE``: the verdicts of a written ``full_points.json`` judged again (no run).
 
-A bracket is **portable** when in every run the lambda_max point passes at both horizons and the first
-failure fails at both (so lambda_max and its first failure are the same on every perturbed path);
+A bracket is **portable** when in every run the protocol's verdicts at both lambdas are the same as
+unperturbed: the lambda_max point passes as the protocol passes it (at the horizon, or, failing
+there, at its re-check: :func:`panelflutter_cli.control.lambda_max.find_lambda_max` continues past
+a failure that passes its re-check) and the first failure fails at both horizons (so lambda_max and its
+first failure are the same on every perturbed path; :func:`protocol_verdicts`);
 whether the *classes* of the four outcomes are the same in every run is reported beside it (a failure
 class that changes under round-off, e.g. "persistent" against "not suppressed" near the boundary
 W/h after = 0.5 W/h before, is not a result: ``classes_identical`` false). Writes ``studies/out/full_points.json``, prints a
 table; exit status 1 when a bracket is not portable. Cost: 7 runs x 4 evaluations per bracket (about
-40 min for the 42 brackets of both figures on 2 idle cores).
+40 min for the 42 brackets of both figures on 2 idle cores); with ``--perturb matrix permute mirror``
+(4 runs) 2327 s with 2 workers at load 5-7 (docs/verdict.md).
 """
 from __future__ import annotations
 
@@ -99,6 +104,65 @@ def outcomes(case_dict: dict, lambdas, perturbation: str) -> dict:
     return {"outcomes": got, "wall_s": time.perf_counter() - t0}
 
 
+def protocol_verdicts(outcomes: dict, lambdas, horizons) -> tuple[bool, bool]:
+    """``(lambda_max passes, first failure fails)`` of one run under the protocol's rule.
+
+    ``outcomes``: ``{"<lambda!r>@<horizon:g>": outcome}`` of the two lambdas at the protocol horizon and at
+    the re-check horizon (``horizons``, in that order). The lambda_max point passes when it passes at the
+    horizon or at the re-check (a failure at the horizon that passes its re-check is passed over by the
+    scan); the first failure fails when it fails at both ("open-loop diverged" is neither).
+    """
+    lmax, ff = lambdas
+    h1, h2 = (f"{h:g}" for h in horizons)
+    at = lambda lam, h: outcomes[f"{lam!r}@{h}"]  # noqa: E731
+    passes = at(lmax, h1) in PASS or at(lmax, h2) in PASS
+    fails = all(at(ff, h) not in PASS + ("open-loop diverged",) for h in (h1, h2))
+    return passes, fails
+
+
+def _horizons(outcomes: dict) -> tuple[float, float]:
+    """The two horizons of a run's outcome keys, in the order they were run (protocol, re-check)."""
+    seen = []
+    for key in outcomes:
+        h = float(key.rsplit("@", 1)[1])
+        if h not in seen:
+            seen.append(h)
+    return tuple(seen[:2])
+
+
+def judge(b: dict, runs: dict) -> dict:
+    """The row of one bracket ``b`` from its runs ``{perturbation: {"outcomes", "wall_s"}}``."""
+    ref = runs["none"]["outcomes"]
+    hs = _horizons(ref)
+    got = [protocol_verdicts(r["outcomes"], b["lambdas"], hs) for r in runs.values()]
+    passes, fails = all(g[0] for g in got), all(g[1] for g in got)
+    differing = sorted(p for p, r in runs.items() if r["outcomes"] != ref)
+    return ({k2: b[k2] for k2 in ("study", "configuration", "yaw_deg", "lambdas")}
+            | {"outcomes": ref, "classes_identical": not differing, "lambda_max_passes": passes,
+               "first_failure_fails": fails, "portable": passes and fails, "differing_runs": differing,
+               "runs": {p: r["outcomes"] for p, r in runs.items()},
+               "wall_s": {p: r.get("wall_s") for p, r in runs.items()}})
+
+
+def report(rows: list, perts, wall_s: float, common) -> int:
+    """Print the table, write ``full_points.json``; the number of brackets not portable."""
+    bad = 0
+    for row in rows:
+        lmax, ff = row["lambdas"]
+        ok, ref, runs, differing = row["portable"], row["outcomes"], row["runs"], row["differing_runs"]
+        bad += not ok
+        print(f"{row['study'][:5]} {row['configuration']:<8} yaw {row['yaw_deg']:>4g}  [{lmax:8.2f}, {ff:8.2f}]  "
+              f"{' / '.join(ref.values()):<70} {'OK' if ok else 'NOT PORTABLE'}"
+              + (f" (classes differ under {', '.join(differing)}: "
+                 + "; ".join(f"{p}: {' / '.join(runs[p].values())}" for p in differing) + ")"
+                 if differing else ""), flush=True)
+    out = {"perturbations": list(perts), "brackets": rows, "not_portable": bad, "wall_s": wall_s,
+           "rule": "lambda_max passes at the horizon or at its re-check; the first failure fails at both"}
+    common.save_json("full_points", out)
+    print(f"{len(rows) - bad}/{len(rows)} brackets portable; {common.out_dir() / 'full_points.json'}")
+    return bad
+
+
 def _task(k: int, case_dict, lambdas, perturbation):
     return k, perturbation, outcomes(case_dict, lambdas, perturbation)
 
@@ -110,6 +174,7 @@ def main(argv=None) -> int:
     ap.add_argument("--perturb", nargs="*", default=None, help="perturbations (default: all)")
     ap.add_argument("--out-dir", default=None, help="the full run's output folder (default studies/out)")
     ap.add_argument("--minima", action="store_true", help="only each configuration's minimum over yaw")
+    ap.add_argument("--rejudge", default=None, metavar="FILE", help="judge a written full_points.json again (no run)")
     args = ap.parse_args(argv)
     if set(args.studies) - set(STUDIES):
         ap.error(f"unknown study {sorted(set(args.studies) - set(STUDIES))}; allowed: {', '.join(STUDIES)}")
@@ -121,6 +186,8 @@ def main(argv=None) -> int:
 
     if args.out_dir:
         common.OUT = Path(args.out_dir).resolve()
+    if args.rejudge:
+        return rejudge(Path(args.rejudge), common)
 
     perts = ["none"] + list(args.perturb if args.perturb is not None else perturb.PERTURBATIONS)
     pts = [b for s in (args.studies or STUDIES) for b in brackets(s)]
@@ -139,33 +206,16 @@ def main(argv=None) -> int:
         res.setdefault(k, {})[p] = r
         if n % 10 == 0 or n == len(calls):
             print(f"{n}/{len(calls)} evaluations ({time.perf_counter() - t0:.0f} s)", flush=True)
-    rows, bad = [], 0
-    for k, b in enumerate(pts):
-        runs = res[k]
-        ref = runs["none"]["outcomes"]
-        lmax, ff = b["lambdas"]
-        same = all(r["outcomes"] == ref for r in runs.values())
-        passes = all(v in PASS for r in runs.values() for key, v in r["outcomes"].items()
-                     if key.startswith(f"{lmax!r}@"))
-        fails = all(v not in PASS + ("open-loop diverged",) for r in runs.values()
-                    for key, v in r["outcomes"].items() if key.startswith(f"{ff!r}@"))
-        ok = passes and fails
-        bad += not ok
-        differing = sorted(p for p, r in runs.items() if r["outcomes"] != ref)
-        rows.append({k2: b[k2] for k2 in ("study", "configuration", "yaw_deg", "lambdas")}
-                    | {"outcomes": ref, "classes_identical": same, "lambda_max_passes": passes,
-                       "first_failure_fails": fails, "portable": ok, "differing_runs": differing,
-                       "runs": {p: r["outcomes"] for p, r in runs.items()},
-                       "wall_s": {p: r["wall_s"] for p, r in runs.items()}})
-        print(f"{b['study'][:5]} {b['configuration']:<8} yaw {b['yaw_deg']:>4g}  [{lmax:8.2f}, {ff:8.2f}]  "
-              f"{' / '.join(ref.values()):<70} {'OK' if ok else 'NOT PORTABLE'}"
-              + (f" (classes differ under {', '.join(differing)}: "
-                 + "; ".join(f"{p}: {' / '.join(runs[p]['outcomes'].values())}" for p in differing) + ")"
-                 if differing else ""), flush=True)
-    out = {"perturbations": perts, "brackets": rows, "not_portable": bad, "wall_s": time.perf_counter() - t0}
-    common.save_json("full_points", out)
-    print(f"{len(rows) - bad}/{len(rows)} brackets portable; {common.out_dir() / 'full_points.json'}")
-    return 1 if bad else 0
+    rows = [judge(b, res[k]) for k, b in enumerate(pts)]
+    return 1 if report(rows, perts, time.perf_counter() - t0, common) else 0
+
+
+def rejudge(path: Path, common) -> int:
+    """``--rejudge``: the rows of a written ``full_points.json`` judged again by :func:`judge`."""
+    d = json.loads(Path(path).read_text())
+    rows = [judge(row, {p: {"outcomes": o, "wall_s": (row.get("wall_s") or {}).get(p)} for p, o in row["runs"].items()})
+            for row in d["brackets"]]
+    return 1 if report(rows, d["perturbations"], d.get("wall_s", 0.0), common) else 0
 
 
 if __name__ == "__main__":
