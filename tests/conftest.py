@@ -116,7 +116,8 @@ TINY_CASE = {
 
 @pytest.fixture(scope="session")
 def quick_reproduction(tmp_path_factory):
-    """``run_all.main(["--all", "--quick", "--out-dir=..."])`` (``make reproduce-quick``) once per session in a
+    """``run_all.main(["--all", "--quick", "--slots=1", "--out-dir=..."])`` (``make reproduce-quick``, one study
+    at a time) once per session in a
     private cache: (exit status, out dir, summary). ``tests/test_reproduce.py`` checks its figures and JSON,
     ``tests/test_regression.py`` its numbers against the records. A reproduction writes only into its output
     folder: the committed pages of its numbers (README, docs), summary and timing records are unchanged after it."""
@@ -128,7 +129,10 @@ def quick_reproduction(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     mp.setenv("FLUTTER_CACHE_DIR", str(tmp / "cache"))
     try:
-        rc = run_all.main(["--all", "--quick", f"--out-dir={tmp / 'out'}"])
+        # one study at a time in this worker (--slots=1): the suite's other pytest-xdist worker keeps the
+        # second core busy, and two studies side by side beside it made the session's longest setup 313 s
+        # instead of about 257 s (the scheduler's child processes are tested on stubs in test_reproduce)
+        rc = run_all.main(["--all", "--quick", "--slots=1", f"--out-dir={tmp / 'out'}"])
     finally:
         mp.undo()
     after = [p.read_bytes() if p.exists() else None for p in committed]
