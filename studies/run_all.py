@@ -326,8 +326,8 @@ def _load() -> float | None:
 
 class _LoadSampler:
     """The 1-minute load average sampled every :data:`LOAD_PERIOD_S` seconds while a reproduction
-    runs (a daemon thread); :attr:`mean` is the mean of the samples, the start's and the end's included
-    (None where the platform has no load average). It tells a run beside other work from one alone:
+    runs (a daemon thread); :meth:`stop` returns the mean of the samples, the start's and the end's
+    included (None where the platform has no load average). It tells a run beside other work from one alone:
     a reproduction alone keeps the load near the cores it uses."""
 
     def __init__(self):
