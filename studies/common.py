@@ -1,8 +1,11 @@
 """Shared helpers of the paper studies: case loading, cached modal models, output files."""
 from __future__ import annotations
 
+import hashlib
+import inspect
 import json
 import os
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +48,45 @@ def mesh_overrides(quick: bool, full: int = 12, coarse: int = 6) -> list[str]:
     """``mesh.nx/ny`` overrides: the paper's 12x12 mesh, or 6x6 in quick mode."""
     n = coarse if quick else full
     return [f"mesh.nx={n}", f"mesh.ny={n}"]
+
+
+def _memo_key(name: str, params, fn) -> str:
+    """sha256 of what a memoised result depends on (:func:`memo`)."""
+    from panelflutter_cli.store.cache import source_fingerprint
+    from panelflutter_cli.versions import package_versions
+
+    h = hashlib.sha256()
+    for part in (name, json.dumps(params, sort_keys=True, default=repr), source_fingerprint(),
+                 json.dumps(package_versions(), sort_keys=True)):
+        h.update(part.encode() + b"\0")
+    for f in sorted({Path(inspect.getsourcefile(fn)).resolve(), Path(__file__).resolve(),
+                     *CONFIGS.glob("*.yaml")}):
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def memo(name: str, params, fn):
+    """``fn()``, computed once per input: a study's result that no artifact stage keeps (plain data:
+    dicts, lists, numbers, numpy arrays), read back from ``<cache>/studies/<name>-<key>.pkl`` on a
+    warm run.
+
+    The key (:func:`_memo_key`) covers ``name``, ``params`` (JSON, sorted keys), the package's source
+    fingerprint, the numerical packages' versions, the file that defines ``fn`` (the study), this file
+    and every case file of ``configs/``: any change of code, cases or versions computes afresh.
+    ``FLUTTER_NO_MEMO=1`` computes without reading (and still writes). The file is written atomically,
+    so an interrupted study leaves none half-written.
+    """
+    path = cache_dir() / "studies" / f"{name}-{_memo_key(name, params, fn)[:24]}.pkl"
+    if path.is_file() and not os.environ.get("FLUTTER_NO_MEMO"):
+        try:
+            return pickle.loads(path.read_bytes())
+        except Exception:   # unreadable (another Python, a truncated copy): compute afresh
+            pass
+    value = fn()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with replace_atomically(path, lambda exc: exc) as tmp:
+        tmp.write_bytes(pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL))
+    return value
 
 
 def _jsonable(obj):

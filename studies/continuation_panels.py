@@ -167,7 +167,10 @@ def main(quick: bool = False, only=None) -> dict:
     keys = {f"{n}_yaw{int(y)}": (n, y) for n, y in CASES}
     sel = [k for k in keys if only is None or k in only]
     with stage_blas():
-        res = {"quick": quick, "cases": {k: run_case(*keys[k], quick) for k in sel}}
+        # no stage keeps a branch set: a warm run reads each case back (common.memo)
+        res = {"quick": quick, "cases": {k: common.memo(f"{NAME}.case", {"case": keys[k][0], "yaw": keys[k][1],
+                                                                          "quick": quick},
+                                                        lambda k=k: run_case(*keys[k], quick)) for k in sel}}
     summary = []
     for key, cv in res["cases"].items():
         summary.append((f"{key}: lambda_cr", cv["lambda_cr"], None))

@@ -82,16 +82,21 @@ def grid_brackets(res, yaws, key: str = "bracket") -> dict:
 
 
 def sweep_record(res, yaws, confs, quick: bool, summary: list) -> dict:
-    """What Figs. 8 and 10 record of their sweep beside the curves: first-failure outcomes, suppression
-    maps, outcome counts, slow decays, the configurations' patches, the artifact path and the lambdas
+    """What Figs. 8 and 10 record of their sweep beside the curves: first-failure outcomes and whether
+    their class is a result (``first_failure_class``: :meth:`ClassCheck.to_dict` per configuration and
+    yaw, None without a failing run), suppression maps, outcome counts, slow decays, the configurations' patches, the artifact path and the lambdas
     suppressed again above the first failure; appends the matching ``(info)`` lines to ``summary``."""
     counts = outcome_counts(res)
+    classes = per_yaw(res, yaws, "first_failure_class", None)
     rec = {"first_failure_outcome": per_yaw(res, yaws, "first_failure_outcome", ""),
-           "suppression_maps": res.suppression_maps(), "counts": counts,
+           "first_failure_class": classes, "suppression_maps": res.suppression_maps(), "counts": counts,
            "slow_decay": per_yaw(res, yaws, "slow_decay", []),
            "configurations": {k: v["patches"] for k, v in confs.items()}, "sweep_artifact": str(res.artifact),
            "not_monotone": not_monotone(res), "quick": quick, "summary": summary}
-    summary += [("(info) lambda_max points suppressed again above the first failure", len(rec["not_monotone"]), None),
+    checked = [c for vals in classes.values() for c in vals if c]
+    summary += [("(info) first failures whose class is sensitive to round-off (twin rule, control/class_check.py)",
+                 f"{sum(not c['robust'] for c in checked)} of {len(checked)}", None),
+                ("(info) lambda_max points suppressed again above the first failure", len(rec["not_monotone"]), None),
                 ("(info) evaluated lambdas per outcome", counts["outcomes"], None),
                 ("(info) evaluated lambdas with a non-periodic open loop", counts["non_periodic_open_loop"], None)]
     return rec

@@ -166,6 +166,13 @@ def tuning_settings(lambda_cr: float, control_on: float) -> dict:
 
 
 def main(quick: bool = False) -> dict:
+    """The study; its scans run no stage, so a warm run reads the result back (:func:`studies.common.memo`)."""
+    out = common.memo(NAME, {"quick": quick}, lambda: _compute(quick))
+    out["files"] = {"json": str(common.save_json(NAME, out))}
+    return out
+
+
+def _compute(quick: bool) -> dict:
     mesh = common.mesh_overrides(quick, full=10, coarse=6)
     case = common.case(CASE, mesh + ["control.controller=lqg"])
     model = common.model_of(case)
@@ -244,7 +251,6 @@ def main(quick: bool = False) -> dict:
            "others": {k: _scan_dict(s) for k, s in others.items()},
            "probes": {k: [dataclasses.asdict(p) for p in v] for k, v in probes.items()},
            "lambda_lin": cap.lambda_lin, "lambda_lin_cause": cap.cause, "best": best, "summary": summary}
-    out["files"] = {"json": str(common.save_json(NAME, out))}
     return out
 
 

@@ -183,9 +183,10 @@ def main(quick: bool = False) -> dict:
     rows = []
     with stage_blas():
         for yaw in YAWS:
-            for mach in machs:
-                rows.append(point(model, mach, yaw, quadrature, n_k)[0])
-        lco = single_mode_lco(model, lco_spec, quadrature, n_k)
+            for mach in machs:   # no stage keeps a point: a warm run reads it back (common.memo)
+                rows.append(common.memo(f"{NAME}.point", {"quick": quick, "mach": mach, "yaw": yaw},
+                                        lambda: point(model, mach, yaw, quadrature, n_k)[0]))
+        lco = common.memo(f"{NAME}.lco", {"quick": quick}, lambda: single_mode_lco(model, lco_spec, quadrature, n_k))
     res = {"quick": quick, "altitude": ALTITUDE, "n_modes": model.n, "mesh": [case.mesh.nx, case.mesh.ny],
            "rows": rows, "lco": lco, "agree": AGREE, "single_share": SINGLE_SHARE}
     res["agreement"] = {f"{yaw:g}": agreement_mach(rows, yaw) for yaw in YAWS}

@@ -50,7 +50,7 @@ def _lambda_max(run: Run, t0: float, jobs: int) -> None:
                "wmax_over_h_after": at.wmax_after if at else None, "peak_voltage": at.peak_voltage if at else None,
                **{k: out[k] for k in ("lambda_max", "lambda_suppressed_max", "lambda_cr", "bracket", "grid_bracket",
                                       "monotone_ok", "message", "protocol", *LINEAR_CAP_KEYS, "first_failure",
-                                      "first_failure_outcome", "counts", "recheck", "suppression_map",
+                                      "first_failure_outcome", "first_failure_class", "counts", "recheck", "suppression_map",
                                       "slow_decay", "persistent", "history")},
                **flow_json(flow, out["lambda_max"], "max"), **flow_json(flow, out["lambda_cr"], "cr"),
                "flight": flow.to_json(),
@@ -95,7 +95,9 @@ def _map_table(res, case, flow) -> list[str]:
                      f"t = {d['time_to_tol']:.3g} s)" for d in out["slow_decay"]) or "none"
     return lines + [f"lambda_cr  = {num(lcr)}", flow_text(flow, lcr, "cr"),
                     f"lambda_max = {num(out['lambda_max'])}  first failure {num(out['first_failure'])} "
-                    f"({out['first_failure_outcome'] or '-'})", flow_text(flow, out["lambda_max"], "max"),
+                    f"({out['first_failure_outcome'] or '-'})",
+                    *([f"  first failure: {res.first_failure_class.describe()}"] if res.first_failure_class else []),
+                    flow_text(flow, out["lambda_max"], "max"),
                     f"lambda_suppressed_max = {num(out['lambda_suppressed_max'])}  monotone_ok {out['monotone_ok']}",
                     f"counts: {counts}", f"re-check ({case.simulation.recheck_duration:g} s): {rc}",
                     f"decaying slowly: {slow}", f"persistent: {_persistent_text(out['persistent'])}",

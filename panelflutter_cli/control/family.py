@@ -17,6 +17,9 @@
   (:func:`panelflutter_cli.control.suppression.confirm_slow_decay`: a decay that does not hold over
   the longer horizon is ``"persistent"``, a failure).
 
+:func:`twin_check` runs the failing run of a point again from its start moved by round-off and
+says whether its failure class is a result (:mod:`panelflutter_cli.control.class_check`).
+
 The runs may go to worker processes in batches of ``batch`` (``run_batch``: the caller's parallel
 dispatch), in initial-condition order, and the runs after the first failing one are dropped, so the
 point does not depend on ``batch``. With ``noise`` every run draws its sequences (in
@@ -26,6 +29,7 @@ from __future__ import annotations
 
 from typing import Callable
 
+from panelflutter_cli.control.class_check import ClassCheck, check_class, failing_run, twin_state
 from panelflutter_cli.control.closedloop import simulate
 from panelflutter_cli.control.config import ClosedLoopConfig, Flight
 from panelflutter_cli.control.suppression import (MapPoint, Outcome, RunOutcome, classify_run, confirm_slow_decay,
@@ -33,7 +37,7 @@ from panelflutter_cli.control.suppression import (MapPoint, Outcome, RunOutcome,
 from panelflutter_cli.dynamics.open_loop import IC_NAMES, OpenLoop, OpenLoopStart
 from panelflutter_cli.errors import NumericalError
 
-__all__ = ["DECAYED_DETAIL", "evaluate_family", "run_start", "serial"]
+__all__ = ["DECAYED_DETAIL", "evaluate_family", "run_start", "serial", "twin_check"]
 
 #: Detail of a lambda whose open loop decays.
 DECAYED_DETAIL = "open-loop response decays (no LCO): suppressed without simulation"
@@ -111,3 +115,18 @@ def evaluate_family(model, flight: Flight, config: ClosedLoopConfig, start: Open
         if runs[-1].outcome.failure:
             break
     return map_point(lam, start.open_loop, tuple(runs), tuple(IC_NAMES[len(runs):]), horizon)
+
+
+def twin_check(model, flight: Flight, config: ClosedLoopConfig, start: OpenLoopStart, point: MapPoint,
+               design: Callable[[], object], *, truth=None, families=None) -> ClassCheck | None:
+    """The :class:`panelflutter_cli.control.class_check.ClassCheck` of the failing run of ``point`` (the
+    family ``start`` at ``flight`` over ``config.duration``, :func:`evaluate_family` without noise): that
+    run again from :func:`panelflutter_cli.control.class_check.twin_state` of its start, classified the
+    same way (a slow decay confirmed alike). None when no run of ``point`` failed (a pass, "no design",
+    no run)."""
+    run = failing_run(point)
+    if run is None:
+        return None
+    x0 = dict(start.states)[run.ic]
+    twin = run_start(model, flight, config, run.ic, twin_state(x0), design(), truth, None, None, families)
+    return check_class(run, twin, config.dt)

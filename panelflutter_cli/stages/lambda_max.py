@@ -35,15 +35,16 @@ import math
 
 import numpy as np
 
+from panelflutter_cli.control.class_check import ClassCheck, rule_text
 from panelflutter_cli.control.config import ClosedLoopConfig, Flight, require_closed_loop
 from panelflutter_cli.control.design import controller_design
-from panelflutter_cli.control.family import evaluate_family, serial
+from panelflutter_cli.control.family import evaluate_family, serial, twin_check
 from panelflutter_cli.control.lambda_max import LambdaMaxSearch, Recheck, protocol_rules, search_lambda_max
 from panelflutter_cli.control.mismatch import Draw, true_plant
 from panelflutter_cli.control.schedule import GainSchedule
 from panelflutter_cli.control.stabilizability import linear_cap
 from panelflutter_cli.control.suppression import (OUTCOME_CODES, MapPoint, Outcome, SuppressionMap,
-                                                  points_datasets)
+                                                  points_datasets, slow_decay_bound)
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.dynamics.open_loop import OpenLoopLCO
 from panelflutter_cli.progress import advance
@@ -87,9 +88,14 @@ def protocol(case) -> dict:
                 classification=(f"suppressed: W_max/h over the last 10% of the horizon < {s.wmax_tol:g} and not "
                                 "growing there (fitted rate < 0 above W_max/h 1e-12 is not suppressed); decaying "
                                 "slowly: not suppressed, fitted decay rate over the second half of the controlled "
-                                "horizon > 0 and W_max/h after < 0.5 W_max/h before; not suppressed: the LCO "
-                                "persists or grows; diverged: divergence guard; no design: the design failed. "
-                                "A lambda takes the worst outcome of its runs, which stop at the first failing one"),
+                                "horizon > 0, W_max/h after < 0.5 W_max/h before and the decay confirmed (time "
+                                f"to tolerance <= simulation.slow_decay_max_s = {slow_decay_bound(s):g} s, the "
+                                "re-run over the re-check horizon suppressed or at a rate within a factor 2); "
+                                "persistent: W_max/h after < 0.5 W_max/h before, not a confirmed decay (a "
+                                "failure); not suppressed: the LCO held near its open-loop size or growing; "
+                                "diverged: divergence guard; no design: the design failed. A lambda takes the "
+                                "worst outcome of its runs, which stop at the first failing one"),
+                failure_class=f"first failure's class: {rule_text()}",
                 recheck_s=s.recheck_duration,
                 early_exit=(("on: a run stops as suppressed when W_max/h and the scaled estimation error / "
                              "(omega_1 h) stay below 1e-3 wmax_tol for 3 LCO periods after switch-on and the "
@@ -159,6 +165,9 @@ class LambdaMaxResult:
         The linear cap of :func:`panelflutter_cli.control.stabilizability.linear_cap` (last grid lambda
         with a stabilising design and a stable closed-loop linearisation), why the next grid point
         fails, that point and the grid step (NaN / the reason when there is no cap).
+    first_failure_class : ClassCheck or None
+        Whether the class of the first failure (its failing run at the protocol horizon) is a result
+        (:mod:`panelflutter_cli.control.class_check`); None without a failing run there.
     """
 
     search: LambdaMaxSearch
@@ -167,6 +176,7 @@ class LambdaMaxResult:
     lambda_lin_cause: str = ""
     lambda_lin_first_failure: float = float("nan")
     lambda_lin_step: float = float("nan")
+    first_failure_class: ClassCheck | None = None
 
     def suppression_map(self) -> SuppressionMap:
         """The evaluated lambdas, ascending, with their outcomes."""
@@ -189,8 +199,9 @@ class LambdaMaxResult:
     def to_dict(self) -> dict:
         """``lambda_cr, protocol, lambda_suppressed_max, lambda_max, bracket, grid_bracket, monotone_ok,
         history`` (one dict per evaluated lambda), ``lambda_cr_note`` (only when lambda_max is
-        undefined), ``message``, the linear cap keys, ``first_failure, first_failure_outcome, counts,
-        recheck, suppression_map, slow_decay, persistent``."""
+        undefined), ``message``, the linear cap keys, ``first_failure, first_failure_outcome,
+        first_failure_class`` (:meth:`ClassCheck.to_dict`, or None), ``counts, recheck, suppression_map,
+        slow_decay, persistent``."""
         s = self.search
         out = {"lambda_cr": s.lambda_cr, "protocol": self.protocol, "lambda_suppressed_max": s.lambda_suppressed_max,
                "lambda_max": s.lambda_max, "bracket": list(s.bracket), "grid_bracket": list(s.grid_bracket),
@@ -199,8 +210,9 @@ class LambdaMaxResult:
             out["lambda_cr_note"] = s.lambda_cr_note
         out["message"] = s.message
         out.update({k: getattr(self, k) for k in LINEAR_CAP_KEYS})
+        ffc = self.first_failure_class
         out.update(first_failure=s.first_failure, first_failure_outcome=s.first_failure_outcome,
-                   counts=self.counts(), recheck=[r.to_dict() for r in s.recheck],
+                   first_failure_class=ffc.to_dict() if ffc is not None else None, counts=self.counts(), recheck=[r.to_dict() for r in s.recheck],
                    suppression_map=self.suppression_map().to_json(), slow_decay=self.slow_decay(),
                    persistent=self.persistent())
         return out
@@ -257,7 +269,9 @@ class LambdaMaxResult:
             history=hist, recheck=tuple(Recheck(r["lambda"], r["horizon_s"], r["outcome"]) for r in d["recheck"]),
             step=d["protocol"].get("grid_step", float("nan")), coarse=d["protocol"]["coarse_factor"],
             lambda_cr_note=d.get("lambda_cr_note"))
-        return cls(search, d["protocol"], **{k: d[k] for k in LINEAR_CAP_KEYS})
+        ffc = d.get("first_failure_class")
+        return cls(search, d["protocol"], **{k: d[k] for k in LINEAR_CAP_KEYS},
+                   first_failure_class=ClassCheck.from_dict(ffc) if ffc else None)
 
 
 def _history_entry(p: MapPoint) -> dict:
@@ -312,8 +326,23 @@ def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, c
                                    search_lambda=sim.search_lambda, step=sim.lambda_step,
                                    coarse=sim.coarse_factor, recheck=recheck, recheck_s=sim.recheck_duration)
         cap = _linear_cap(model, case, fl, config)
+        ffc = _first_failure_class(model, case, search, ol, config, families, point(search.first_failure, sim.duration)
+                                   if math.isfinite(search.first_failure) else None)
+        if ffc is not None and progress:
+            progress(f"first failure lambda={search.first_failure:.1f}: {ffc.describe()}")
     proto = dict(protocol(case), grid_step=search.step, family=fam.describe())
-    return LambdaMaxResult(search, proto, **cap)
+    return LambdaMaxResult(search, proto, **cap, first_failure_class=ffc)
+
+
+def _first_failure_class(model, case, search: LambdaMaxSearch, ol: OpenLoopLCO, config: ClosedLoopConfig,
+                         families, at: MapPoint | None) -> ClassCheck | None:
+    """The twin check of the first failure's failing run (:func:`panelflutter_cli.control.family.twin_check`)."""
+    if at is None:
+        return None
+    flight = Flight(float(search.first_failure), case.aero.yaw_deg, case.aero.ca)
+    return twin_check(model, flight, config, ol.family(flight.lam), at,
+                      lambda: controller_design(model, flight, config),
+                      truth=plant_for(model, flight, config, case), families=families)
 
 
 def _linear_cap(model, case, fl, config: ClosedLoopConfig) -> dict:

@@ -97,7 +97,7 @@ class BasePoint:
 #: Summary entries of an ``lmax`` point (besides ``n_simulations``), the fields of
 #: :meth:`panelflutter_cli.stages.lambda_max.LambdaMaxResult.to_dict` of those names.
 LMAX_SUMMARY = ("lambda_max", "lambda_cr", "bracket", "grid_bracket", "monotone_ok", "message", "protocol",
-                "lambda_suppressed_max", "first_failure", "first_failure_outcome", "counts", "recheck",
+                "lambda_suppressed_max", "first_failure", "first_failure_outcome", "first_failure_class", "counts", "recheck",
                 "slow_decay", "suppression_map")
 
 

@@ -74,11 +74,17 @@ def brackets(study: str) -> list[dict]:
     return out
 
 
-def outcomes(case_dict: dict, lambdas, perturbation: str) -> dict:
+def outcomes(case_dict: dict, lambdas, perturbation: str, classes: bool | None = None) -> dict:
     """The four outcomes (lambda x horizon) of one bracket under ``perturbation`` ("none": unperturbed),
-    with the modal model built under it; ``{outcomes: {"<lambda>@<horizon>": outcome}, wall_s}``."""
+    with the modal model built under it; ``{outcomes: {"<lambda>@<horizon>": outcome}, classes, wall_s}``:
+    ``classes`` (unperturbed, or with ``classes`` true) the twin check of every failing evaluation
+    (:func:`panelflutter_cli.control.family.twin_check`, ``{key: ClassCheck.to_dict()}``)."""
     sys.path.insert(0, str(ROOT))
     from panelflutter_cli.case.validate import validate_case
+    from panelflutter_cli.control.config import Flight
+    from panelflutter_cli.control.design import controller_design
+    from panelflutter_cli.control.family import twin_check
+    from panelflutter_cli.stages.lambda_max import plant_for
     from panelflutter_cli.dynamics.open_loop import OpenLoopLCO
     from panelflutter_cli.stages.base import load_or_run, stage_blas
     from panelflutter_cli.stages.families import case_family_report
@@ -88,7 +94,8 @@ def outcomes(case_dict: dict, lambdas, perturbation: str) -> dict:
 
     t0 = time.perf_counter()
     ctx = contextlib.nullcontext() if perturbation == "none" else perturb.PERTURBATIONS[perturbation]()
-    got = {}
+    got, checks = {}, {}
+    classes = perturbation == "none" if classes is None else classes
     with ctx:
         case = validate_case(case_dict, source="full_points")
         model = load_or_run(MODAL, case, None, no_cache=True)[0].model
@@ -99,9 +106,16 @@ def outcomes(case_dict: dict, lambdas, perturbation: str) -> dict:
             families = case_family_report(case, model, yaw)
             for lam in lambdas:
                 for h in (case.simulation.duration, case.simulation.recheck_duration):
-                    got[f"{lam!r}@{h:g}"] = str(evaluate(model, case, lam, ol, config.with_horizon(h),
-                                                         families=families).outcome)
-    return {"outcomes": got, "wall_s": time.perf_counter() - t0}
+                    cfg, key = config.with_horizon(h), f"{lam!r}@{h:g}"
+                    pt = evaluate(model, case, lam, ol, cfg, families=families)
+                    got[key] = str(pt.outcome)
+                    if classes:
+                        fl = Flight(float(lam), case.aero.yaw_deg, case.aero.ca)
+                        c = twin_check(model, fl, cfg, ol.family(lam), pt, lambda: controller_design(model, fl, cfg),
+                                       truth=plant_for(model, fl, cfg, case), families=families)
+                        if c is not None:
+                            checks[key] = c.to_dict()
+    return {"outcomes": got, "classes": checks, "wall_s": time.perf_counter() - t0}
 
 
 def protocol_verdicts(outcomes: dict, lambdas, horizons) -> tuple[bool, bool]:
@@ -131,36 +145,57 @@ def _horizons(outcomes: dict) -> tuple[float, float]:
 
 
 def judge(b: dict, runs: dict) -> dict:
-    """The row of one bracket ``b`` from its runs ``{perturbation: {"outcomes", "wall_s"}}``."""
+    """The row of one bracket ``b`` from its runs ``{perturbation: {"outcomes", "wall_s"}}`` (and, for
+    ``"none"``, ``"classes"``: the twin checks of its failing evaluations)."""
+    from panelflutter_cli.control.class_check import ClassCheck
+
     ref = runs["none"]["outcomes"]
     hs = _horizons(ref)
     got = [protocol_verdicts(r["outcomes"], b["lambdas"], hs) for r in runs.values()]
     passes, fails = all(g[0] for g in got), all(g[1] for g in got)
     differing = sorted(p for p, r in runs.items() if r["outcomes"] != ref)
+    keys = sorted({k for r in runs.values() for k, o in r["outcomes"].items() if o != ref[k]})
+    checks = runs["none"].get("classes")
+    # the twin rule holds when every evaluation whose class differs somewhere is flagged "sensitive"
+    # (judged by the rule of today's control/class_check.py from the stored classes and amplitudes)
+    flagged = None if checks is None else sorted(k for k, c in checks.items() if not ClassCheck.from_dict(c).robust)
     return ({k2: b[k2] for k2 in ("study", "configuration", "yaw_deg", "lambdas")}
             | {"outcomes": ref, "classes_identical": not differing, "lambda_max_passes": passes,
                "first_failure_fails": fails, "portable": passes and fails, "differing_runs": differing,
+               "differing_evaluations": keys, "class_checks": checks, "sensitive_evaluations": flagged,
+               "twin_rule_holds": None if checks is None else set(keys) <= set(flagged),
                "runs": {p: r["outcomes"] for p, r in runs.items()},
                "wall_s": {p: r.get("wall_s") for p, r in runs.items()}})
 
 
 def report(rows: list, perts, wall_s: float, common) -> int:
     """Print the table, write ``full_points.json``; the number of brackets not portable."""
-    bad = 0
+    bad = twin_bad = 0
     for row in rows:
         lmax, ff = row["lambdas"]
         ok, ref, runs, differing = row["portable"], row["outcomes"], row["runs"], row["differing_runs"]
+        twin = row.get("twin_rule_holds")
         bad += not ok
+        twin_bad += twin is False
+        flags = ", ".join(f"{k.split('@')[1]} s" for k in row.get("sensitive_evaluations") or [])
         print(f"{row['study'][:5]} {row['configuration']:<8} yaw {row['yaw_deg']:>4g}  [{lmax:8.2f}, {ff:8.2f}]  "
               f"{' / '.join(ref.values()):<70} {'OK' if ok else 'NOT PORTABLE'}"
               + (f" (classes differ under {', '.join(differing)}: "
                  + "; ".join(f"{p}: {' / '.join(runs[p].values())}" for p in differing) + ")"
-                 if differing else ""), flush=True)
+                 if differing else "")
+              + (f" [class sensitive at the first failure's {flags}]" if flags else "")
+              + (" TWIN RULE MISSED A CHANGED CLASS" if twin is False else ""), flush=True)
+    checked = [row for row in rows if row.get("twin_rule_holds") is not None]
     out = {"perturbations": list(perts), "brackets": rows, "not_portable": bad, "wall_s": wall_s,
-           "rule": "lambda_max passes at the horizon or at its re-check; the first failure fails at both"}
+           "twin_rule_missed": twin_bad, "twin_rule_checked": len(checked),
+           "rule": "lambda_max passes at the horizon or at its re-check; the first failure fails at both",
+           "class_rule": ("a class that differs under a perturbation is flagged sensitive by the unperturbed "
+                          "twin check (control/class_check.py)")}
     common.save_json("full_points", out)
-    print(f"{len(rows) - bad}/{len(rows)} brackets portable; {common.out_dir() / 'full_points.json'}")
-    return bad
+    print(f"{len(rows) - bad}/{len(rows)} brackets portable; "
+          + (f"twin rule: every changed class flagged in {len(checked) - twin_bad}/{len(checked)} brackets; "
+             if checked else "") + f"{common.out_dir() / 'full_points.json'}")
+    return bad + twin_bad
 
 
 def _task(k: int, case_dict, lambdas, perturbation):
@@ -175,6 +210,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out-dir", default=None, help="the full run's output folder (default studies/out)")
     ap.add_argument("--minima", action="store_true", help="only each configuration's minimum over yaw")
     ap.add_argument("--rejudge", default=None, metavar="FILE", help="judge a written full_points.json again (no run)")
+    ap.add_argument("--classes", default=None, metavar="FILE",
+                    help="add the unperturbed twin checks to a written full_points.json and judge it again")
     args = ap.parse_args(argv)
     if set(args.studies) - set(STUDIES):
         ap.error(f"unknown study {sorted(set(args.studies) - set(STUDIES))}; allowed: {', '.join(STUDIES)}")
@@ -188,6 +225,8 @@ def main(argv=None) -> int:
         common.OUT = Path(args.out_dir).resolve()
     if args.rejudge:
         return rejudge(Path(args.rejudge), common)
+    if args.classes:
+        return add_classes(Path(args.classes), common, args.jobs)
 
     perts = ["none"] + list(args.perturb if args.perturb is not None else perturb.PERTURBATIONS)
     pts = [b for s in (args.studies or STUDIES) for b in brackets(s)]
@@ -210,11 +249,34 @@ def main(argv=None) -> int:
     return 1 if report(rows, perts, time.perf_counter() - t0, common) else 0
 
 
+def add_classes(path: Path, common, jobs: int) -> int:
+    """``--classes``: the twin checks of a written ``full_points.json`` (an older run without them),
+    computed unperturbed for every bracket (the full run's brackets of ``--out-dir``), then judged."""
+    from joblib import Parallel, delayed
+
+    d = json.loads(Path(path).read_text())
+    cases = {(b["study"], b["configuration"], b["yaw_deg"]): b for s in STUDIES for b in brackets(s)}
+    todo = [cases[(r["study"], r["configuration"], r["yaw_deg"])] for r in d["brackets"]]
+    t0 = time.perf_counter()
+    got = Parallel(n_jobs=jobs)(delayed(outcomes)(b["case"], b["lambdas"], "none") for b in todo)
+    rows = []
+    for row, g in zip(d["brackets"], got):
+        runs = {p: {"outcomes": o, "wall_s": (row.get("wall_s") or {}).get(p)} for p, o in row["runs"].items()}
+        if g["outcomes"] != runs["none"]["outcomes"]:
+            print(f"warning: {row['configuration']} yaw {row['yaw_deg']:g}: unperturbed outcomes now "
+                  f"{g['outcomes']} against {runs['none']['outcomes']} in {path}", flush=True)
+        runs["none"]["classes"] = g["classes"]
+        rows.append(judge(row, runs))
+    print(f"twin checks of {len(rows)} brackets in {time.perf_counter() - t0:.0f} s", flush=True)
+    return 1 if report(rows, d["perturbations"], d.get("wall_s", 0.0), common) else 0
+
+
 def rejudge(path: Path, common) -> int:
     """``--rejudge``: the rows of a written ``full_points.json`` judged again by :func:`judge`."""
     d = json.loads(Path(path).read_text())
-    rows = [judge(row, {p: {"outcomes": o, "wall_s": (row.get("wall_s") or {}).get(p)} for p, o in row["runs"].items()})
-            for row in d["brackets"]]
+    rows = [judge(row, {p: {"outcomes": o, "wall_s": (row.get("wall_s") or {}).get(p),
+                            **({"classes": row["class_checks"]} if p == "none" and row.get("class_checks") is not None
+                               else {})} for p, o in row["runs"].items()}) for row in d["brackets"]]
     return 1 if report(rows, d["perturbations"], d.get("wall_s", 0.0), common) else 0
 
 
