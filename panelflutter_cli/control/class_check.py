@@ -19,9 +19,10 @@ interval; 2.7e-3 at 231 Hz and 10 kHz). A twin that differs by more ended in ano
 response has not forgotten its start within the horizon. The tolerance is :data:`SAMPLING_FACTOR`
 times that error, at least :data:`CLASS_RTOL`. Measured on the 87 failing evaluations of the 42
 brackets of the full Figs. 8 and 10 (both horizons; docs/verdict.md): the relative change spans
-1e-14 .. 1 with no gap; the settled LCO of tests/test_class_check.py changes by 2.4e-7; every class
-that changed under the harness's perturbations (matrix noise, renumbered and mirrored meshes) had a
-twin change of 0.12 or more, above every tolerance of the rule.
+1e-14 .. 2.3 with no gap, 16 are sensitive; the largest robust change is 0.69 x its tolerance; the
+settled LCO of tests/test_class_check.py changes by 2.4e-7; every class that changed under the
+harness's perturbations (matrix noise, renumbered and mirrored meshes) had a twin change 12 to 250
+times its tolerance.
 
 A twin that *passes* where the run failed (:attr:`ClassCheck.twin_passes`) says more: that run's
 verdict hinges on round-off (the lambda may still fail on another start of its family).
