@@ -304,7 +304,7 @@ def test_cli_lco_with_potential_flow(tmp_path):
     ({"lco": {"method": "continuation"}}, "lco", "aero.theory"),
     ({"aero": dict(TINY_PF["aero"], mach=None)}, "lco", "aero.mach"),
     ({"aero": dict(TINY_PF["aero"], ca=0.0)}, "lco", "aero.ca"),
-    ({}, "simulate", "aero.theory"),
+    ({"control": {"controller": "lqr-ekf"}}, "simulate", "control.controller"),
     ({}, "export", "aero.theory"),
 ])
 def test_cli_refuses_what_potential_flow_does_not_run(tmp_path, change, cmd, field):
@@ -343,3 +343,53 @@ def test_a_flight_condition_gives_the_potential_flow_its_mach_and_speed(write_ca
     with pytest.raises(CaseError) as e:        # first-order piston theory at the same flight
         load_case(write_case(dict(TINY_PF, aero={"flight": flight}, lco={"amplitudes": [0.2]}), "p.yaml"))
     assert "aero.flight.mach" in str(e.value) and "potential-flow" in str(e.value)
+
+
+def test_closed_loop_lqr_with_lag_states_decays_at_the_sampled_linear_rate():
+    """``closedloop.simulate`` on a potential-flow plant (M = 2, lag states in the plant, the full-state
+    LQR designed on the fit's quasi-steady part, 10 kHz, zero-order hold) from 1e-7 h in mode (1,1),
+    below flutter: the response is linear, and W_max/h decays at the rate of the sampled linear closed
+    loop computed independently, ``-ln rho / dt`` with rho the spectral radius of
+    ``expm(A_aug dt) - Gamma K`` (A_aug the augmented first-order matrix, Gamma its ZOH input map, K the
+    gain padded with zeros on the lag states); within 2 % (the fit over the second half of the run of an
+    envelope whose slowest pair dominates; measured 14.10 against 14.05 1/s, 8 lag states, 3 RK4
+    substeps per sample). The quasi-steady loop alone (no lag states) decays at 16.5 1/s: the check
+    sees the lag states."""
+    from panelflutter_cli.control.closedloop import simulate
+    from panelflutter_cli.control.config import ClosedLoopConfig, Flight
+    from panelflutter_cli.control.design import controller_design
+    from panelflutter_cli.control.sampled import zoh
+    from panelflutter_cli.dynamics.linear import augmented_matrix
+    from panelflutter_cli.dynamics.plant import make_plant
+    from panelflutter_cli.stages.modal import load_or_build_modal
+
+    case = load_case(CONFIGS / "isotropic_le_te_patches.yaml",
+                     ["modes.count=4", "modes.mn_max=[2,2]", "control.controller=lqr", "simulation.duration=0.4",
+                      "simulation.control_on=0.0", "aero.theory=potential-flow", "aero.mach=2"])
+    model = load_or_build_modal(case, None)[0]
+    mach, lam = 2.0, 250.0
+    with stage_blas():
+        tab = _tab(model, mach, mach * C0 / model.a)
+    pf = with_aero(model, PotentialFlow(mach, 0.0, tab.fit))
+    flight = Flight(lam, 0.0, case.aero.ca)
+    config = ClosedLoopConfig.from_case(case, pf).replace(early_exit=False)
+    design = controller_design(pf, flight, config)
+    x0 = np.zeros(2 * model.n)
+    x0[0] = 1e-7 * model.h
+    sim = simulate(pf, flight, config, x0, design=design)
+    M, C, K = pf.linear_matrices(lam, 0.0, case.aero.ca)
+    lag = pf.lag_states(lam, 0.0, case.aero.ca)
+    pl = make_plant(M, C, K, CubicForce.from_model(model), om=np.asarray(model.omega, float), Bv=model.Bv, lag=lag)
+    ss = design.ss
+    A = augmented_matrix(ss.A, pl.rate, pl.LF, pl.MD)
+    B = np.zeros((A.shape[0], ss.B.shape[1]))
+    B[: ss.B.shape[0]] = ss.B
+    Phi, Gam = zoh(A, B, config.dt)
+    Kp = np.zeros((ss.B.shape[1], A.shape[0]))
+    Kp[:, : design.K.shape[1]] = design.K
+    rho = float(np.abs(np.linalg.eigvals(Phi - Gam @ Kp)).max())
+    assert lag.size > 0 and sim.status.name == "COMPLETED" and sim.peak_voltage < config.v_max
+    assert sim.decay_rate == pytest.approx(-np.log(rho) / config.dt, rel=2e-2)
+    Pq, Gq = zoh(ss.A, ss.B, config.dt)      # the same loop without the lag states: another rate
+    rho_qs = float(np.abs(np.linalg.eigvals(Pq - Gq @ design.K)).max())
+    assert abs(np.log(rho_qs) / np.log(rho) - 1) > 0.1

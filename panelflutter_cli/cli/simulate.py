@@ -106,6 +106,13 @@ def _map_table(res, case, flow) -> list[str]:
                     f"{out['lambda_lin_cause']})", protocol_summary(out["protocol"])]
 
 
+def _no_lcr(case, fl) -> str:
+    """Why the text output gives no lambda_cr."""
+    if case.aero.theory == "potential-flow":
+        return "of potential flow: flutter lco (the case's piston-theory boundary does not apply)"
+    return "none: " + fl.note
+
+
 def _simulation(run: Run, t0: float) -> None:
     from panelflutter_cli.dynamics.linear import flutter_boundary
     from panelflutter_cli.flight.flow import case_flow
@@ -114,18 +121,19 @@ def _simulation(run: Run, t0: float) -> None:
     from panelflutter_cli.stages.families import case_family_report
 
     case = run.case
-    require_closed_loop(case, "simulate")
+    require_closed_loop(case, "simulate", lag_states=True)
     warn_all(sanity.no_controller(case))
     modal = load_or_run(MODAL, case, run.cache_dir, run.no_cache, run.progress)[0]
     fl = flutter_boundary(modal.model, case.aero.yaw_deg, case.aero.ca)
-    warn_all(sanity.below_flutter(case, fl, case.aero.lam))
+    if case.aero.theory != "potential-flow":   # (piston theory's boundary; flutter lco gives potential flow's)
+        warn_all(sanity.below_flutter(case, fl, case.aero.lam))
     res, path, cached = load_or_run(SIMULATION, case, run.cache_dir, run.no_cache, run.progress, upstream=modal)
     fams = case_family_report(case, modal.model)
     summ = res.summary()
     warn_all(sanity.still_decaying(case, res.suppressed, res.decay_rate, res.wmax_over_h_before,
                                    res.wmax_over_h_after))
     flow = case_flow(case)
-    lcr = fl.lambda_cr if fl.found else None
+    lcr = fl.lambda_cr if fl.found and case.aero.theory != "potential-flow" else None
     payload = dict(summ, artifact=None if path is None else str(path), cached=cached, lambda_cr=lcr,
                    **flow_json(flow, case.aero.lam, "case"), flight=flow.to_json(), **fams.to_json(),
                    family=case.control.family, wall_s=time.perf_counter() - t0)
@@ -136,7 +144,7 @@ def _simulation(run: Run, t0: float) -> None:
                f"relative residual LQR {num(p.get('lqr_residual'), 2)}, Kalman {num(p.get('kalman_residual'), 2)}")
     lines = [f"controller   {res.controller}",
              f"lambda       {num(case.aero.lam)}  (yaw {case.aero.yaw_deg:g} deg; lambda_cr "
-             f"{num(lcr) if lcr is not None else 'none: ' + fl.note})",
+             f"{num(lcr) if lcr is not None else _no_lcr(case, fl)})",
              *([flight_text(flow)] if flow.flight is not None else []),
              f"flow         {flow_text(flow, case.aero.lam, 'case')}",
              f"horizon      {qty(case.simulation.duration, 's')}, control on at {qty(case.simulation.control_on, 's')}"

@@ -42,7 +42,7 @@ from panelflutter_cli.control.early_exit import EarlyExit, early_exit_for
 from panelflutter_cli.control.ekf import build_plant
 from panelflutter_cli.control.loop import LoopArgs, LoopResult, RunStatus, run_loop
 from panelflutter_cli.control.sampled import estimator_model, lqg_filter, plant_at, substeps
-from panelflutter_cli.dynamics.linear import lco_period
+from panelflutter_cli.dynamics.linear import augmented_matrix, lco_period
 from panelflutter_cli.rom.model import ModalModel
 
 __all__ = ["SimResult", "decay_rate", "initial_state", "simulate"]
@@ -171,8 +171,23 @@ def initial_state(x0, n: int, h: float) -> np.ndarray:
     return xp
 
 
+def _start_state(plant_ss, pl, x0, n: int, h: float, n_lag: int) -> tuple:
+    """The loop's start state (scaled ``[om q, q']``, then the lag states) and the matrix whose
+    spectral radius sets the RK4 substeps (None: ``plant_ss.A``). ``x0`` may carry the lag states
+    after its 2n structural entries (an open-loop state of a potential-flow model); else they start
+    at rest."""
+    if not n_lag:
+        return plant_ss.to_scaled(initial_state(x0, n, h)), None
+    xa = np.zeros(n_lag)
+    if x0 is not None and np.asarray(x0).size == 2 * n + n_lag:
+        x0 = np.asarray(x0, dtype=float).ravel()
+        x0, xa = x0[:2 * n], x0[2 * n:].copy()
+    xs = np.concatenate([plant_ss.to_scaled(initial_state(x0, n, h)), xa])
+    return xs, augmented_matrix(plant_ss.A, pl.rate, pl.LF, pl.MD)
+
+
 def _loop_args(model: ModalModel, config: ClosedLoopConfig, design: ControllerDesign, plant_ss, h: float,
-               early: EarlyExit | None, period: float, noise) -> LoopArgs:
+               early: EarlyExit | None, period: float, noise, A_run=None) -> LoopArgs:
     """The :class:`LoopArgs` of a run: discretised filter, EKF noise, early-exit bounds, noise."""
     c = np.ascontiguousarray
     ss, dt, N = design.ss, config.dt, 2 * model.n
@@ -184,7 +199,7 @@ def _loop_args(model: ModalModel, config: ClosedLoopConfig, design: ControllerDe
     CtRiC = c(0.5 * (CtRi @ ss.C + (CtRi @ ss.C).T))
     ee_w = 0.0 if early is None else early.level
     args = LoopArgs(ctrl=int(config.controller), ns=int(round(config.duration / dt)),
-                    nsub=substeps(plant_ss.A, dt, config.max_omega_dt), k_on=int(round(config.control_on / dt)),
+                    nsub=substeps(plant_ss.A if A_run is None else A_run, dt, config.max_omega_dt), k_on=int(round(config.control_on / dt)),
                     rec=int(config.record_every), dt=dt, K=c(design.K), vmax=float(config.v_max), C=c(ss.C),
                     Qd=c(design.Qe * dt), Rd=c(Rd), mode=int(config.linearization),
                     info=bool(ss.C.shape[0] > N),  # many sensors: information-form EKF update
@@ -251,13 +266,18 @@ def simulate(model: ModalModel, flight: Flight, config: ClosedLoopConfig, x0=Non
     ctrl = config.controller
     design = controller_design(model, flight, config) if design is None else design
     plant_ss = plant_at(model, flight, config, design, truth)
-    pl = build_plant(model if truth is None else truth.model, plant_ss)
+    plant_model = model if truth is None else truth.model
+    lag = plant_model.lag_states(flight.lam, flight.yaw_deg, flight.ca)
+    if lag.size and (ctrl.estimated or noise is not None):
+        raise ValueError("a plant with aerodynamic lag states runs with controller none or lqr (full state), "
+                         f"without noise; got {ctrl.label}{' with noise' if noise is not None else ''}")
+    pl = build_plant(plant_model, plant_ss, lag=lag if lag.size else None)
     pe = pl if truth is None else build_plant(model, design.ss)
     period = lco_period(plant_ss.A)
     early = (early_exit_for(design, plant_ss, ctrl, config.dt, config.wmax_tol, estimator_model(plant_ss, design, truth))
-             if config.early_exit else None)
-    xs0 = plant_ss.to_scaled(initial_state(x0, model.n, h))
-    args = _loop_args(model, config, design, plant_ss, h, early, period, noise)
+             if config.early_exit and not lag.size else None)
+    xs0, A_run = _start_state(plant_ss, pl, x0, model.n, h, lag.size)
+    args = _loop_args(model, config, design, plant_ss, h, early, period, noise, A_run)
     # the loop's small (2n x 2n) products lose to BLAS threading overhead: one BLAS thread here
     with threadpool_limits(limits=1, user_api="blas"):
         t, Tq, Tu, Te, Tw, peak, nsat, kend, status, xend = _run_phases(np.ascontiguousarray(xs0), args, config,
@@ -295,7 +315,7 @@ def simulate(model: ModalModel, flight: Flight, config: ClosedLoopConfig, x0=Non
     fit_end = t_stop if status == RunStatus.EARLY_EXIT else duration
     return SimResult(
         t=t, q=Tq, voltages=Tu, est_error=Te, wmax_h=Tw, status=status, message=message,
-        t_stop=t_stop, x_stop=plant_ss.from_scaled(xend),
+        t_stop=t_stop, x_stop=np.concatenate([plant_ss.from_scaled(xend[:2 * model.n]), xend[2 * model.n:]]),
         suppressed=bool(status == RunStatus.EARLY_EXIT or (status == RunStatus.COMPLETED
                                                             and wmax_after < config.wmax_tol)),
         wmax_before=wmax_before, wmax_after=wmax_after, peak_voltage=float(peak),

@@ -263,17 +263,30 @@ def io_plan(model, case):
     return act, sensors
 
 
-def require_first_order(case, what: str) -> None:
+def require_first_order(case, what: str, lag_states: bool = False) -> None:
     """Refuse third-order piston theory or potential flow where only the first-order closed loop exists
     (exit 2).
 
     The closed-loop kernel, the lambda_max protocol and the yaw sweep integrate the first-order
     aerodynamics; third-order piston theory and potential flow are built for ``flutter lco``
-    (``lco.method: time``).
+    (``lco.method: time``). With ``lag_states`` (``flutter simulate``) potential flow is accepted
+    for a full-state LQR or no controller on all modes: the design is made on the quasi-steady part
+    of the fit (2n states) and the simulated plant carries the lag states; the estimators take 2n
+    states and are refused.
     """
+    if lag_states and case.aero.theory == "potential-flow":
+        if case.control.controller not in ("lqr", "none"):
+            raise CaseError(f"control.controller: {what} with aero.theory potential-flow runs lqr (full state) or "
+                            f"none (got {case.control.controller}: the estimators do not take the aerodynamic lag "
+                            "states); allowed: lqr, none")
+        if case.control.family != "all":
+            raise CaseError(f"control.family: {what} with aero.theory potential-flow runs on all modes (got "
+                            f"{case.control.family}); allowed: all")
+        return
     if case.aero.theory != "first-order":
-        extra = (" (the closed-loop kernel takes the aerodynamic lag states, but the design model, the "
-                 "estimators and the lambda_max protocol do not yet)" if case.aero.theory == "potential-flow" else "")
+        extra = (" (flutter simulate runs it with control.controller lqr or none; the estimators and the "
+                 "lambda_max protocol do not take the aerodynamic lag states yet)"
+                 if case.aero.theory == "potential-flow" else "")
         raise CaseError(f"aero.theory: {what} runs first-order piston theory only (got {case.aero.theory}){extra}; "
                         f"allowed: first-order (third-order and potential-flow: flutter lco with lco.method time)")
 
@@ -301,8 +314,9 @@ def require_unheated(case, what: str) -> None:
                         f"(heated panels: flutter lco, flutter thermal-map)")
 
 
-def require_closed_loop(case, what: str) -> None:
-    """What the closed loop supports: first-order piston theory (:func:`require_first_order`) on the
-    unheated panel (:func:`require_unheated`); exit 2 otherwise."""
-    require_first_order(case, what)
+def require_closed_loop(case, what: str, lag_states: bool = False) -> None:
+    """What the closed loop supports: first-order piston theory (:func:`require_first_order`; with
+    ``lag_states`` also potential flow under a full-state LQR) on the unheated panel
+    (:func:`require_unheated`); exit 2 otherwise."""
+    require_first_order(case, what, lag_states)
     require_unheated(case, what)

@@ -36,15 +36,16 @@ from panelflutter_cli.rom.model import ModalModel
 LINEARIZATIONS = {"secant": int(Linearization.SECANT), "jacobian": int(Linearization.JACOBIAN)}
 
 
-def build_plant(model: ModalModel, ss: StateSpace, nonlinear: bool = True) -> Plant:
+def build_plant(model: ModalModel, ss: StateSpace, nonlinear: bool = True, lag=None) -> Plant:
     """Plant (omega-scaled state) of `model` at the design point and actuators of `ss`.
 
-    ``nonlinear=False`` drops f2 + f3 (a linear plant).
+    ``nonlinear=False`` drops f2 + f3 (a linear plant); ``lag`` the aerodynamic lag states
+    (:class:`panelflutter_cli.rom.lag.LagStates`, appended to the state; default none).
     """
     n = model.n
     force = CubicForce.from_model(model) if nonlinear else \
         CubicForce.from_tensors(np.zeros((n, n, n)), np.zeros((n, n, n, n)))
-    return make_plant(ss.M, ss.Cd, ss.Kt, force, om=ss.omega, Bv=ss.Bv)
+    return make_plant(ss.M, ss.Cd, ss.Kt, force, om=ss.omega, Bv=ss.Bv, lag=lag)
 
 
 @njit(cache=True)

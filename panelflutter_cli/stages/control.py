@@ -52,7 +52,7 @@ def run_simulation(model, case, lam=None, progress=None, ol: OpenLoopLCO | None 
     -------
     panelflutter_cli.control.closedloop.SimResult
     """
-    require_closed_loop(case, "simulate")
+    require_closed_loop(case, "simulate", lag_states=True)
     flight = Flight(case.aero.lam if lam is None else lam, case.aero.yaw_deg, case.aero.ca)
     ol = ol or OpenLoopLCO(model, flight.yaw_deg, flight.ca, progress=progress)
     config = simulation_config(model, case)
@@ -180,7 +180,10 @@ def _compute_simulation(run: StageRun, modal) -> SimulationResult:
     case = run.case
     run.say(f"closed loop: {case.control.controller} at lambda={case.aero.lam:g}, {case.simulation.duration:g} s "
             f"from the converged open-loop LCO")
-    fam = restricted_model(modal.model, case)           # control.family: the family's model, else the model
+    from panelflutter_cli.stages.aero import model_with_aero
+
+    # potential flow: the fit's quasi-steady part in the design, its lag states in the plant
+    fam = restricted_model(model_with_aero(run, modal), case)   # control.family: the family's model
     res = run_simulation(fam.model, case, progress=run.progress)
     if res.diverged:
         raise NumericalError(f"stage simulate: diverged at t = {res.t_stop:.4f} s: {res.message}")
