@@ -158,7 +158,9 @@ def _simulation(run: Run, t0: float) -> None:
              f"artifact     {payload['artifact']} ({'cache hit' if cached else 'computed'}, {payload['wall_s']:.2f} s)"]
     if case.control.family != "all":
         lines.insert(2, f"family       {summ['protocol'].get('family')}")
-    run.emit(payload, "\n".join(lines + fams.lines()), [history_table(res)])
+    pf_note = (["(the families' lambda_cr and PBH margins above are piston theory's; the run's aerodynamics "
+                "are potential flow)"] if case.aero.theory == "potential-flow" else [])
+    run.emit(payload, "\n".join(lines + fams.lines() + pf_note), [history_table(res)])
 
 
 def _persistent_text(rows: list) -> str:
