@@ -2,11 +2,21 @@
 
 numba's nopython code never returns to the interpreter, so a Ctrl-C (or SIGTERM, which the CLI
 turns into one) would wait until the loop ends. Each long compiled loop therefore calls
-:func:`poll` through ``numba.objmode`` every few thousand steps (about 1 us a call); entering the
-interpreter runs the pending signal handler, whose KeyboardInterrupt propagates out of the loop.
+:func:`poll` through ``numba.objmode`` every few thousand steps (about 1 us a call): entering the
+interpreter runs the pending signal handler, in :func:`poll`'s frame.
+
+The handler must not raise there. A KeyboardInterrupt raised inside ``objmode`` unwinds the
+nopython frames of the kernel, and that crashed the process now and then (SIGSEGV; measured: 1 of
+40 SIGINT/SIGTERM sent 0.25-0.45 s into ``flutter simulate --find-lambda-max``, 3 of 58 more in
+session 10, every crash inside the closed-loop kernel). So the kernels run inside
+:func:`kernel_call`: a signal whose handler runs in :func:`poll` is *deferred* (:func:`handle`
+records it and returns), :func:`poll` returns its number, the kernel ends its loop and returns
+normally, and :func:`kernel_call` raises the KeyboardInterrupt in Python once the kernel is out.
+Anywhere else the handler raises at once, as Python's own does.
 """
 from __future__ import annotations
 
+import threading
 from contextlib import contextmanager
 
 #: Steps of a compiled integration loop between two polls (a few ms of work).
@@ -15,9 +25,53 @@ POLL_STEPS = 4096
 POLL_SAMPLES = 256
 
 
-def poll() -> None:
-    """Nothing: being called from compiled code is what lets a pending signal handler run."""
-    return None
+#: The number of a signal deferred by :func:`handle` while compiled code polled (0: none).
+_DEFERRED = [0]
+
+
+def poll() -> int:
+    """The number of a signal deferred while compiled code polled, else 0 (a compiled loop ends on
+    nonzero). Keep the body free of calls and loops: the only point where a signal handler runs in
+    this function must be its entry, so that :func:`handle` sees this frame."""
+    return _DEFERRED[0]
+
+
+_POLL_CODE = poll.__code__
+
+
+def handle(signum, frame) -> None:
+    """Signal handler of an interrupt (SIGINT, and the console script's SIGTERM): KeyboardInterrupt,
+    except when it runs in :func:`poll` (called from a compiled loop), where the signal is recorded
+    for :func:`poll` to return and :func:`kernel_call` to raise (module docstring)."""
+    if frame is not None and frame.f_code is _POLL_CODE:
+        _DEFERRED[0] = signum
+        return
+    raise KeyboardInterrupt
+
+
+@contextmanager
+def kernel_call():
+    """Run a compiled kernel that calls :func:`poll`: a signal arriving inside it ends it through
+    :func:`poll`, and a KeyboardInterrupt is raised here once it has returned.
+
+    In the main thread Python's own SIGINT handler (``signal.default_int_handler``, which would raise
+    inside the kernel) is replaced by :func:`handle` for the call; another handler (the console
+    script's, which defers too, or an inherited SIG_IGN) is left alone.
+    """
+    import signal
+
+    swapped = False
+    if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, handle)
+        swapped = True
+    try:
+        yield
+    finally:
+        if swapped:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+        pending, _DEFERRED[0] = _DEFERRED[0], 0
+    if pending:
+        raise KeyboardInterrupt
 
 
 _INTERRUPTED = [False]
@@ -78,7 +132,6 @@ def ctrl_c_to_this_process_only():
     ends a worker silently. Outside the main thread, or without ``pthread_sigmask``, a no-op.
     """
     import signal
-    import threading
 
     if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
         yield

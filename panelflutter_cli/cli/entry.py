@@ -13,6 +13,8 @@ import json
 import signal
 import sys
 
+from panelflutter_cli.interrupt import handle
+
 EXIT_INTERRUPTED = 130
 
 
@@ -22,7 +24,7 @@ _SIGNALLED = [False]
 
 def _terminate(signum, frame):  # SIGTERM: unwind like Ctrl-C (finally blocks run, temp files go)
     _SIGNALLED[0] = True
-    raise KeyboardInterrupt
+    handle(signum, frame)  # KeyboardInterrupt, or deferred to the end of a compiled kernel
 
 
 def _start_up_interrupt(signum, frame):  # SIGINT while importing: remembered, then the usual interrupt

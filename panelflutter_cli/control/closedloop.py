@@ -43,6 +43,7 @@ from panelflutter_cli.control.ekf import build_plant
 from panelflutter_cli.control.loop import LoopArgs, LoopResult, RunStatus, run_loop
 from panelflutter_cli.control.sampled import estimator_model, lqg_filter, plant_at, substeps
 from panelflutter_cli.dynamics.linear import augmented_matrix, lco_period
+from panelflutter_cli.interrupt import kernel_call
 from panelflutter_cli.rom.model import ModalModel
 
 __all__ = ["SimResult", "decay_rate", "initial_state", "simulate"]
@@ -220,7 +221,8 @@ def _run_phases(x, args: LoopArgs, config: ClosedLoopConfig, pl, pe):
         ns=ns - k_est, k_on=k_on - k_est, k0=k_est))] if k_est else [(0, args)]
     t, recs, peak, nsat, kend, rec = [], [], 0.0, 0, 0, args.rec
     for k0, a in phases:
-        r: LoopResult = run_loop(x, np.zeros(N), np.eye(N), pl, a, pe)   # estimate from 0, prior covariance I
+        with kernel_call():
+            r: LoopResult = run_loop(x, np.zeros(N), np.eye(N), pl, a, pe)   # estimate from 0, prior covariance I
         nr = (r.samples + rec - 1) // rec
         t.append((k0 + np.arange(nr) * rec) * args.dt)
         recs.append((r.q[:nr], r.voltages[:nr], r.est_error[:nr], r.wmax_h[:nr]))

@@ -36,9 +36,12 @@ class RunStatus(IntEnum):
     """The divergence guard stopped it: a non-finite state or ``max|q|`` above the bound."""
     EARLY_EXIT = 2
     """It stopped early as suppressed (:mod:`panelflutter_cli.control.early_exit`)."""
+    INTERRUPTED = 3
+    """An interrupt arrived (:func:`panelflutter_cli.interrupt.kernel_call` raises it on return)."""
 
 
-_COMPLETED, _DIVERGED, _EARLY_EXIT = int(RunStatus.COMPLETED), int(RunStatus.DIVERGED), int(RunStatus.EARLY_EXIT)
+_COMPLETED, _DIVERGED, _EARLY_EXIT, _INTERRUPTED = (int(RunStatus.COMPLETED), int(RunStatus.DIVERGED),
+                                                  int(RunStatus.EARLY_EXIT), int(RunStatus.INTERRUPTED))
 
 
 class LoopArgs(NamedTuple):
@@ -205,8 +208,11 @@ def run_loop(x, xh, P, pl, a, pe):
     ekf = ctrl == Controller.LQR_EKF
     for k in range(a.ns):
         if k % POLL_SAMPLES == 0:
-            with objmode():
-                poll()
+            with objmode(stop="int64"):
+                stop = poll()
+            if stop:
+                status = _INTERRUPTED
+                break
         _mv(a.Cm, x, y, False)
         if a.noisy:
             for i in range(y.shape[0]):

@@ -21,7 +21,7 @@ import numpy as np
 from panelflutter_cli.jit import njit, objmode
 
 from panelflutter_cli.dynamics.plant import ModalODE, rhs, scratch
-from panelflutter_cli.interrupt import POLL_STEPS, poll
+from panelflutter_cli.interrupt import POLL_STEPS, kernel_call, poll
 from panelflutter_cli.rom.forces import FASTMATH
 
 __all__ = ["IntegrationResult", "IntegrationStatus", "ModalODE", "STATUS_MESSAGES", "default_dt", "integrate",
@@ -35,6 +35,8 @@ class IntegrationStatus(IntEnum):
     Q_BOUND = 1
     NON_FINITE = 2
     STEP_FAILURE = -1
+    INTERRUPTED = 3
+    """An interrupt arrived (:func:`panelflutter_cli.interrupt.kernel_call` raises it on return)."""
 
 
 STATUS_MESSAGES = {
@@ -42,6 +44,7 @@ STATUS_MESSAGES = {
     IntegrationStatus.Q_BOUND: "A modal coordinate exceeded q_bound: the response diverged.",
     IntegrationStatus.NON_FINITE: "The state became non-finite: the response diverged.",
     IntegrationStatus.STEP_FAILURE: "The adaptive step size fell below its minimum or max_steps was reached.",
+    IntegrationStatus.INTERRUPTED: "Interrupted.",
 }
 
 
@@ -117,8 +120,11 @@ def _rk4_loop(x0, t0, dt, nsteps, record_every, q_bound, pl, b):
     done = 0
     for k in range(nsteps):
         if k % POLL_STEPS == 0:
-            with objmode():
-                poll()
+            with objmode(stop="int64"):
+                stop = poll()
+            if stop:
+                status = 3
+                break
         rk4_step(x, b, dt, pl, ks, work, xn)
         status = _guard(xn, n, q_bound)
         if status == 2:
@@ -175,8 +181,11 @@ def _dopri5_loop(x0, t0, t_end, h0, rtol, atol, h_max, max_steps, record_every, 
     while t < t_end:
         npoll += 1
         if npoll % POLL_STEPS == 0:
-            with objmode():
-                poll()
+            with objmode(stop="int64"):
+                stop = poll()
+            if stop:
+                status = 3
+                break
         if naccept >= max_steps:
             status = -1
             break
@@ -329,8 +338,9 @@ def integrate_fixed(ode: ModalODE, x0, t_end: float, dt: float | None = None,
         raise ValueError("`dt` must be positive.")
     nsteps = int(np.ceil((t_end - t0) / dt - 1e-9))
     dt = (t_end - t0) / nsteps
-    T, X, xf, tf, done, status = _rk4_loop(x0, float(t0), dt, nsteps, int(record_every),
-                                           float(q_bound), ode.plant, ode.b)
+    with kernel_call():
+        T, X, xf, tf, done, status = _rk4_loop(x0, float(t0), dt, nsteps, int(record_every),
+                                               float(q_bound), ode.plant, ode.b)
     if status != 0 and (T.size == 0 or T[-1] != tf):
         T = np.append(T, tf)
         X = np.vstack([X, xf])
@@ -393,9 +403,10 @@ def integrate_adaptive(ode: ModalODE, x0, t_end: float, rtol: float = 1e-8,
         raise ValueError("`t_end` must be greater than `t0`.")
     if h0 is None:
         h0 = _initial_step(ode, x0, t_end - t0, rtol, atol)
-    T, X, xf, tf, nacc, nfev, status, h = _dopri5_loop(
-        x0, float(t0), float(t_end), float(h0), float(rtol), atol, float(h_max),
-        int(max_steps), int(record_every), float(q_bound), _AT, _E, ode.plant, ode.b)
+    with kernel_call():
+        T, X, xf, tf, nacc, nfev, status, h = _dopri5_loop(
+            x0, float(t0), float(t_end), float(h0), float(rtol), atol, float(h_max),
+            int(max_steps), int(record_every), float(q_bound), _AT, _E, ode.plant, ode.b)
     return IntegrationResult(status == 0, IntegrationStatus(int(status)), STATUS_MESSAGES[int(status)], T, X,
                              int(nacc), int(nfev), float(tf), xf, float(h))
 

@@ -11,7 +11,7 @@ from panelflutter_cli.jit import njit, objmode
 
 from panelflutter_cli.dynamics.integrate import ModalODE, check_x0
 from panelflutter_cli.dynamics.plant import rhs, scratch
-from panelflutter_cli.interrupt import POLL_STEPS, poll
+from panelflutter_cli.interrupt import POLL_STEPS, kernel_call, poll
 from panelflutter_cli.rom.forces import FASTMATH, add_jacobian
 
 
@@ -44,8 +44,10 @@ def _variational_loop(x0, P0, dt, nsteps, pl, b):
     kP = np.empty((4, m, P0.shape[1]))
     for k in range(nsteps):
         if k % POLL_STEPS == 0:
-            with objmode():
-                poll()
+            with objmode(stop="int64"):
+                stop = poll()
+            if stop:
+                break  # kernel_call raises on return
         _variational_rhs(x, P, pl, b, kx[0], kP[0], work, J)
         _variational_rhs(x + 0.5 * dt * kx[0], P + 0.5 * dt * kP[0], pl, b, kx[1], kP[1], work, J)
         _variational_rhs(x + 0.5 * dt * kx[1], P + 0.5 * dt * kP[1], pl, b, kx[2], kP[2], work, J)
@@ -72,4 +74,5 @@ def integrate_variational(ode: ModalODE, x0, t_end: float, nsteps: int) -> tuple
     if not t_end > 0 or nsteps < 1:
         raise ValueError("`t_end` and `nsteps` must be positive.")
     m = x0.size
-    return _variational_loop(x0, np.eye(m), float(t_end) / int(nsteps), int(nsteps), ode.plant, ode.b)
+    with kernel_call():
+        return _variational_loop(x0, np.eye(m), float(t_end) / int(nsteps), int(nsteps), ode.plant, ode.b)

@@ -326,20 +326,22 @@ def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, c
                                    search_lambda=sim.search_lambda, step=sim.lambda_step,
                                    coarse=sim.coarse_factor, recheck=recheck, recheck_s=sim.recheck_duration)
         cap = _linear_cap(model, case, fl, config)
-        ffc = _first_failure_class(model, case, search, ol, config, families, point(search.first_failure, sim.duration)
-                                   if math.isfinite(search.first_failure) else None)
+        ffc = point_class(model, case, search.first_failure, ol, config, families,
+                          point(search.first_failure, sim.duration) if math.isfinite(search.first_failure) else None)
         if ffc is not None and progress:
             progress(f"first failure lambda={search.first_failure:.1f}: {ffc.describe()}")
     proto = dict(protocol(case), grid_step=search.step, family=fam.describe())
     return LambdaMaxResult(search, proto, **cap, first_failure_class=ffc)
 
 
-def _first_failure_class(model, case, search: LambdaMaxSearch, ol: OpenLoopLCO, config: ClosedLoopConfig,
-                         families, at: MapPoint | None) -> ClassCheck | None:
-    """The twin check of the first failure's failing run (:func:`panelflutter_cli.control.family.twin_check`)."""
+def point_class(model, case, lam: float, ol: OpenLoopLCO, config: ClosedLoopConfig, families,
+                at: MapPoint | None) -> ClassCheck | None:
+    """The twin check (:func:`panelflutter_cli.control.family.twin_check`) of the failing run of the
+    protocol point ``at`` at ``lam`` with the loop ``config`` (its horizon); None when ``at`` is None
+    or it did not fail."""
     if at is None:
         return None
-    flight = Flight(float(search.first_failure), case.aero.yaw_deg, case.aero.ca)
+    flight = Flight(float(lam), case.aero.yaw_deg, case.aero.ca)
     return twin_check(model, flight, config, ol.family(flight.lam), at,
                       lambda: controller_design(model, flight, config),
                       truth=plant_for(model, flight, config, case), families=families)

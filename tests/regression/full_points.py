@@ -81,14 +81,10 @@ def outcomes(case_dict: dict, lambdas, perturbation: str, classes: bool | None =
     (:func:`panelflutter_cli.control.family.twin_check`, ``{key: ClassCheck.to_dict()}``)."""
     sys.path.insert(0, str(ROOT))
     from panelflutter_cli.case.validate import validate_case
-    from panelflutter_cli.control.config import Flight
-    from panelflutter_cli.control.design import controller_design
-    from panelflutter_cli.control.family import twin_check
-    from panelflutter_cli.stages.lambda_max import plant_for
     from panelflutter_cli.dynamics.open_loop import OpenLoopLCO
     from panelflutter_cli.stages.base import load_or_run, stage_blas
     from panelflutter_cli.stages.families import case_family_report
-    from panelflutter_cli.stages.lambda_max import evaluate, flow_yaw, protocol_config
+    from panelflutter_cli.stages.lambda_max import evaluate, flow_yaw, point_class, protocol_config
     from panelflutter_cli.stages.modal import MODAL
     from tests.regression import perturb
 
@@ -110,9 +106,7 @@ def outcomes(case_dict: dict, lambdas, perturbation: str, classes: bool | None =
                     pt = evaluate(model, case, lam, ol, cfg, families=families)
                     got[key] = str(pt.outcome)
                     if classes:
-                        fl = Flight(float(lam), case.aero.yaw_deg, case.aero.ca)
-                        c = twin_check(model, fl, cfg, ol.family(lam), pt, lambda: controller_design(model, fl, cfg),
-                                       truth=plant_for(model, fl, cfg, case), families=families)
+                        c = point_class(model, case, lam, ol, cfg, families, pt)
                         if c is not None:
                             checks[key] = c.to_dict()
     return {"outcomes": got, "classes": checks, "wall_s": time.perf_counter() - t0}
