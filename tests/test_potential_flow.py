@@ -285,6 +285,21 @@ TINY_PF = {
 }
 
 
+#: The bimorph square with mirror-symmetric LE/TE patches (tests/test_hostile.py's case), four modes
+#: (1,1) (2,1) (1,2) (2,2), potential flow at M = 3, the full-state LQR, the protocol's 1 s horizon.
+PF_LMAX = {
+    "panel": {"a": 0.305, "b": 0.305, "boundary": "simply-supported",
+              "layers": [{"material": "pzt5a", "thickness": 2.54e-4}, {"material": "aluminum", "thickness": 1.27e-3},
+                         {"material": "pzt5a", "thickness": 2.54e-4}]},
+    "mesh": {"nx": 6, "ny": 6}, "modes": {"count": 4, "mn_max": [2, 2]},
+    "aero": {"yaw_deg": 0.0, "lambda": 500.0, "ca": 0.01, "theory": "potential-flow", "mach": 3.0},
+    "damping": {"modal_zeta": 0.01},
+    "piezo": {"patches": [{"name": "le", "cells": [0, 1, 6, 7, 12, 13, 18, 19, 24, 25, 30, 31]},
+                          {"name": "te", "cells": [4, 5, 10, 11, 16, 17, 22, 23, 28, 29, 34, 35]}]},
+    "control": {"controller": "lqr", "r": 1.0},
+    "simulation": {"duration": 1.0, "control_on": 0.01},
+}
+
 def _run(tmp_path, case, *args):
     p = tmp_path / "pf.yaml"
     p.write_text(yaml.safe_dump(case))
@@ -305,13 +320,16 @@ def test_cli_lco_with_potential_flow(tmp_path):
     ({"aero": dict(TINY_PF["aero"], mach=None)}, "lco", "aero.mach"),
     ({"aero": dict(TINY_PF["aero"], ca=0.0)}, "lco", "aero.ca"),
     ({"control": {"controller": "lqr-ekf"}}, "simulate", "control.controller"),
+    ({**PF_LMAX, "control": {"controller": "lqg"}}, "simulate --find-lambda-max", "control.controller"),
+    ({**PF_LMAX, "robust": {"gains": "fixed", "fixed_yaw_deg": 10.0}}, "simulate --find-lambda-max", "robust.gains"),
+    ({}, "sweep-yaw", "aero.theory"),
     ({}, "export", "aero.theory"),
 ])
 def test_cli_refuses_what_potential_flow_does_not_run(tmp_path, change, cmd, field):
     case = {**TINY_PF, **change}
     if case["aero"].get("mach", 1) is None:
         case["aero"] = {k: v for k, v in case["aero"].items() if k != "mach"}
-    args = (cmd, "-o", str(tmp_path / "x.npz")) if cmd == "export" else (cmd,)
+    args = (cmd, "-o", str(tmp_path / "x.npz")) if cmd == "export" else tuple(cmd.split())
     r = _run(tmp_path, case, *args)
     assert r.exit_code == 2, r.output
     assert field in r.output and "Traceback" not in r.output
@@ -393,3 +411,39 @@ def test_closed_loop_lqr_with_lag_states_decays_at_the_sampled_linear_rate():
     Pq, Gq = zoh(ss.A, ss.B, config.dt)      # the same loop without the lag states: another rate
     rho_qs = float(np.abs(np.linalg.eigvals(Pq - Gq @ design.K)).max())
     assert abs(np.log(rho_qs) / np.log(rho) - 1) > 0.1
+
+
+
+def test_lambda_max_protocol_with_lag_states_stops_at_the_uncontrollable_familys_potential_flow_flutter(tmp_path):
+    """``flutter simulate --find-lambda-max`` with potential flow (lag states in every run and in the linear cap):
+    the patches are mirror-symmetric about y = b/2, so the y-antisymmetric family (n even: (1,2), (2,2)) is
+    uncontrollable and flutters on its own. Its boundary, computed independently from the open-loop eigenvalues
+    of the potential-flow model with its lag states (the first lambda with a growing root led by an n-even mode,
+    bisected), must lie in the protocol's bracket (lambda_max, first failure], which the nonlinear runs set; the
+    linear cap stops at lambda_max and names the family. Measured: bracket [631.2, 638.3], the family's boundary
+    637.9 (without the lag states, the fit's quasi-steady part alone: 639.7; piston theory on the FE matrices:
+    712.8)."""
+    from panelflutter_cli.dynamics.scan import first_crossing, stepped
+    from panelflutter_cli.stages.aero import AERO
+    from panelflutter_cli.stages.base import load_or_run
+    from panelflutter_cli.stages.modal import MODAL
+
+    r = _run(tmp_path, PF_LMAX, "simulate", "--find-lambda-max", "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    p = tmp_path / "pf.yaml"
+    case = load_case(p)
+    modal = load_or_run(MODAL, case, tmp_path / "cache")[0]
+    aero = load_or_run(AERO, case, tmp_path / "cache", upstream=modal)[0]
+    pf, even = with_aero(modal.model, aero.aero), modal.model.mn[:, 1] % 2 == 0
+
+    def family_grows(lam, _):
+        return any(even[j] for _, j, _ in unstable_roots(pf, lam, 0.0, case.aero.ca)), None
+
+    lam_f = first_crossing(family_grows, stepped(10.0, 10.0, 5000.0), 1e-9).hi
+    assert aero.fit.poles.size > 0
+    assert out["lambda_cr"] == pytest.approx(flutter_boundary(pf, 0.0, case.aero.ca).lambda_cr, rel=1e-12)
+    assert out["lambda_max"] < lam_f <= out["first_failure"], (out["bracket"], lam_f)
+    assert out["first_failure_outcome"] == "not suppressed" and out["first_failure_class"]["robust"]
+    assert out["lambda_lin"] == pytest.approx(out["lambda_max"]) and "family n even" in out["lambda_lin_cause"]
+    assert "lag states" in out["lambda_lin_cause"]

@@ -32,9 +32,10 @@ def simulate(run: Run, find_lambda_max: bool, jobs: int) -> None:
 def _lambda_max(run: Run, t0: float, jobs: int) -> None:
     from panelflutter_cli.flight.flow import case_flow
     from panelflutter_cli.stages.families import case_family_report
-    from panelflutter_cli.stages.lambda_max import LAMBDA_MAX, LINEAR_CAP_KEYS
+    from panelflutter_cli.stages.lambda_max import LAMBDA_MAX, LINEAR_CAP_KEYS, require_protocol
 
     case = run.case
+    require_protocol(case)
     warn_all(sanity.no_controller(case))
     modal = load_or_run(MODAL, case, run.cache_dir, run.no_cache, run.progress)[0]
     res, path, cached = load_or_run(LAMBDA_MAX, case, run.cache_dir, run.no_cache, run.progress, jobs=jobs,
@@ -61,7 +62,7 @@ def _lambda_max(run: Run, t0: float, jobs: int) -> None:
             ("wmax_after", "1"), ("peak_voltage", "V"), ("decay_rate", "1/s"), ("ics_run", ""), ("detail", ""))
     table = Table("lambda_max", cols, tuple(tuple(",".join(r[c]) if c == "ics_run" else r[c] for c, _ in cols)
                                             for r in payload["lambda_table"]))
-    run.emit(payload, "\n".join(_map_table(res, case, flow) + fams.lines()), [table])
+    run.emit(payload, "\n".join(_map_table(res, case, flow) + fams.lines() + _pf_note(case)), [table])
 
 
 def protocol_summary(p: dict) -> str:
@@ -158,9 +159,13 @@ def _simulation(run: Run, t0: float) -> None:
              f"artifact     {payload['artifact']} ({'cache hit' if cached else 'computed'}, {payload['wall_s']:.2f} s)"]
     if case.control.family != "all":
         lines.insert(2, f"family       {summ['protocol'].get('family')}")
-    pf_note = (["(the families' lambda_cr and PBH margins above are piston theory's; the run's aerodynamics "
-                "are potential flow)"] if case.aero.theory == "potential-flow" else [])
-    run.emit(payload, "\n".join(lines + fams.lines() + pf_note), [history_table(res)])
+    run.emit(payload, "\n".join(lines + fams.lines() + _pf_note(case)), [history_table(res)])
+
+
+def _pf_note(case) -> list[str]:
+    """Under the family table of a potential-flow case: whose numbers those are."""
+    return (["(the families' lambda_cr and PBH margins above are piston theory's; the runs' aerodynamics "
+             "are potential flow)"] if case.aero.theory == "potential-flow" else [])
 
 
 def _persistent_text(rows: list) -> str:

@@ -267,12 +267,12 @@ def require_first_order(case, what: str, lag_states: bool = False) -> None:
     """Refuse third-order piston theory or potential flow where only the first-order closed loop exists
     (exit 2).
 
-    The closed-loop kernel, the lambda_max protocol and the yaw sweep integrate the first-order
-    aerodynamics; third-order piston theory and potential flow are built for ``flutter lco``
-    (``lco.method: time``). With ``lag_states`` (``flutter simulate``) potential flow is accepted
-    for a full-state LQR or no controller on all modes: the design is made on the quasi-steady part
-    of the fit (2n states) and the simulated plant carries the lag states; the estimators take 2n
-    states and are refused.
+    The yaw sweep, the Monte Carlo, the layout search and the estimators integrate the first-order
+    aerodynamics; third-order piston theory is built for ``flutter lco`` (``lco.method: time``). With
+    ``lag_states`` (``flutter simulate``, with or without ``--find-lambda-max``) potential flow is
+    accepted for a full-state LQR or no controller on all modes: the design is made on the
+    quasi-steady part of the fit (2n states) and the simulated plant carries the lag states; the
+    estimators take 2n states and are refused.
     """
     if lag_states and case.aero.theory == "potential-flow":
         if case.control.controller not in ("lqr", "none"):
@@ -284,8 +284,8 @@ def require_first_order(case, what: str, lag_states: bool = False) -> None:
                             f"{case.control.family}); allowed: all")
         return
     if case.aero.theory != "first-order":
-        extra = (" (flutter simulate runs it with control.controller lqr or none; the estimators and the "
-                 "lambda_max protocol do not take the aerodynamic lag states yet)"
+        extra = (" (flutter simulate, with or without --find-lambda-max, runs it with control.controller lqr or "
+                 "none; the estimators, sweep-yaw, robust and optimize do not take the aerodynamic lag states yet)"
                  if case.aero.theory == "potential-flow" else "")
         raise CaseError(f"aero.theory: {what} runs first-order piston theory only (got {case.aero.theory}){extra}; "
                         f"allowed: first-order (third-order and potential-flow: flutter lco with lco.method time)")

@@ -205,7 +205,10 @@ def pbh_report(A, B=None, C=None, mode_labels=None, tol: float = PBH_TOL) -> PBH
         Labels of the modes: (m, n) integer pairs (``ModalModel.mn``; 0 or negative = unlabelled)
         or strings.  Length ``N/2``: the second-order layout of
         `panelflutter_cli.control.statespace.design_model` (states r and N/2 + r are mode r's
-        ``omega_r q_r`` and ``q_r'``); length N: one label per state.  None: "state k".
+        ``omega_r q_r`` and ``q_r'``); length n < N/2: that layout in the first 2n states, followed
+        by N - 2n further states (the aerodynamic lag states of
+        :func:`panelflutter_cli.dynamics.linear.augmented_matrix`) that the mode shares leave out;
+        length N: one label per state.  None: "state k".
     tol : float
         Margin at or below which a test fails (default `PBH_TOL`).
 
@@ -217,8 +220,8 @@ def pbh_report(A, B=None, C=None, mode_labels=None, tol: float = PBH_TOL) -> PBH
     N = A.shape[0]
     check_square(A, N, "A")
     n_lab = N if mode_labels is None else len(mode_labels)
-    if n_lab not in (N, N // 2) or (n_lab == N // 2 and 2 * n_lab != N):
-        raise ValueError(f"`mode_labels` must have length {N // 2} (modes) or {N} (states), got {n_lab}.")
+    if n_lab != N and 2 * n_lab > N:
+        raise ValueError(f"`mode_labels` must have length {N} (states) or at most {N // 2} (modes), got {n_lab}.")
     groups = [np.array([r, n_lab + r]) if n_lab != N else np.array([r]) for r in range(n_lab)]
     strings, pairs = label_strings(mode_labels, n_lab)
     a = float(np.linalg.norm(A, 2)) or 1.0

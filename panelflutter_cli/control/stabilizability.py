@@ -9,7 +9,10 @@ design has no stabilising solution, when the configuration allows it) and takes 
 the closed-loop linearisation:
 
 * ``A - B K`` (every controller), ``A - K_e C`` (the estimated controllers, LQG and LQR/EKF: the
-  EKF linearised about the equilibrium is the Kalman filter of the design);
+  EKF linearised about the equilibrium is the Kalman filter of the design); with potential-flow
+  aerodynamics (a full-state LQR designed on the fit's quasi-steady part) ``A - B K`` of the plant with
+  its aerodynamic lag states (:func:`panelflutter_cli.dynamics.linear.augmented_matrix`), the gain
+  acting on the 2n structural states only, as in the simulated loop;
 * for LQG also the loop ``[x; x_hat]`` of
   :func:`panelflutter_cli.control.design.lqg_closed_loop_matrix` on the plant at lambda (it differs
   from the union of the two when the design lambda is fixed, ``design_lam``).
@@ -27,8 +30,10 @@ import numpy as np
 
 from panelflutter_cli.control.config import ClosedLoopConfig, Controller, Flight
 from panelflutter_cli.control.design import controller_design, lqg_closed_loop_matrix
+from panelflutter_cli.control.ekf import build_plant
 from panelflutter_cli.control.pbh import PBHReport, pbh_report
 from panelflutter_cli.control.statespace import design_model
+from panelflutter_cli.dynamics.linear import augmented_matrix
 from panelflutter_cli.errors import NumericalError
 from panelflutter_cli.rom.model import ModalModel
 
@@ -166,7 +171,17 @@ def cap_point(model: ModalModel, flight: Flight, config: ClosedLoopConfig) -> Ca
         return CapPoint(lam, unc, uno, "none", float("nan"), False, f"no stabilising design: {exc}")
     kind = "reduced" if d.reduced else "full"
     A, B, C = plant.A, plant.B, plant.C
-    mats = [("A - B K", A - B @ d.K)]
+    labels = {A.shape[0]: model.mn, 2 * A.shape[0]: np.concatenate([model.mn, model.mn])}
+    lag = model.lag_states(lam, flight.yaw_deg, flight.ca)
+    if lag.size:  # potential flow, full-state LQR: the loop closed on the plant with its lag states
+        pl = build_plant(model, plant, nonlinear=False, lag=lag)
+        Aa = augmented_matrix(A, pl.rate, pl.LF, pl.MD)
+        Ka = np.hstack([d.K, np.zeros((d.K.shape[0], lag.size))])
+        Ba = np.vstack([B, np.zeros((lag.size, B.shape[1]))])
+        labels[Aa.shape[0]] = model.mn   # the shares of the structural states (pbh_report)
+        mats = [("A - B K (with the aerodynamic lag states)", Aa - Ba @ Ka)]
+    else:
+        mats = [("A - B K", A - B @ d.K)]
     if ctl.estimated:
         mats.append(("A - K_e C", A - d.Ke @ C))
     if ctl is Controller.LQG:
@@ -179,7 +194,6 @@ def cap_point(model: ModalModel, flight: Flight, config: ClosedLoopConfig) -> Ca
     # the LQG loop is named only when its crossing is not one of A - B K or A - K_e C (fixed design lambda)
     failing = [(what, F) for what, F in mats if reals[what] >= 0.0]
     failing = failing[:-1] if len(failing) > 1 and failing[-1][0] == "LQG loop" else failing
-    labels = {A.shape[0]: model.mn, 2 * A.shape[0]: np.concatenate([model.mn, model.mn])}
     parts = [_crossing(F, what, labels[F.shape[0]]) for what, F in failing]
     if d.reduced:
         parts.insert(0, "reduced-order design leaves out " + "; ".join(x.describe() for x in d.left_out))

@@ -47,6 +47,7 @@ from panelflutter_cli.control.suppression import (OUTCOME_CODES, MapPoint, Outco
                                                   points_datasets, slow_decay_bound)
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.dynamics.open_loop import OpenLoopLCO
+from panelflutter_cli.errors import CaseError
 from panelflutter_cli.progress import advance
 from panelflutter_cli.stages.base import Stage, StageRun, load_or_run, stage_blas
 from panelflutter_cli.stages.control import CONTROL_SECTIONS, protocol_text
@@ -289,16 +290,18 @@ def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, c
     open-loop LCO at the flow yaw (:func:`flow_yaw`) when the caller holds it."""
     from panelflutter_cli.stages.families import case_family_report, restricted_model
 
-    require_closed_loop(case, "the lambda_max protocol")
+    require_protocol(case)
     fam = restricted_model(model, case)           # control.family: the family's model, else the model
     model, ol = fam.model, (ol if fam.basis is None else None)
     yaw, ca, sim = flow_yaw(case), case.aero.ca, case.simulation
     modal = ModalResult(model, {})
     with stage_blas():
         ol = ol or OpenLoopLCO(model, yaw, ca, progress=progress)
-        fl = flutter_boundary(model, yaw, ca)
+        fl = flutter_boundary(model, yaw, ca)     # with potential flow: of the plant with its lag states
         config = protocol_config(model, case)
-        families = case_family_report(case, model, yaw) if fam.basis is None else None
+        # the symmetry families and their PBH margins: of piston theory's model (potential flow's 2n design
+        # model has the same mode shapes; the names of a persisting response's family hold for both)
+        families = case_family_report(case, piston_model(model), yaw) if fam.basis is None else None
         run_batch = batch_runner(jobs) if jobs > 1 else serial
 
         def point(lam: float, horizon: float) -> MapPoint:
@@ -358,8 +361,27 @@ def _linear_cap(model, case, fl, config: ClosedLoopConfig) -> dict:
     return dict(zip(LINEAR_CAP_KEYS, (cap.lambda_lin, cap.cause, cap.lambda_fail, cap.step)))
 
 
+def require_protocol(case) -> None:
+    """What the lambda_max protocol runs on (exit 2 otherwise): :func:`require_closed_loop` with the lag
+    states of potential flow (full-state LQR or no controller, every mode), and with potential flow the
+    exact gains and no measured-yaw error (the mismatch plant is piston theory's)."""
+    require_closed_loop(case, "the lambda_max protocol", lag_states=True)
+    if case.aero.theory == "potential-flow" and not nominal_gains(case):
+        raise CaseError(f"robust.gains: the lambda_max protocol with aero.theory potential-flow runs the exact gains "
+                        f"with no measured-yaw error (got robust.gains {case.robust.gains}, robust.mismatch.yaw.bias "
+                        f"{case.robust.mismatch.yaw.bias:g}); allowed: exact, bias 0")
+
+
+def piston_model(model):
+    """``model`` without its potential-flow aerodynamics (first-order piston theory's matrices)."""
+    return model if model.aero is None else dataclasses.replace(model, aero=None)
+
+
 def _compute(run: StageRun, modal: ModalResult) -> LambdaMaxResult:
-    return find_lambda_max(modal.model, run.case, run.progress, run.options.get("ol"), run.cache_dir,
+    from panelflutter_cli.stages.aero import model_with_aero
+
+    require_protocol(run.case)   # before the potential-flow forces are computed
+    return find_lambda_max(model_with_aero(run, modal), run.case, run.progress, run.options.get("ol"), run.cache_dir,
                            run.options.get("jobs", 1))
 
 
