@@ -315,7 +315,6 @@ def test_cli_lco_with_potential_flow(tmp_path):
 
 
 @pytest.mark.parametrize("change, cmd, field", [
-    ({"lco": {"method": "lum-ntf", "amplitudes": [0.2]}}, "lco", "aero.theory"),
     ({"lco": {"method": "continuation"}}, "lco", "aero.theory"),
     ({"aero": dict(TINY_PF["aero"], mach=None)}, "lco", "aero.mach"),
     ({"aero": dict(TINY_PF["aero"], ca=0.0)}, "lco", "aero.ca"),
@@ -447,3 +446,51 @@ def test_lambda_max_protocol_with_lag_states_stops_at_the_uncontrollable_familys
     assert out["first_failure_outcome"] == "not suppressed" and out["first_failure_class"]["robust"]
     assert out["lambda_lin"] == pytest.approx(out["lambda_max"]) and "family n even" in out["lambda_lin_cause"]
     assert "lag states" in out["lambda_lin_cause"]
+
+
+def test_harmonic_balance_with_lag_states_meets_the_time_integration(tmp_path):
+    """``flutter lco`` with potential flow, ``lco.method: both``: the harmonic balance (3 harmonics, the lag states
+    eliminated per harmonic: the fit's ``Q(i h w a / U)``) against the time integration with the lag states, at
+    lambda 550 and 650 (M = 2, 4 modes): W_max/h within 0.4 % and the frequency within 0.05 % (measured 0.11 / 0.19 %
+    and 0.005 / 0.012 %, the truncation to 3 harmonics). The harmonic balance without the lag part (the fit's
+    instantaneous part alone) misses by 1.0 / 1.9 % and 0.28 / 0.46 %: the check sees the lag states."""
+    case = dict(TINY_PF, modes={"count": 4, "mn_max": [2, 2]},
+                lco={"method": "both", "lambda": [550.0, 650.0], "harmonics": 3, "t_end": 4.0})
+    r = _run(tmp_path, case, "lco", "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    hb, td = out["curve"], out["curve_time"]
+    assert all(hb["converged"])
+    np.testing.assert_allclose(hb["wmax_over_h"], td["wmax_over_h"], rtol=4e-3)
+    np.testing.assert_allclose(hb["frequency_hz"], td["frequency_hz"], rtol=5e-4)
+
+
+def test_harmonic_balance_lag_terms_have_exact_derivatives_and_the_flutter_point(tmp_path):
+    """The lag part of the harmonic balance (:meth:`PanelOscillator.harmonic_terms`): its w and lambda derivatives
+    in ``HBProblem.evaluate`` against central differences (measured 2e-10, 2e-9), and at the flutter boundary of the
+    state-space model with its lag states the one-harmonic linear operator at the flutter frequency is singular
+    (smallest over largest singular value measured 4e-9): frequency and state space describe one system."""
+    from panelflutter_cli.dynamics.lco_freq import panel_problem
+    from panelflutter_cli.stages.aero import AERO
+    from panelflutter_cli.stages.base import load_or_run
+    from panelflutter_cli.stages.modal import MODAL
+
+    path = tmp_path / "pf.yaml"
+    path.write_text(yaml.safe_dump(dict(TINY_PF, modes={"count": 4, "mn_max": [2, 2]})))
+    case = load_case(path)
+    modal = load_or_run(MODAL, case, None)[0]
+    aero = load_or_run(AERO, case, None, upstream=modal)[0]
+    pf = with_aero(modal.model, aero.aero)
+    assert aero.fit.poles.size > 0
+    hb = panel_problem(pf, 0.0, 0.01, 3)
+    rng = np.random.default_rng(0)
+    x, w, lam, e = 1e-3 * rng.standard_normal(hb.nk), 900.0, 600.0, 1e-6
+    _, _, Rw, Rl = hb.evaluate(x, w, lam)
+    dw = (hb.evaluate(x, w * (1 + e), lam)[0] - hb.evaluate(x, w * (1 - e), lam)[0]) / (2 * e * w)
+    dl = (hb.evaluate(x, w, lam * (1 + e))[0] - hb.evaluate(x, w, lam * (1 - e))[0]) / (2 * e * lam)
+    assert np.abs(dw - Rw).max() < 1e-7 * np.abs(Rw).max() and np.abs(dl - Rl).max() < 1e-7 * np.abs(Rl).max()
+    fl = flutter_boundary(pf, 0.0, 0.01)
+    hb1 = panel_problem(pf, 0.0, 0.01, 1)
+    L = hb1.evaluate(np.zeros(hb1.nk), 2 * np.pi * fl.frequency_hz, fl.lambda_cr)[1][pf.n:, pf.n:]
+    sv = np.linalg.svd(L, compute_uv=False)
+    assert sv[-1] < 1e-6 * sv[0] and sv[-3] > 1e-3 * sv[0]

@@ -288,7 +288,8 @@ def require_first_order(case, what: str, lag_states: bool = False) -> None:
                  "none; the estimators, sweep-yaw, robust and optimize do not take the aerodynamic lag states yet)"
                  if case.aero.theory == "potential-flow" else "")
         raise CaseError(f"aero.theory: {what} runs first-order piston theory only (got {case.aero.theory}){extra}; "
-                        f"allowed: first-order (third-order and potential-flow: flutter lco with lco.method time)")
+                        f"allowed: first-order (third-order: flutter lco with lco.method time; potential-flow: "
+                        f"flutter lco, and flutter simulate with lqr or none)")
 
 
 def require_piston(case, what: str) -> None:
@@ -296,7 +297,7 @@ def require_piston(case, what: str) -> None:
     if case.aero.theory == "potential-flow":
         raise CaseError(f"aero.theory: {what} uses the piston-theory aerodynamic matrices (got potential-flow, "
                         f"whose lag states it does not take); allowed: first-order or third-order "
-                        f"(potential-flow: flutter lco with lco.method time)")
+                        f"(potential-flow: flutter lco, and flutter simulate with lqr or none)")
 
 
 def require_unheated(case, what: str) -> None:

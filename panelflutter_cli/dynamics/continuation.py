@@ -68,6 +68,10 @@ class Oscillator(Protocol):
     def amplitude(self, X: np.ndarray) -> float:
         """Reported amplitude of the periodic solution with coefficients X (2H+1, n)."""
 
+    # Optional: ``harmonic_terms(H, w, lam)`` -> ``(L, dL/dw, dL/dlam)`` ((2H+1) n square) or None, a linear
+    # load that depends on the frequency (added to the operator of :meth:`HBProblem.evaluate`; the panel's
+    # potential-flow lag states, :meth:`panelflutter_cli.dynamics.panel_hb.PanelOscillator.harmonic_terms`).
+
 
 def newton_step(J: np.ndarray, r: np.ndarray):
     """``J^-1 r``; least squares where J is numerically singular (None if that fails too)."""
@@ -139,6 +143,9 @@ class HBProblem:
         L = np.kron(I, K) + w * np.kron(D, C) + w * w * np.kron(D2, M)
         Lw = np.kron(D, C) + 2 * w * np.kron(D2, M)
         Ll = np.kron(I, dK) + w * np.kron(D, dC)
+        lag = self.osc.harmonic_terms(H, w, lam) if hasattr(self.osc, "harmonic_terms") else None
+        if lag is not None:   # a frequency-dependent linear load (the lag states of potential flow)
+            L, Lw, Ll = L + lag[0], Lw + lag[1], Ll + lag[2]
         X = x.reshape(2 * H + 1, n)
         BD = B @ D
         q, v = B @ X, w * (BD @ X)

@@ -3,6 +3,13 @@
 ``M q'' + (Cs + (g_a/omega0) G) q' + (K + lam A(yaw)) q + f2(q) + f3(q) = 0`` with
 ``g_a = sqrt(ca lam)`` (:mod:`panelflutter_cli.rom.model`); the force is cubic in q and does not
 depend on q'. The amplitude is W_max/h: the largest |w| over the nodes and 256 samples of the period.
+
+With potential-flow aerodynamics (:class:`panelflutter_cli.aero.model.PotentialFlow` on the model) the
+linear load is the rational fit ``q a (A0 + A1 p + sum_j B_j p / (p + g_j))`` of ``p = s a / U``: its
+instantaneous part is in :meth:`PanelOscillator.matrices`, and the lag part, linear, is eliminated per
+harmonic: at harmonic h of the frequency w it is the complex matrix ``G_h = q a sum_j B_j p_h / (p_h + g_j)``,
+``p_h = i h w a / U``, acting on the cosine and sine coefficients ``(a_h, b_h)`` as the real block
+``[[Re G_h, Im G_h], [-Im G_h, Re G_h]]`` (:meth:`PanelOscillator.harmonic_terms`; nothing on the mean term).
 """
 from __future__ import annotations
 
@@ -60,11 +67,42 @@ class PanelOscillator:
         return float(self.model.h)
 
     def matrices(self, lam: float):
-        """``(M, C, K_t, dC/dlam, dK_t/dlam)`` at lambda, each (n, n)."""
+        """``(M, C, K_t, dC/dlam, dK_t/dlam)`` at lambda, each (n, n) (with potential flow: of the fit's
+        instantaneous part, ``K + q a A0`` and ``Cs + q a (a/U) A1`` with ``q a`` linear in lambda and
+        ``U / a`` like its square root)."""
         m = self.model
         M, C, K = m.linear_matrices(lam, self.yaw_deg, self.ca)
+        if m.aero is not None:
+            f, qa1 = m.aero.fit, m.aero.qa(m, 1.0)
+            if not lam > 0:
+                return M, C, K, np.zeros_like(M), qa1 * f.A0
+            dC = 0.5 * (m.aero.qa(m, lam) / m.aero.u_over_a(m, lam, self.ca)) / lam * f.A1
+            return M, C, K, dC, qa1 * f.A0
         dC = (0.5 * np.sqrt(self.ca / lam) / m.omega0) * m.G if lam > 0 and self.ca > 0 else np.zeros_like(m.G)
         return M, C, K, dC, m.aero_stiffness(self.yaw_deg)
+
+    def harmonic_terms(self, H: int, w: float, lam: float):
+        """The lag part of the potential-flow load on the coefficients ``(X_0, a_1, b_1, ..., b_H)``
+        (module docstring) and its derivatives in w and lambda: ``(L, dL/dw, dL/dlam)``, each
+        ((2H+1) n, (2H+1) n); None without lag states."""
+        m = self.model
+        if m.aero is None or m.aero.fit.poles.size == 0 or not lam > 0:
+            return None
+        f, n = m.aero.fit, self.n
+        qa, ua = m.aero.qa(m, lam), m.aero.u_over_a(m, lam, self.ca)
+        L, Lw, Ll = (np.zeros(((2 * H + 1) * n,) * 2) for _ in range(3))
+        for h in range(1, H + 1):
+            p = 1j * h * w / ua
+            r = p / (p + f.poles)                             # (n_lag,)
+            dr = f.poles / (p + f.poles) ** 2                 # d r / d p
+            G = qa * np.einsum("j,jrs->rs", r, f.B)
+            Gp = qa * np.einsum("j,jrs->rs", dr, f.B)          # d G / d p
+            Gw = Gp * (1j * h / ua)                            # d p / d w = i h a / U
+            Gl = G / lam + Gp * (-0.5 * p / lam)               # q a ~ lam, p ~ lam^(-1/2)
+            i = slice((2 * h - 1) * n, (2 * h + 1) * n)
+            for out, g in ((L, G), (Lw, Gw), (Ll, Gl)):
+                out[i, i] = np.block([[g.real, g.imag], [-g.imag, g.real]])
+        return L, Lw, Ll
 
     def force_samples(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         return self.cubic.force_samples(q)

@@ -236,18 +236,19 @@ def run_lco(model, case, progress=None) -> LcoResult:
 
 
 def check_potential_flow(case) -> None:
-    """What ``flutter lco`` runs with potential flow (exit 2 otherwise): the linear flutter boundary and
-    the LCO by time integration (``lco.method: time`` with ``lco.lambda``) of the unheated panel.
+    """What ``flutter lco`` runs with potential flow (exit 2 otherwise): the linear flutter boundary, the
+    harmonic balance (``lco.method: lum-ntf`` or ``both``: the lag states eliminated per harmonic,
+    :meth:`panelflutter_cli.dynamics.panel_hb.PanelOscillator.harmonic_terms`) and the LCO by time
+    integration (``time``) of the unheated panel.
 
-    The harmonic balance, the continuation and the heated panel are built on the piston-theory matrices
-    (``K + lam A``, ``(g_a/omega0) G``) without the aerodynamic lag states.
+    The continuation is refused: the Floquet multipliers of its branches integrate the variational
+    equations of the 2n structural states (``dynamics/floquet.py``), without the lag states; so is the
+    heated panel (``stages/lco_thermal.py`` builds its own matrices).
     """
-    lc = case.lco
-    if lc.method != "time" or lc.lam is None:
-        raise CaseError(f"aero.theory: potential-flow runs the LCO by time integration only (got lco.method: "
-                        f"{lc.method}{', no lco.lambda' if lc.lam is None else ''}); allowed with potential-flow: "
-                        f"lco.method time with lco.lambda given (the harmonic balance and the continuation do not "
-                        f"take the aerodynamic lag states yet)")
+    if case.lco.method == "continuation":
+        raise CaseError("aero.theory: potential-flow runs the LCO by harmonic balance or time integration (got "
+                        "lco.method: continuation, whose Floquet stability does not take the aerodynamic lag states "
+                        "yet); allowed with potential-flow: lum-ntf, both, time")
     if is_heated(case):
         raise CaseError("aero.theory: potential-flow analyses the unheated panel only (thermal.delta_T and "
                         "thermal.gradient must be 0)")
