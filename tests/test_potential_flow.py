@@ -362,16 +362,17 @@ def test_a_flight_condition_gives_the_potential_flow_its_mach_and_speed(write_ca
     assert "aero.flight.mach" in str(e.value) and "potential-flow" in str(e.value)
 
 
-def test_closed_loop_lqr_with_lag_states_decays_at_the_sampled_linear_rate():
-    """``closedloop.simulate`` on a potential-flow plant (M = 2, lag states in the plant, the full-state
-    LQR designed on the fit's quasi-steady part, 10 kHz, zero-order hold) from 1e-7 h in mode (1,1),
-    below flutter: the response is linear, and W_max/h decays at the rate of the sampled linear closed
-    loop computed independently, ``-ln rho / dt`` with rho the spectral radius of
-    ``expm(A_aug dt) - Gamma K`` (A_aug the augmented first-order matrix, Gamma its ZOH input map, K the
-    gain padded with zeros on the lag states); within 2 % (the fit over the second half of the run of an
-    envelope whose slowest pair dominates; measured 14.10 against 14.05 1/s, 8 lag states, 3 RK4
-    substeps per sample). The quasi-steady loop alone (no lag states) decays at 16.5 1/s: the check
-    sees the lag states."""
+@pytest.mark.parametrize("lag_design", ["quasi-steady", "augmented"])
+def test_closed_loop_lqr_with_lag_states_decays_at_the_sampled_linear_rate(lag_design):
+    """``closedloop.simulate`` on a potential-flow plant (M = 2, lag states in the plant, 10 kHz, zero-order
+    hold) from 1e-7 h in mode (1,1), below flutter: the response is linear, and W_max/h decays at the rate of
+    the sampled linear closed loop computed independently, ``-ln rho / dt`` with rho the spectral radius of
+    ``expm(A_aug dt) - Gamma K`` (A_aug the augmented first-order matrix, Gamma its ZOH input map), within 2 %
+    (the fit over the second half of the run of an envelope whose slowest pair dominates). The full-state LQR
+    designed on the fit's instantaneous part (``control.lag_design: quasi-steady``, K padded with zeros on the
+    lag states; measured 14.10 against 14.05 1/s, 8 lag states, 3 RK4 substeps per sample; the same loop
+    without the lag states decays at 16.5 1/s: the check sees them) or on the plant with its lag states
+    (``augmented``, K on all 2n + n_a states)."""
     from panelflutter_cli.control.closedloop import simulate
     from panelflutter_cli.control.config import ClosedLoopConfig, Flight
     from panelflutter_cli.control.design import controller_design
@@ -389,7 +390,7 @@ def test_closed_loop_lqr_with_lag_states_decays_at_the_sampled_linear_rate():
         tab = _tab(model, mach, mach * C0 / model.a)
     pf = with_aero(model, PotentialFlow(mach, 0.0, tab.fit))
     flight = Flight(lam, 0.0, case.aero.ca)
-    config = ClosedLoopConfig.from_case(case, pf).replace(early_exit=False)
+    config = ClosedLoopConfig.from_case(case, pf).replace(early_exit=False, lag_design=lag_design)
     design = controller_design(pf, flight, config)
     x0 = np.zeros(2 * model.n)
     x0[0] = 1e-7 * model.h
@@ -407,6 +408,9 @@ def test_closed_loop_lqr_with_lag_states_decays_at_the_sampled_linear_rate():
     rho = float(np.abs(np.linalg.eigvals(Phi - Gam @ Kp)).max())
     assert lag.size > 0 and sim.status.name == "COMPLETED" and sim.peak_voltage < config.v_max
     assert sim.decay_rate == pytest.approx(-np.log(rho) / config.dt, rel=2e-2)
+    assert design.K.shape[1] == (A.shape[0] if lag_design == "augmented" else ss.A.shape[0])
+    if lag_design == "augmented":
+        return
     Pq, Gq = zoh(ss.A, ss.B, config.dt)      # the same loop without the lag states: another rate
     rho_qs = float(np.abs(np.linalg.eigvals(Pq - Gq @ design.K)).max())
     assert abs(np.log(rho_qs) / np.log(rho) - 1) > 0.1
@@ -494,3 +498,41 @@ def test_harmonic_balance_lag_terms_have_exact_derivatives_and_the_flutter_point
     L = hb1.evaluate(np.zeros(hb1.nk), 2 * np.pi * fl.frequency_hz, fl.lambda_cr)[1][pf.n:, pf.n:]
     sv = np.linalg.svd(L, compute_uv=False)
     assert sv[-1] < 1e-6 * sv[0] and sv[-3] > 1e-3 * sv[0]
+
+
+def test_lqr_on_the_plant_with_its_lag_states_suppresses_where_the_quasi_steady_design_fails(tmp_path):
+    """M = 1.5 on the paper's LE/TE square (10 x 10 mesh, 4 modes), lambda 317.1 (1.02 lambda_cr): the LQR designed
+    on the fit's instantaneous part leaves the plant with its lag states unstable (the linear cap names a y-symmetric
+    root, family n odd) and the LCO stays (not suppressed); the LQR of the plant with its lag states
+    (``control.lag_design: augmented``) makes ``A - B K`` with the lag states stable, as a stabilising Riccati
+    solution must, and suppresses the LCO (measured W/h 0.251 -> 6.3e-4 in 1 s, 6.5 1/s; quasi-steady: 0.251 ->
+    0.250)."""
+    from panelflutter_cli.control.config import ClosedLoopConfig, Flight
+    from panelflutter_cli.control.stabilizability import cap_point
+    from panelflutter_cli.stages.aero import AERO
+    from panelflutter_cli.stages.base import load_or_run
+    from panelflutter_cli.stages.modal import MODAL
+
+    sets = ["aero.theory=potential-flow", "aero.mach=1.5", "control.controller=lqr", "modes.count=4",
+            "modes.mn_max=[2,2]", "aero.lambda=317.1"]
+    case = load_case(CONFIGS / "isotropic_le_te_patches.yaml", sets)
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    modal = load_or_run(MODAL, case, cache)[0]
+    pf = with_aero(modal.model, load_or_run(AERO, case, cache, upstream=modal)[0].aero)
+    flight = Flight(317.1, 0.0, case.aero.ca)
+    out = {}
+    for lag_design in ("quasi-steady", "augmented"):
+        cap = cap_point(pf, flight, ClosedLoopConfig.from_case(case, pf).replace(lag_design=lag_design))
+        r = CliRunner().invoke(cli, ["simulate", str(CONFIGS / "isotropic_le_te_patches.yaml"), "--json",
+                                     "--cache-dir", str(cache), *sum([["--set", x] for x in sets], []),
+                                     "--set", f"control.lag_design={lag_design}"])
+        assert r.exit_code == 0, r.output
+        out[lag_design] = (cap, json.loads(r.stdout.strip().splitlines()[-1]))
+    cap, sim = out["quasi-steady"]
+    assert not cap.stable and "family n odd" in cap.cause and "lag states" in cap.cause
+    assert sim["outcome"] == "not suppressed" and sim["wmax_over_h_after"] > 0.5 * sim["wmax_over_h_before"]
+    cap, sim = out["augmented"]
+    assert cap.stable and cap.max_real < 0
+    assert sim["outcome"] == "suppressed" and sim["decay_rate"] > 0
+    assert "plant with its aerodynamic lag states" in sim["protocol"]["lag_design"]

@@ -161,6 +161,11 @@ class Control(_Model):
     actuators: tuple[str, ...] | None = None
     re_scale: PosReal = 1.0
     reduced_order: StrictBool = True
+    lag_design: Literal["augmented", "quasi-steady"] = Field(
+        "augmented", description="With aero.theory potential-flow (full-state LQR): 'augmented' (default) designs "
+        "the LQR on the plant with its aerodynamic lag states (a linear filter of q', known with the full state), "
+        "'quasi-steady' on the fit's instantaneous part alone (2n states), the lag states left to the plant. "
+        "No effect with piston theory.")
     family: Annotated[str, AfterValidator(_check_family)] = Field(
         "all", description="'all' (default): design, simulate and judge on every retained mode; or the name "
         "of a symmetry family of the case at its yaw (e.g. 'y-symmetric', reported as `families` by flutter "

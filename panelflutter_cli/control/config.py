@@ -118,6 +118,9 @@ class ClosedLoopConfig:
         Lambda of the linear design (None: the simulated lambda).
     reduced_order : bool
         Reduced-order design where the full one has no stabilising solution.
+    lag_design : {"augmented", "quasi-steady"}
+        With potential-flow lag states: the LQR of the plant with them, or of the fit's instantaneous
+        part alone (:func:`panelflutter_cli.control.design.design_gains`; ``control.lag_design``).
     estimator_start : EstimatorStart
     duration : float
         Horizon [s].
@@ -156,6 +159,7 @@ class ClosedLoopConfig:
     re_scale: float = 1.0
     design_lam: float | None = None
     reduced_order: bool = False
+    lag_design: str = "augmented"
     estimator_start: EstimatorStart = EstimatorStart.T0
     duration: float = 0.2
     control_on: float = 0.0
@@ -196,7 +200,7 @@ class ClosedLoopConfig:
         return cls(controller=controller, actuators=tuple(act), sensors=sensors, r=c.r,
                    v_max=float(case.v_max() or np.inf), sample_rate_hz=c.sample_rate_hz,
                    linearization=Linearization[c.ekf_linearization.upper()], re_scale=c.re_scale,
-                   design_lam=c.design_lambda, reduced_order=c.reduced_order,
+                   design_lam=c.design_lambda, reduced_order=c.reduced_order, lag_design=c.lag_design,
                    estimator_start=EstimatorStart(c.estimator_start), duration=s.duration,
                    control_on=s.control_on, wmax_tol=s.wmax_tol, slow_decay_max_s=slow_decay_bound(s),
                    confirm_duration=s.recheck_duration, early_exit=s.early_exit,
@@ -270,9 +274,9 @@ def require_first_order(case, what: str, lag_states: bool = False) -> None:
     The yaw sweep, the Monte Carlo, the layout search and the estimators integrate the first-order
     aerodynamics; third-order piston theory is built for ``flutter lco`` (``lco.method: time``). With
     ``lag_states`` (``flutter simulate``, with or without ``--find-lambda-max``) potential flow is
-    accepted for a full-state LQR or no controller on all modes: the design is made on the
-    quasi-steady part of the fit (2n states) and the simulated plant carries the lag states; the
-    estimators take 2n states and are refused.
+    accepted for a full-state LQR or no controller on all modes: the design is made on the plant with
+    its lag states or on the fit's instantaneous part (``control.lag_design``) and the simulated plant
+    carries the lag states; the estimators take 2n states and are refused.
     """
     if lag_states and case.aero.theory == "potential-flow":
         if case.control.controller not in ("lqr", "none"):

@@ -23,7 +23,7 @@ class ControllerDesign:
     Attributes
     ----------
     ss : StateSpace
-    K : ndarray, shape (m, 2n)
+    K : ndarray, shape (m, 2n), or (m, 2n + n_a) on the lag states too (:func:`design_gains`, ``lag_design``)
         LQR gain, ``u = -K x_s`` [V s/m].
     Ke : ndarray, shape (2n, p)
         Continuous Kalman filter gain (filter convention).
@@ -57,7 +57,8 @@ class ControllerDesign:
 def design_gains(model: ModalModel, lam: float, yaw_deg: float, ca: float, actuators=None,
                  sensors="charge", r: float = 1.0, noise_frame: str = "scaled",
                  re_mode: str = "diag", re_scale: float = 1.0, with_kalman: bool = True,
-                 with_lqr: bool = True, reduced_order: bool = False, noise_cov=None) -> ControllerDesign:
+                 with_lqr: bool = True, reduced_order: bool = False, noise_cov=None,
+                 lag_design: str = "augmented") -> ControllerDesign:
     """LQR (paper eq. 32) and Kalman (eq. 33) gains at the design point.
 
     Parameters
@@ -81,17 +82,27 @@ def design_gains(model: ModalModel, lam: float, yaw_deg: float, ca: float, actua
         Stated noise intensities (scaled state, sensor units;
         :func:`panelflutter_cli.control.noise.estimator_intensities`) in place of paper eq. 33
         (`noise_frame`, `re_mode` and `re_scale` then do not apply).
+    lag_design : {"augmented", "quasi-steady"}
+        With aerodynamic lag states on the model (potential flow): the LQR of the plant with its lag
+        states (:meth:`StateSpace.with_lag`; ``K`` then has shape (m, 2n + n_a): the lag states are a
+        linear filter of q', known with the full state), or of the fit's instantaneous part alone
+        (shape (m, 2n)). The Kalman filter is always 2n.
     """
     ss = design_model(model, lam, yaw_deg, ca, actuators, sensors)
     N = ss.A.shape[0]
     if noise_frame not in ("scaled", "physical"):
         raise ValueError("`noise_frame` must be 'scaled' or 'physical'.")
+    if lag_design not in ("augmented", "quasi-steady"):
+        raise ValueError("`lag_design` must be 'augmented' or 'quasi-steady'.")
+    lag = model.lag_states(lam, yaw_deg, ca)
+    A, B, Q = ss.with_lag(lag) if with_lqr and lag.size and lag_design == "augmented" else (ss.A, ss.B, ss.Q)
     rep = pbh_report(ss.A, ss.B, ss.C, model.mn) if reduced_order else None
+    rep_k = rep if A is ss.A or rep is None else pbh_report(A, B, None, model.mn)
     left_out = ()
-    if with_lqr and rep is not None and rep.uncontrollable:
-        K, res_k, left_out = reduced_lqr(ss.A, ss.B, ss.Q, r, rep)
+    if with_lqr and rep_k is not None and rep_k.uncontrollable:
+        K, res_k, left_out = reduced_lqr(A, B, Q, r, rep_k)
     elif with_lqr:
-        K, _, res_k = lqr(ss.A, ss.B, ss.Q, r, mode_labels=model.mn)
+        K, _, res_k = lqr(A, B, Q, r, mode_labels=model.mn)
     else:
         K, res_k = np.zeros((ss.B.shape[1], N)), float("nan")
     if noise_frame == "scaled":
@@ -130,7 +141,8 @@ def controller_design(model: ModalModel, flight: Flight, config: ClosedLoopConfi
     def design_at(yaw: float) -> ControllerDesign:
         return design_gains(model, lam, yaw, flight.ca, config.actuators, config.sensors, config.r,
                             config.noise_frame, config.re_mode, config.re_scale, with_kalman=ctl.estimated,
-                            with_lqr=ctl.feedback, reduced_order=config.reduced_order, noise_cov=noise_cov)
+                            with_lqr=ctl.feedback, reduced_order=config.reduced_order, noise_cov=noise_cov,
+                            lag_design=config.lag_design)
 
     def model_at(yaw: float) -> StateSpace:
         return design_model(model, lam, yaw, flight.ca, config.actuators, config.sensors)

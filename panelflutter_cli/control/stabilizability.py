@@ -10,9 +10,10 @@ the closed-loop linearisation:
 
 * ``A - B K`` (every controller), ``A - K_e C`` (the estimated controllers, LQG and LQR/EKF: the
   EKF linearised about the equilibrium is the Kalman filter of the design); with potential-flow
-  aerodynamics (a full-state LQR designed on the fit's quasi-steady part) ``A - B K`` of the plant with
-  its aerodynamic lag states (:func:`panelflutter_cli.dynamics.linear.augmented_matrix`), the gain
-  acting on the 2n structural states only, as in the simulated loop;
+  aerodynamics (a full-state LQR) ``A - B K`` of the plant with its aerodynamic lag states
+  (:meth:`panelflutter_cli.control.statespace.StateSpace.with_lag`), with the gain of the design
+  (``control.lag_design``: on the augmented state, or on the 2n structural states only), as in the
+  simulated loop;
 * for LQG also the loop ``[x; x_hat]`` of
   :func:`panelflutter_cli.control.design.lqg_closed_loop_matrix` on the plant at lambda (it differs
   from the union of the two when the design lambda is fixed, ``design_lam``).
@@ -30,10 +31,8 @@ import numpy as np
 
 from panelflutter_cli.control.config import ClosedLoopConfig, Controller, Flight
 from panelflutter_cli.control.design import controller_design, lqg_closed_loop_matrix
-from panelflutter_cli.control.ekf import build_plant
 from panelflutter_cli.control.pbh import PBHReport, pbh_report
 from panelflutter_cli.control.statespace import design_model
-from panelflutter_cli.dynamics.linear import augmented_matrix
 from panelflutter_cli.errors import NumericalError
 from panelflutter_cli.rom.model import ModalModel
 
@@ -174,10 +173,8 @@ def cap_point(model: ModalModel, flight: Flight, config: ClosedLoopConfig) -> Ca
     labels = {A.shape[0]: model.mn, 2 * A.shape[0]: np.concatenate([model.mn, model.mn])}
     lag = model.lag_states(lam, flight.yaw_deg, flight.ca)
     if lag.size:  # potential flow, full-state LQR: the loop closed on the plant with its lag states
-        pl = build_plant(model, plant, nonlinear=False, lag=lag)
-        Aa = augmented_matrix(A, pl.rate, pl.LF, pl.MD)
-        Ka = np.hstack([d.K, np.zeros((d.K.shape[0], lag.size))])
-        Ba = np.vstack([B, np.zeros((lag.size, B.shape[1]))])
+        Aa, Ba, _ = plant.with_lag(lag)
+        Ka = d.K if d.K.shape[1] == Aa.shape[0] else np.hstack([d.K, np.zeros((d.K.shape[0], lag.size))])
         labels[Aa.shape[0]] = model.mn   # the shares of the structural states (pbh_report)
         mats = [("A - B K (with the aerodynamic lag states)", Aa - Ba @ Ka)]
     else:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from panelflutter_cli.dynamics.linear import first_order_matrix, mass_normalized
+from panelflutter_cli.dynamics.linear import augmented_matrix, first_order_matrix, mass_normalized
 from panelflutter_cli.rom.model import ModalModel
 
 
@@ -122,6 +122,20 @@ class StateSpace:
     def filter_gain_to_physical(self, Ke_s: np.ndarray) -> np.ndarray:
         """Scaled filter gain (2n, p) -> physical filter gain ``T^-1 K_e,s`` (2n, p)."""
         return self.T_inv @ Ke_s
+
+    def with_lag(self, lag) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(A, B, Q)`` of this design model with the aerodynamic lag states ``lag``
+        (:class:`panelflutter_cli.rom.lag.LagStates`) appended to the scaled state, ``x = [om q, q', x_a]``
+        (2n + n_a): A of :func:`panelflutter_cli.dynamics.linear.augmented_matrix`, the inputs acting on
+        q'' only, and the weight Q on the structural states only (zero on the lag states, which decay on
+        their own: the pair stays detectable)."""
+        na, N = lag.size, self.A.shape[0]
+        A = augmented_matrix(self.A, np.ascontiguousarray(lag.rate, dtype=float),
+                             np.ascontiguousarray(lag.F, dtype=float), np.linalg.solve(self.M, lag.D))
+        B = np.vstack([self.B, np.zeros((na, self.B.shape[1]))])
+        Q = np.zeros((N + na, N + na))
+        Q[:N, :N] = self.Q
+        return A, B, Q
 
 
 def selection_matrix(actuators, n_patch: int) -> np.ndarray:

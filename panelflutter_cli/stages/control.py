@@ -33,7 +33,11 @@ def protocol_text(case) -> dict:
             "control_on_s": s.control_on, "duration_s": s.duration,
             "criterion": f"W_max/h over the last 10% of the horizon < {s.wmax_tol:g}", "wmax_tol": s.wmax_tol,
             "v_max_V": float(case.v_max() or np.inf), "controller": case.control.controller,
-            "sample_rate_hz": case.control.sample_rate_hz}
+            "sample_rate_hz": case.control.sample_rate_hz,
+            **({"lag_design": ("LQR on the plant with its aerodynamic lag states (2n + n_a)"
+                               if case.control.lag_design == "augmented" else
+                               "LQR on the fit's instantaneous part (2n); the lag states in the plant only")}
+               if case.aero.theory == "potential-flow" and case.control.controller == "lqr" else {})}
 
 
 def simulation_config(model, case) -> ClosedLoopConfig:
@@ -182,7 +186,7 @@ def _compute_simulation(run: StageRun, modal) -> SimulationResult:
             f"from the converged open-loop LCO")
     from panelflutter_cli.stages.aero import model_with_aero
 
-    # potential flow: the fit's quasi-steady part in the design, its lag states in the plant
+    # potential flow: the model with its lag states (the design per control.lag_design, the lag states in the plant)
     fam = restricted_model(model_with_aero(run, modal), case)   # control.family: the family's model
     res = run_simulation(fam.model, case, progress=run.progress)
     if res.diverged:
