@@ -42,7 +42,7 @@ from panelflutter_cli.control.early_exit import EarlyExit, early_exit_for
 from panelflutter_cli.control.ekf import build_plant
 from panelflutter_cli.control.loop import LoopArgs, LoopResult, RunStatus, run_loop
 from panelflutter_cli.control.sampled import estimator_model, lqg_filter, plant_at, substeps
-from panelflutter_cli.dynamics.linear import augmented_matrix, lco_period
+from panelflutter_cli.dynamics.linear import lco_period
 from panelflutter_cli.interrupt import kernel_call
 from panelflutter_cli.rom.model import ModalModel
 
@@ -172,19 +172,19 @@ def initial_state(x0, n: int, h: float) -> np.ndarray:
     return xp
 
 
-def _start_state(plant_ss, pl, x0, n: int, h: float, n_lag: int) -> tuple:
-    """The loop's start state (scaled ``[om q, q']``, then the lag states) and the matrix whose
+def _start_state(plant_ss, lag, x0, n: int, h: float) -> tuple:
+    """The loop's start state (scaled ``[om q, q']``, then the lag states ``lag``) and the matrix whose
     spectral radius sets the RK4 substeps (None: ``plant_ss.A``). ``x0`` may carry the lag states
     after its 2n structural entries (an open-loop state of a potential-flow model); else they start
     at rest."""
-    if not n_lag:
+    if not lag.size:
         return plant_ss.to_scaled(initial_state(x0, n, h)), None
-    xa = np.zeros(n_lag)
-    if x0 is not None and np.asarray(x0).size == 2 * n + n_lag:
+    xa = np.zeros(lag.size)
+    if x0 is not None and np.asarray(x0).size == 2 * n + lag.size:
         x0 = np.asarray(x0, dtype=float).ravel()
         x0, xa = x0[:2 * n], x0[2 * n:].copy()
     xs = np.concatenate([plant_ss.to_scaled(initial_state(x0, n, h)), xa])
-    return xs, augmented_matrix(plant_ss.A, pl.rate, pl.LF, pl.MD)
+    return xs, plant_ss.with_lag(lag)[0]
 
 
 def _loop_args(model: ModalModel, config: ClosedLoopConfig, design: ControllerDesign, plant_ss, h: float,
@@ -278,7 +278,7 @@ def simulate(model: ModalModel, flight: Flight, config: ClosedLoopConfig, x0=Non
     period = lco_period(plant_ss.A)
     early = (early_exit_for(design, plant_ss, ctrl, config.dt, config.wmax_tol, estimator_model(plant_ss, design, truth))
              if config.early_exit and not lag.size else None)
-    xs0, A_run = _start_state(plant_ss, pl, x0, model.n, h, lag.size)
+    xs0, A_run = _start_state(plant_ss, lag, x0, model.n, h)
     args = _loop_args(model, config, design, plant_ss, h, early, period, noise, A_run)
     # the loop's small (2n x 2n) products lose to BLAS threading overhead: one BLAS thread here
     with threadpool_limits(limits=1, user_api="blas"):
