@@ -519,6 +519,59 @@ def test_worker_processes_never_see_ctrl_c_but_this_process_does():
             child.wait()
 
 
+#: A 2-worker loky dispatch whose first worker start is cut short by an interrupt right after the fork
+#: (before the worker's pickled set-up is written to it; what a SIGINT 15-20 ms in does 1 time in 20).
+LOKY_START_CUT = r"""
+import sys, time
+from joblib import delayed
+from joblib.externals.loky.backend import fork_exec as fe
+from panelflutter_cli.interrupt import caused_by_interrupt
+from panelflutter_cli.stages.parallel import dispatch_calls
+fork = fe.fork_exec
+def cut(*args, **kwargs):
+    pid = fork(*args, **kwargs)
+    sys.stderr.write(f"forked {pid}\n")
+    raise KeyboardInterrupt
+fe.fork_exec = cut
+try:
+    for _ in dispatch_calls((delayed(time.sleep)(0.1) for _ in range(4)), 2, "loky", None):
+        pass
+except BaseException as exc:
+    assert caused_by_interrupt(exc), repr(exc)
+print("last line", flush=True)
+"""
+
+
+def test_a_worker_whose_start_an_interrupt_cut_short_prints_nothing():
+    """A worker forked but not yet sent its set-up outlives the interrupted process and, reading a
+    truncated pipe, printed loky's "failed with traceback ... EOFError" on the stdout it shares (after
+    an interrupted ``sweep-yaw --jobs 2``'s ``--json`` line, in CI). The dispatch kills it: the
+    process's own last line stays the last, and no traceback. The pipes are read to their end, so
+    a worker still holding them is waited for."""
+    p = subprocess.run([sys.executable, "-c", LOKY_START_CUT], capture_output=True, text=True, timeout=120)
+    assert "forked" in p.stderr, p.stderr  # the start was cut (the hook into loky still applies)
+    assert p.stdout == "last line\n", p.stdout
+    assert "Traceback" not in p.stderr, p.stderr
+
+
+def test_a_helper_thread_failing_after_an_interrupt_is_not_printed(monkeypatch, capsys):
+    """loky's ExecutorManagerThread can fail (``KeyError`` on a work item the interrupt's abort removed)
+    while the run unwinds: dropped once a signal arrived, printed otherwise."""
+    from panelflutter_cli.cli import entry
+
+    def fail():
+        raise KeyError(1)
+
+    for signalled, printed in ((True, False), (False, True)):
+        monkeypatch.setattr(entry, "_SIGNALLED", [signalled])
+        monkeypatch.setattr(threading, "excepthook", entry._thread_exception)
+        t = threading.Thread(target=fail, name="ExecutorManagerThread")
+        t.start()
+        t.join()
+        err = capsys.readouterr().err
+        assert ("KeyError" in err) is printed, err
+
+
 def test_finaliser_noise_after_an_interrupt_is_dropped(monkeypatch, capsys):
     """A finaliser of an object the interrupt left half-built fails at exit (seen in CI: llvmlite's
     ObjectRef.__del__, AttributeError, after "interrupted"): dropped once the run ends on an interrupt,

@@ -12,6 +12,7 @@ import gc
 import json
 import signal
 import sys
+import threading
 
 from panelflutter_cli.interrupt import handle
 
@@ -22,14 +23,24 @@ EXIT_INTERRUPTED = 130
 _SIGNALLED = [False]
 
 
-def _terminate(signum, frame):  # SIGTERM: unwind like Ctrl-C (finally blocks run, temp files go)
+def _on_signal(signum, frame):
+    """SIGTERM always, SIGINT unless it was inherited ignored: remembered, then unwound like Ctrl-C
+    (finally blocks run, temporary files go); inside a compiled kernel deferred to its end
+    (:func:`panelflutter_cli.interrupt.handle`)."""
     _SIGNALLED[0] = True
-    handle(signum, frame)  # KeyboardInterrupt, or deferred to the end of a compiled kernel
+    handle(signum, frame)
 
 
-def _start_up_interrupt(signum, frame):  # SIGINT while importing: remembered, then the usual interrupt
-    _SIGNALLED[0] = True
-    raise KeyboardInterrupt
+def _thread_exception(args) -> None:
+    """``threading.excepthook`` of a run: an exception in a helper thread once an interrupt arrived is
+    a consequence of it, not news (seen: loky's ExecutorManagerThread, ``KeyError`` on a work item
+    that the interrupt's abort removed, 1 in 100 interrupts 25-30 ms into a 2-worker dispatch), and
+    is dropped; printed otherwise."""
+    from panelflutter_cli.interrupt import interrupted
+
+    if _SIGNALLED[0] or interrupted():
+        return
+    threading.__excepthook__(args)
 
 
 def _start_up_excepthook(kind, value, tb) -> None:
@@ -74,15 +85,16 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     json_out = "--json" in argv
     _SIGNALLED[0] = False
-    start_up_handler = False
+    own_sigint = False
     try:
-        signal.signal(signal.SIGTERM, _terminate)
-        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-            signal.signal(signal.SIGINT, _start_up_interrupt)
-            start_up_handler = True
+        signal.signal(signal.SIGTERM, _on_signal)
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # an inherited SIG_IGN is kept
+            signal.signal(signal.SIGINT, _on_signal)
+            own_sigint = True
     except ValueError:  # not the main thread (embedded use): keep the defaults
         pass
     sys.unraisablehook = _unraisable
+    old_thread_hook, threading.excepthook = threading.excepthook, _thread_exception
     old_excepthook, sys.excepthook = sys.excepthook, _start_up_excepthook
     collecting = gc.isenabled()
     gc.disable()  # the start-up imports create objects that all live on: collecting costs ~10 % of a cached run
@@ -103,8 +115,6 @@ def main(argv: list[str] | None = None) -> int:
             if collecting:
                 gc.enable()
             sys.excepthook = old_excepthook
-            if start_up_handler:
-                signal.signal(signal.SIGINT, signal.default_int_handler)
         if _SIGNALLED[0]:  # an interrupt that a library swallowed during the imports (the run would go on)
             raise KeyboardInterrupt
 
@@ -134,6 +144,11 @@ def main(argv: list[str] | None = None) -> int:
         except (OSError, ValueError):  # closed pipe: the exit status still says it
             pass
         return EXIT_INTERRUPTED
+    finally:
+        if not _SIGNALLED[0]:  # after an interrupt kept: the pools' threads may still fail as the process ends
+            threading.excepthook = old_thread_hook
+        if own_sigint and signal.getsignal(signal.SIGINT) is _on_signal:  # not after mark_interrupted's SIG_IGN
+            signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def run() -> None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from panelflutter_cli.errors import CaseError
 
-__all__ = ["SCHEDULER_TIMEOUT_S", "batch_runner", "compute_cases", "dispatch_calls"]
+__all__ = ["SCHEDULER_TIMEOUT_S", "batch_runner", "compute_cases", "dispatch_calls", "kill_loky_children"]
 
 
 #: Seconds to wait for a Dask scheduler before the address is reported unreachable (exit 2).
@@ -39,9 +39,64 @@ def dispatch_calls(calls, jobs: int, backend: str, scheduler):
             yield from Parallel(n_jobs=-1, return_as="generator_unordered")(calls)
     elif backend == "loky":
         with ctrl_c_to_this_process_only():  # workers print no traceback on Ctrl-C; this process stops them
-            yield from Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(calls)
+            try:
+                yield from Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")(calls)
+            except BaseException:  # an interrupt, a failed task, or the consumer gone (GeneratorExit)
+                kill_loky_children()  # after joblib's abort: also a worker whose start was cut short
+                raise
     else:
         raise CaseError(f"sweep: unknown backend {backend!r}; allowed: loky, dask")
+
+
+#: What the command line of a loky worker process contains (``python -m ...popen_loky_posix``).
+LOKY_WORKER_MODULE = b"loky.backend.popen_loky_posix"
+#: Longest wait [s] for a killed worker to be reaped.
+REAP_TIMEOUT_S = 2.0
+
+
+def kill_loky_children() -> list[int]:
+    """SIGKILL (and reap) every loky worker that is a child of this process; the pids. Linux
+    (``/proc``) only, elsewhere a no-op.
+
+    Called when a loky dispatch ends on an exception (an interrupt, mostly). joblib stops the workers
+    its pool knows, but not one whose start the interrupt cut short: loky forks the worker, then
+    writes the worker's pickled set-up to a pipe and only then records its pid. An interrupt in
+    between leaves a worker that reads a truncated set-up once this process is gone and prints
+    "LokyProcess-N failed with traceback ... EOFError" on the stdout it inherited, after the run's
+    last line (seen in the CI run of b2a0773: the ``--json`` line of an interrupted ``sweep-yaw --jobs 2`` was no
+    longer the last; reproduced by raising KeyboardInterrupt 15-20 ms into a 2-worker dispatch,
+    tests/test_hostile.py). SIGKILL ends such a worker silently, whatever it was doing.
+    """
+    import os
+    import signal
+    import time
+
+    if not os.path.isdir("/proc"):
+        return []
+    me, killed = os.getpid(), []
+    for entry in os.scandir("/proc"):
+        if not entry.name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry.name}/stat", "rb") as f:
+                ppid = int(f.read().rpartition(b")")[2].split()[1])
+            if ppid != me:
+                continue
+            with open(f"/proc/{entry.name}/cmdline", "rb") as f:
+                if LOKY_WORKER_MODULE not in f.read():
+                    continue
+            os.kill(int(entry.name), signal.SIGKILL)
+            killed.append(int(entry.name))
+        except (OSError, ValueError, IndexError):  # gone meanwhile, or not ours to kill
+            continue
+    deadline = time.monotonic() + REAP_TIMEOUT_S
+    for pid in killed:  # reaped here unless the pool already did (ChildProcessError)
+        try:
+            while os.waitpid(pid, os.WNOHANG) == (0, 0) and time.monotonic() < deadline:
+                time.sleep(0.005)
+        except ChildProcessError:
+            pass
+    return killed
 
 
 def _indexed(k: int, fn, args: tuple):
