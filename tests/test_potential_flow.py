@@ -315,7 +315,8 @@ def test_cli_lco_with_potential_flow(tmp_path):
 
 
 @pytest.mark.parametrize("change, cmd, field", [
-    ({"lco": {"method": "continuation"}}, "lco", "aero.theory"),
+    ({"lco": {"method": "continuation", "continuation_parameter": "yaw_deg", "continuation_yaw_range": [0.0, 45.0]},
+      "aero": dict(TINY_PF["aero"], **{"lambda": 600.0})}, "lco", "lco.continuation_parameter"),
     ({"aero": dict(TINY_PF["aero"], mach=None)}, "lco", "aero.mach"),
     ({"aero": dict(TINY_PF["aero"], ca=0.0)}, "lco", "aero.ca"),
     ({"control": {"controller": "lqr-ekf"}}, "simulate", "control.controller"),
@@ -536,3 +537,79 @@ def test_lqr_on_the_plant_with_its_lag_states_suppresses_where_the_quasi_steady_
     assert cap.stable and cap.max_real < 0
     assert sim["outcome"] == "suppressed" and sim["decay_rate"] > 0
     assert "plant with its aerodynamic lag states" in sim["protocol"]["lag_design"]
+
+
+def _pf4(tmp_path):
+    """TINY_PF with the four modes (1,1) (2,1) (1,2) (2,2): the model with its potential-flow forces (M = 2)."""
+    from panelflutter_cli.stages.aero import AERO
+    from panelflutter_cli.stages.base import load_or_run
+    from panelflutter_cli.stages.modal import MODAL
+
+    path = tmp_path / "pf.yaml"
+    path.write_text(yaml.safe_dump(dict(TINY_PF, modes={"count": 4, "mn_max": [2, 2]})))
+    case = load_case(path)
+    modal = load_or_run(MODAL, case, None)[0]
+    aero = load_or_run(AERO, case, None, upstream=modal)[0]
+    assert aero.fit.poles.size > 0
+    return with_aero(modal.model, aero.aero), case.aero.ca
+
+
+def test_hill_with_lag_states_matches_the_monodromy_matrix(tmp_path, monkeypatch):
+    """Floquet multipliers of a potential-flow LCO (M = 2, 4 modes, 2 poles: 8 lag states), lambda 402, W/h 0.57:
+    Hill's method with the lag states as unknowns (16 multipliers) against the monodromy matrix of the orbit refined
+    by shooting with the lag states integrated (from the HB state and its lag states, ``hb_state(..., lam)``):
+    agree to 1e-6 (measured 1.0e-8), the trivial multiplier 1 within 1e-8 by both (measured 3e-14, 4e-14). Hill's
+    method without them (the 2n exponents of the structure with the lag part eliminated at the harmonics, what the
+    continuation would use without its lag states) misses by more than 1e-2 (measured 0.040): the check sees them."""
+    from scipy.optimize import linear_sum_assignment
+
+    from panelflutter_cli.dynamics import floquet
+    from panelflutter_cli.dynamics.continuation import Settings, branch_from_hopf
+    from panelflutter_cli.dynamics.panel_hb import PanelOscillator
+
+    pf, ca = _pf4(tmp_path)
+    fl = flutter_boundary(pf, 0.0, ca)
+    osc = PanelOscillator.of(pf, 0.0, ca, fl.lambda_cr)
+    with stage_blas():
+        res = branch_from_hopf(osc, fl.lambda_cr, 2 * np.pi * fl.frequency_hz, fl.eigvec,
+                               Settings(max_points=8, ds_max=0.15, energy_fraction=1e-9, h_max=11))
+        p = res.points[-1]
+        hb = p.problem(osc)
+        fh = floquet.hill(hb, p.x, p.omega, p.lam)
+    assert p.amplitude > 0.5 and fh.stable and fh.multipliers.size == 2 * pf.n + osc.lag_states(p.lam).size == 16
+    ode = ModalODE.from_model(pf, p.lam, 0.0, ca)
+    T = 2 * np.pi / p.omega
+    orbit = floquet.shoot(ode, floquet.hb_state(hb, p.x, p.omega, p.lam), T, floquet.steps_per_period(ode, T))
+    assert orbit.closure < 1e-11
+    fm = orbit.floquet
+    assert fm.trivial_error < 1e-8 and fh.trivial_error < 1e-8
+
+    def distance(b):
+        cost = np.abs(fm.multipliers[:b.size, None] - b[None, :])
+        return cost[linear_sum_assignment(cost)].max()
+
+    assert distance(fh.multipliers) < 1e-6
+    monkeypatch.setattr(floquet, "oscillator_lag", lambda osc, lam: None)
+    assert distance(floquet.hill(hb, p.x, p.omega, p.lam).multipliers) > 1e-2
+
+
+def test_cli_continuation_with_potential_flow_meets_the_time_integration(tmp_path):
+    """``flutter lco`` with potential flow and ``lco.method: continuation`` (M = 2, 4 modes): the branch from
+    lambda_cr is supercritical and stable (Hill's method with the lag states) up to 1.4 lambda_cr and beyond;
+    at lambda 550 and 650 its W_max/h and frequency (interpolated between branch points) meet the time integration
+    with the lag states within 0.3 % and 0.1 % (measured 0.02 / 0.02 % and below 0.01 %)."""
+    cont = dict(TINY_PF, modes={"count": 4, "mn_max": [2, 2]},
+                lco={"method": "continuation", "continuation_points": 30, "continuation_lambda_max": 2.0})
+    r = _run(tmp_path, cont, "lco", "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    b = out["branches"][0]
+    lam = np.array(b["lambda"])
+    assert out["bifurcations"][0]["note"] == "supercritical" and lam.max() > 1.4 * out["lambda_cr"]
+    assert all(b["stable"])
+    td = dict(cont, lco={"method": "time", "lambda": [550.0, 650.0], "t_end": 4.0})
+    r = _run(tmp_path, td, "lco", "--json")
+    assert r.exit_code == 0, r.output
+    curve = json.loads(r.stdout.strip().splitlines()[-1])["curve"]
+    np.testing.assert_allclose(np.interp([550.0, 650.0], lam, b["wmax_over_h"]), curve["wmax_over_h"], rtol=3e-3)
+    np.testing.assert_allclose(np.interp([550.0, 650.0], lam, b["frequency_hz"]), curve["frequency_hz"], rtol=1e-3)

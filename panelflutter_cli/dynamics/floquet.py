@@ -20,6 +20,18 @@ eigenvector, the orbit's derivative, is symmetric about h = 0, so its copy s = 0
 multipliers are the eigenvalues of the state-transition matrix over one period
 (:func:`panelflutter_cli.dynamics.variational.integrate_variational`, RK4).
 
+**Lag states** (potential flow, :meth:`~panelflutter_cli.dynamics.panel_hb.PanelOscillator.lag_states`). The
+harmonic balance eliminates them per harmonic; a perturbation ``e^{s t}`` is not periodic, so Hill's method
+keeps them as unknowns: with ``A0`` without the eliminated lag part, ``Xa`` the lag states' coefficients and
+``S = s Q``,
+
+    s Q  = S,
+    s S  = -A2^-1 (A0 Q + A1 S + (I (x) D) Xa),
+    s Xa = -(w D (x) I + I (x) diag(rate)) Xa + (I (x) F) S + w (D (x) F) Q,
+
+a linear eigenproblem of size (2n + n_a)(2H + 1), of which 2n + n_a exponents are kept (the centroid of
+the Q and Xa parts). The monodromy matrix integrates the lag states with the structure.
+
 The **trivial multiplier** (the phase shift along the orbit, exactly 1) is the one closest to 1; its
 distance to 1 is reported as a check and it is left out of the stability decision.
 """
@@ -42,8 +54,8 @@ class Floquet:
 
     Attributes
     ----------
-    multipliers : ndarray, complex, shape (2n,)
-        Sorted by decreasing modulus.
+    multipliers : ndarray, complex, shape (2n + n_a,)
+        Sorted by decreasing modulus (n_a: the lag states, 0 for piston theory).
     trivial : int
         Index (in ``multipliers``) of the trivial multiplier.
     trivial_error : float
@@ -56,7 +68,7 @@ class Floquet:
 
     @property
     def nontrivial(self) -> np.ndarray:
-        """The multipliers without the trivial one, shape (2n - 1,)."""
+        """The multipliers without the trivial one, shape (2n + n_a - 1,)."""
         return np.delete(self.multipliers, self.trivial)
 
     @property
@@ -71,9 +83,16 @@ def _floquet(mu: np.ndarray) -> Floquet:
     return Floquet(mu, k, float(abs(mu[k] - 1.0)))
 
 
+def oscillator_lag(osc, lam: float):
+    """The lag states of ``osc`` at ``lam`` (:class:`~panelflutter_cli.rom.lag.LagStates`), None without."""
+    lag = osc.lag_states(lam) if hasattr(osc, "lag_states") else None
+    return lag if lag is not None and lag.size else None
+
+
 def hill_exponents(hb: HBProblem, x: np.ndarray, w: float, lam: float) -> np.ndarray:
-    """The Floquet exponents [1/s] of the HB solution ``(x, w, lam)`` by Hill's method, shape (2n,)
-    (shape (n,) for a first-order system, ``M = 0``: ``C q' + K q + f(q, q') = 0``)."""
+    """The Floquet exponents [1/s] of the HB solution ``(x, w, lam)`` by Hill's method, shape (2n + n_a,)
+    (n_a lag states, module docstring; shape (n,) for a first-order system, ``M = 0``:
+    ``C q' + K q + f(q, q') = 0``)."""
     osc, H, n = hb.osc, hb.H, hb.osc.n
     nk = hb.nk
     M, C = osc.matrices(lam)[:2]
@@ -85,6 +104,18 @@ def hill_exponents(hb: HBProblem, x: np.ndarray, w: float, lam: float) -> np.nda
     _, Jv = osc.jacobian_samples(B @ X, w * (B @ D @ X))
     if Jv is not None:
         A1 = A1 + project_jacobian(P, Jv, B)
+    lag = oscillator_lag(osc, lam)
+    if lag is not None:
+        A0 = A0 - osc.harmonic_terms(H, w, lam)[0]          # the lag part stays as states
+        na = lag.size
+        A2i = np.kron(I, np.linalg.inv(M))
+        Ia = np.eye(na)
+        s, V = sla.eig(np.block([
+            [np.zeros((nk, nk)), np.eye(nk), np.zeros((nk, na * (2 * H + 1)))],
+            [-A2i @ A0, -A2i @ A1, -A2i @ np.kron(I, lag.D)],
+            [w * np.kron(D, lag.F), np.kron(I, lag.F), -(w * np.kron(D, Ia) + np.kron(I, np.diag(lag.rate)))]]))
+        Vp = np.concatenate((V[:nk].reshape(2 * H + 1, n, -1), V[2 * nk:].reshape(2 * H + 1, na, -1)), axis=1)
+        return _centred(s, Vp, H, w, 2 * n + na)
     if np.any(M):
         A2i = np.kron(I, np.linalg.inv(M))
         Z = np.zeros((nk, nk))
@@ -93,7 +124,12 @@ def hill_exponents(hb: HBProblem, x: np.ndarray, w: float, lam: float) -> np.nda
     else:                      # first-order system (M = 0): (s A1 + A0) p = 0, n exponents
         s, V = sla.eig(-np.linalg.solve(A1, A0))
         m = n
-    Vp = V[:nk].reshape(2 * H + 1, n, -1)
+    return _centred(s, V[:nk].reshape(2 * H + 1, n, -1), H, w, m)
+
+
+def _centred(s: np.ndarray, Vp: np.ndarray, H: int, w: float, m: int) -> np.ndarray:
+    """The m exponents of ``s`` whose eigenvectors ``Vp`` (2H+1, coordinates, len(s)) are centred on
+    harmonic 0, one per copy (module docstring)."""
     # weights |c_h|^2 of harmonics h = 0, +-1, ..., +-H of each eigenvector (summed over coordinates)
     a, b = Vp[1::2], Vp[2::2]
     cp = np.sum(np.abs(a - 1j * b) ** 2, axis=1) / 4
@@ -128,11 +164,11 @@ class Orbit:
 
     Attributes
     ----------
-    x0 : ndarray, shape (2n,)
-        State ``[q, q']`` on the orbit [m, m/s].
+    x0 : ndarray, shape (m,)
+        State ``[q, q']`` on the orbit [m, m/s] (m = 2n), then the lag states (m = 2n + n_a).
     period : float
         [s].
-    monodromy : ndarray, shape (2n, 2n)
+    monodromy : ndarray, shape (m, m)
         State-transition matrix over one period from x0.
     closure : float
         ``|x(T) - x0|_inf / |x0|_inf`` of the last integration.
@@ -150,12 +186,23 @@ class Orbit:
         return _floquet(np.linalg.eigvals(self.monodromy))
 
 
-def hb_state(hb: HBProblem, x: np.ndarray, w: float) -> np.ndarray:
-    """State ``[q, q']`` (2n,) of the HB solution at phase 0."""
+def hb_state(hb: HBProblem, x: np.ndarray, w: float, lam: float | None = None) -> np.ndarray:
+    """State ``[q, q']`` (2n,) of the HB solution at phase 0, followed by the lag states on the orbit
+    (n_a,) when the oscillator has them at ``lam``: each harmonic h of ``F q'``, complex amplitude c,
+    gives ``Re(c / (rate + i h w))``."""
     n = hb.osc.n
     X = x.reshape(2 * hb.H + 1, n)
     B = trig_basis(hb.H, 1)
-    return np.r_[(B @ X)[0], w * (B @ derivative_operator(hb.H) @ X)[0]]
+    V = w * (derivative_operator(hb.H) @ X)          # coefficients of q'
+    state = np.r_[(B @ X)[0], (B @ V)[0]]
+    lag = None if lam is None else oscillator_lag(hb.osc, lam)
+    if lag is None:
+        return state
+    xa = np.zeros(lag.size)
+    for h in range(1, hb.H + 1):
+        c = lag.F @ (V[2 * h - 1] - 1j * V[2 * h])   # F q' = Re(c e^{i h w t})
+        xa += (c / (lag.rate + 1j * h * w)).real
+    return np.r_[state, xa]
 
 
 def shoot(ode: ModalODE, x0: np.ndarray, period: float, steps: int, tol: float = 1e-12,

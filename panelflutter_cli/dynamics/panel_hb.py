@@ -104,6 +104,12 @@ class PanelOscillator:
                 out[i, i] = np.block([[g.real, g.imag], [-g.imag, g.real]])
         return L, Lw, Ll
 
+    def lag_states(self, lam: float):
+        """The model's lag states at lambda (:class:`~panelflutter_cli.rom.lag.LagStates`; size 0 without),
+        the time-domain form of :meth:`harmonic_terms` (Hill's method keeps them,
+        :mod:`panelflutter_cli.dynamics.floquet`)."""
+        return self.model.lag_states(lam, self.yaw_deg, self.ca)
+
     def force_samples(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         return self.cubic.force_samples(q)
 

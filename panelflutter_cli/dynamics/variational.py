@@ -1,7 +1,8 @@
 """Variational equations of the nonlinear modal plant: state and state-transition matrix by compiled RK4.
 
 ``x' = f(x)`` (:func:`panelflutter_cli.dynamics.plant.rhs`) and ``Phi' = Df(x) Phi`` with the exact
-Jacobian of the cubic force (:func:`panelflutter_cli.rom.forces.add_jacobian`); the loop polls for
+Jacobian of the cubic force (:func:`panelflutter_cli.rom.forces.add_jacobian`), on the whole state
+``[om q, q', x_a]`` (the lag states x_a of potential flow, if any, enter linearly); the loop polls for
 interrupts like the integrators of :mod:`panelflutter_cli.dynamics.integrate`.
 """
 from __future__ import annotations
@@ -17,8 +18,9 @@ from panelflutter_cli.rom.forces import FASTMATH, add_jacobian
 
 @njit(cache=True, fastmath=FASTMATH)
 def _variational_rhs(x, P, pl, b, dx, dP, work, J):
-    """``x' = f(x)`` into dx (2n,) and ``P' = Df(x) P`` into dP (2n, 2n); J: scratch (n*n,)."""
+    """``x' = f(x)`` into dx (m,) and ``P' = Df(x) P`` into dP (m, m), m = 2n + n_a; J: scratch (n*n,)."""
     n = pl.om.shape[0]
+    na = pl.rate.shape[0]
     rhs(x, b, pl, dx, work)
     q = work[0]                     # rhs left q = x[:n] / om there
     J[:] = pl.MK.ravel()
@@ -29,14 +31,21 @@ def _variational_rhs(x, P, pl, b, dx, dP, work, J):
     Pq = np.empty((n, P.shape[1]))
     for s in range(n):
         Pq[s, :] = P[s, :] / pl.om[s]
-    dP[n:, :] = -(Jm @ Pq) - pl.MC @ np.ascontiguousarray(P[n:, :])
+    Pv = np.ascontiguousarray(P[n:2 * n, :])
+    dP[n:2 * n, :] = -(Jm @ Pq) - pl.MC @ Pv
+    if na:
+        Pa = np.ascontiguousarray(P[2 * n:, :])
+        dP[n:2 * n, :] -= pl.MD @ Pa
+        dP[2 * n:, :] = pl.LF @ Pv
+        for j in range(na):
+            dP[2 * n + j, :] -= pl.rate[j] * Pa[j, :]
 
 
 @njit(cache=True, fastmath=FASTMATH)
 def _variational_loop(x0, P0, dt, nsteps, pl, b):
     """RK4 on the state and its variational equations; returns (x, P) after nsteps steps."""
     m = x0.shape[0]
-    n = m // 2
+    n = pl.om.shape[0]
     work = scratch(pl)
     J = np.empty(n * n)
     x, P = x0.copy(), P0.copy()
@@ -65,8 +74,9 @@ def integrate_variational(ode: ModalODE, x0, t_end: float, nsteps: int) -> tuple
 
     Returns
     -------
-    x : ndarray, shape (2n,)
-    Phi : ndarray, shape (2n, 2n)
+    x : ndarray, shape (m,)
+        m = 2n + n_a (the lag states of the plant, if any, after ``[q, q']``).
+    Phi : ndarray, shape (m, m)
     """
     x0 = check_x0(ode, x0)
     if ode.plant.nl.nz != ode.n:

@@ -238,17 +238,17 @@ def run_lco(model, case, progress=None) -> LcoResult:
 def check_potential_flow(case) -> None:
     """What ``flutter lco`` runs with potential flow (exit 2 otherwise): the linear flutter boundary, the
     harmonic balance (``lco.method: lum-ntf`` or ``both``: the lag states eliminated per harmonic,
-    :meth:`panelflutter_cli.dynamics.panel_hb.PanelOscillator.harmonic_terms`) and the LCO by time
-    integration (``time``) of the unheated panel.
+    :meth:`panelflutter_cli.dynamics.panel_hb.PanelOscillator.harmonic_terms`), the continuation in lambda
+    (its Floquet multipliers by Hill's method with the lag states as unknowns, :mod:`panelflutter_cli.dynamics.floquet`)
+    and the LCO by time integration (``time``) of the unheated panel.
 
-    The continuation is refused: the Floquet multipliers of its branches integrate the variational
-    equations of the 2n structural states (``dynamics/floquet.py``), without the lag states; so is the
-    heated panel (``stages/lco_thermal.py`` builds its own matrices).
+    The continuation in yaw or delta_T is refused (the aerodynamic table is built at the case's yaw and Mach
+    number for the unheated modes); so is the heated panel (``stages/lco_thermal.py`` builds its own matrices).
     """
-    if case.lco.method == "continuation":
-        raise CaseError("aero.theory: potential-flow runs the LCO by harmonic balance or time integration (got "
-                        "lco.method: continuation, whose Floquet stability does not take the aerodynamic lag states "
-                        "yet); allowed with potential-flow: lum-ntf, both, time")
+    if case.lco.method == "continuation" and case.lco.continuation_parameter != "lambda":
+        raise CaseError(f"lco.continuation_parameter: aero.theory: potential-flow continues in lambda only (got "
+                        f"{case.lco.continuation_parameter}: the generalised forces are tabulated at the case's yaw "
+                        f"and for the unheated modes); allowed with potential-flow: lambda")
     if is_heated(case):
         raise CaseError("aero.theory: potential-flow analyses the unheated panel only (thermal.delta_T and "
                         "thermal.gradient must be 0)")
