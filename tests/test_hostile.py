@@ -557,11 +557,13 @@ def test_a_worker_whose_start_an_interrupt_cut_short_prints_nothing():
 def test_a_helper_thread_failing_after_an_interrupt_is_not_printed(monkeypatch, capsys):
     """loky's ExecutorManagerThread can fail (``KeyError`` on a work item the interrupt's abort removed)
     while the run unwinds: dropped once a signal arrived, printed otherwise."""
+    from panelflutter_cli import interrupt
     from panelflutter_cli.cli import entry
 
     def fail():
         raise KeyError(1)
 
+    monkeypatch.setattr(interrupt, "_INTERRUPTED", [False])  # an earlier test of this process may have ended on one
     for signalled, printed in ((True, False), (False, True)):
         monkeypatch.setattr(entry, "_SIGNALLED", [signalled])
         monkeypatch.setattr(threading, "excepthook", entry._thread_exception)
