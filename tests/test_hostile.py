@@ -554,6 +554,52 @@ def test_a_worker_whose_start_an_interrupt_cut_short_prints_nothing():
     assert "Traceback" not in p.stderr, p.stderr
 
 
+#: A ``flutter`` entry whose command is a library call that swallows the first KeyboardInterrupt and
+#: then works on for 20 s (what an interrupted ``sweep-yaw --jobs 1`` looked like once in CI: exit 0
+#: 33.9 s after the SIGINT).
+SWALLOWING_RUN = r"""
+import os, signal, sys, threading, time
+import click
+from panelflutter_cli.cli import entry, main as cli_main
+
+@click.command()
+@click.option("--json", "json_out", is_flag=True)
+def swallow(json_out):
+    t0 = time.monotonic()
+    try:
+        time.sleep(20)
+    except KeyboardInterrupt:
+        sys.stderr.write(f"swallowed at {time.monotonic() - t0:.2f} s\n")
+    time.sleep(20)            # the run goes on, unaware
+
+cli_main.cli = swallow
+cli_main.load_subcommand = lambda name: None
+threading.Timer(0.3, os.kill, (os.getpid(), getattr(signal, sys.argv[1]))).start()
+t0 = time.monotonic()
+code = entry.main(["--json"])
+sys.stderr.write(f"ended {time.monotonic() - t0:.2f} s\n")
+sys.exit(code)
+"""
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_a_swallowed_interrupt_is_sent_again_and_ends_the_run(sig):
+    """A signal whose KeyboardInterrupt a library swallows is sent again by the watchdog
+    (:data:`panelflutter_cli.cli.entry.REDELIVER_S` later) until the run ends: exit 130, one JSON line,
+    within REDELIVER_S + 3 s of the signal (measured 3.5 s; without the watchdog the run ends 0 after 20.3 s)."""
+    from panelflutter_cli.cli.entry import REDELIVER_S
+
+    t0 = time.monotonic()
+    p = subprocess.run([sys.executable, "-c", SWALLOWING_RUN, sig], capture_output=True, text=True, timeout=120,
+                       preexec_fn=_dispositions(signal.SIG_DFL))
+    wall = time.monotonic() - t0
+    assert "swallowed" in p.stderr, p.stderr       # the first one was swallowed
+    assert p.returncode == 130, (p.returncode, p.stderr)
+    assert json.loads(p.stdout.strip().splitlines()[-1]) == {"error": "interrupted", "exit_code": 130}
+    assert "Traceback" not in p.stderr, p.stderr
+    assert wall < REDELIVER_S + 3.0 + 5.0, (wall, p.stderr)  # + the interpreter's start-up and imports
+
+
 def test_a_helper_thread_failing_after_an_interrupt_is_not_printed(monkeypatch, capsys):
     """loky's ExecutorManagerThread can fail (``KeyError`` on a work item the interrupt's abort removed)
     while the run unwinds: dropped once a signal arrived, printed otherwise."""

@@ -21,14 +21,63 @@ EXIT_INTERRUPTED = 130
 
 #: Set by the signal handlers: an interrupt arrived (read while the start-up imports run).
 _SIGNALLED = [False]
+#: ``(signal number, time.monotonic())`` of the last signal of this run that is not yet acted on
+#: (None: none), for :func:`_watch`.
+_PENDING: list = [None]
+#: Seconds after which a signal that neither ended the run nor is unwinding it is sent again.
+REDELIVER_S = 3.0
+#: Seconds between two looks of the watchdog thread.
+WATCH_S = 0.25
+_WATCHDOG: list = [None]
 
 
 def _on_signal(signum, frame):
     """SIGTERM always, SIGINT unless it was inherited ignored: remembered, then unwound like Ctrl-C
     (finally blocks run, temporary files go); inside a compiled kernel deferred to its end
-    (:func:`panelflutter_cli.interrupt.handle`)."""
+    (:func:`panelflutter_cli.interrupt.handle`). Lock-free: it only records the signal for
+    :func:`_watch`."""
+    import time
+
     _SIGNALLED[0] = True
+    _PENDING[0] = (signum, time.monotonic())
     handle(signum, frame)
+
+
+def _interrupt_in_flight() -> bool:
+    """The main thread is handling (unwinding from) an exception that an interrupt caused."""
+    from panelflutter_cli.interrupt import caused_by_interrupt
+
+    exc = sys._current_exceptions().get(threading.main_thread().ident)
+    exc = exc[1] if isinstance(exc, tuple) else exc        # (type, value, tb) before Python 3.12
+    return exc is not None and caused_by_interrupt(exc)
+
+
+def _watch() -> None:
+    """The watchdog thread: a signal that, :data:`REDELIVER_S` later, has neither ended the run nor is
+    being unwound (a library swallowed its KeyboardInterrupt, or it landed where Python drops it) is
+    sent again, so that every signal ends the run. Seen once in CI: ``sweep-yaw --jobs 1`` went on to
+    exit 0 33.9 s after a SIGINT 0.27 s into its first point, no "interrupted" and no traceback; the
+    place that swallowed it is not found (not reproduced in 92 runs)."""
+    import os
+    import time
+
+    from panelflutter_cli.interrupt import interrupted
+
+    while True:
+        time.sleep(WATCH_S)
+        pending = _PENDING[0]
+        if pending is None or interrupted() or time.monotonic() - pending[1] < REDELIVER_S:
+            continue
+        if _interrupt_in_flight():
+            continue                                   # unwinding: the run is ending by it
+        _PENDING[0] = (pending[0], time.monotonic())
+        os.kill(os.getpid(), pending[0])
+
+
+def _start_watchdog() -> None:
+    if _WATCHDOG[0] is None or not _WATCHDOG[0].is_alive():
+        _WATCHDOG[0] = threading.Thread(target=_watch, name="interrupt-watchdog", daemon=True)
+        _WATCHDOG[0].start()
 
 
 def _thread_exception(args) -> None:
@@ -61,16 +110,19 @@ def _unraisable(info) -> None:
     because of an interrupt."""
     from panelflutter_cli.interrupt import interrupted
 
-    if not isinstance(info.exc_value, KeyboardInterrupt) and (interrupted() or _SIGNALLED[0]):
+    from panelflutter_cli.interrupt import caused_by_interrupt
+
+    by_interrupt = caused_by_interrupt(info.exc_value)  # a KeyboardInterrupt, or an error raised because of one
+    if not by_interrupt and (interrupted() or _SIGNALLED[0]):
         # a finaliser of an object the interrupt left half-built (seen: llvmlite's ObjectRef.__del__,
         # AttributeError, after a Ctrl-C inside numba's compiler): a consequence of the interrupt, not news
         return
-    if isinstance(info.exc_value, KeyboardInterrupt):
+    if by_interrupt:
         if not interrupted():  # re-send it from another thread, to land outside the finaliser
             import os
-            import threading
 
-            threading.Timer(0.01, os.kill, (os.getpid(), signal.SIGINT)).start()
+            signum = _PENDING[0][0] if _PENDING[0] is not None else signal.SIGINT
+            threading.Timer(0.01, os.kill, (os.getpid(), signum)).start()
         return
     sys.__unraisablehook__(info)
 
@@ -85,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     json_out = "--json" in argv
     _SIGNALLED[0] = False
+    _PENDING[0] = None
     own_sigint = False
     try:
         signal.signal(signal.SIGTERM, _on_signal)
@@ -94,6 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError:  # not the main thread (embedded use): keep the defaults
         pass
     sys.unraisablehook = _unraisable
+    _start_watchdog()
     old_thread_hook, threading.excepthook = threading.excepthook, _thread_exception
     old_excepthook, sys.excepthook = sys.excepthook, _start_up_excepthook
     collecting = gc.isenabled()
@@ -145,6 +199,7 @@ def main(argv: list[str] | None = None) -> int:
             pass
         return EXIT_INTERRUPTED
     finally:
+        _PENDING[0] = None                            # acted on, or the run is over: nothing to re-send
         if not _SIGNALLED[0]:  # after an interrupt kept: the pools' threads may still fail as the process ends
             threading.excepthook = old_thread_hook
         if own_sigint and signal.getsignal(signal.SIGINT) is _on_signal:  # not after mark_interrupted's SIG_IGN
