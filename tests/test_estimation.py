@@ -78,6 +78,23 @@ def test_taylor4_transition_of_a_first_order_matrix_skips_only_zeros():
     np.testing.assert_allclose(fast, full, rtol=0.0, atol=1e-14 * np.abs(full).max())
 
 
+def test_taylor4_transition_with_lag_states_skips_only_zeros():
+    """With aerodynamic lag states appended (potential flow, N = 2n + n_a) the structured products
+    (top n rows a scaled identity, the other N - n rows general) give the full products' transition;
+    the n = N/2 split that ignores the lag states does not."""
+    from panelflutter_cli.dynamics.linear import augmented_matrix
+    rng = np.random.default_rng(5)
+    n, na, dt = 6, 12, 1e-4
+    om = np.sort(rng.uniform(400.0, 6000.0, n))
+    A0 = first_order_matrix(rng.standard_normal((n, n)) * np.outer(om, om), rng.standard_normal((n, n)) * 10.0, om)
+    A = augmented_matrix(A0, rng.uniform(100.0, 3000.0, na), rng.standard_normal((na, n)),
+                         rng.standard_normal((n, na)) * 1e5)
+    full, fast = taylor4_transition(A, dt), taylor4_transition(A, dt, True, n)
+    np.testing.assert_allclose(fast, full, rtol=0.0, atol=1e-14 * np.abs(full).max())
+    wrong = taylor4_transition(A, dt, True)
+    assert np.abs(wrong - full).max() > 1e-6 * np.abs(full).max()
+
+
 def test_propagate_covariance_is_the_symmetric_product():
     rng = np.random.default_rng(4)
     N = 32

@@ -319,8 +319,7 @@ def test_cli_lco_with_potential_flow(tmp_path):
       "aero": dict(TINY_PF["aero"], **{"lambda": 600.0})}, "lco", "lco.continuation_parameter"),
     ({"aero": dict(TINY_PF["aero"], mach=None)}, "lco", "aero.mach"),
     ({"aero": dict(TINY_PF["aero"], ca=0.0)}, "lco", "aero.ca"),
-    ({"control": {"controller": "lqr-ekf"}}, "simulate", "control.controller"),
-    ({**PF_LMAX, "control": {"controller": "lqg"}}, "simulate --find-lambda-max", "control.controller"),
+    ({**PF_LMAX, "control": {"controller": "lqr-ekf", "family": "y-symmetric"}}, "simulate", "control.family"),
     ({**PF_LMAX, "robust": {"gains": "fixed", "fixed_yaw_deg": 10.0}}, "simulate --find-lambda-max", "robust.gains"),
     ({}, "sweep-yaw", "aero.theory"),
     ({}, "export", "aero.theory"),
@@ -363,6 +362,26 @@ def test_a_flight_condition_gives_the_potential_flow_its_mach_and_speed(write_ca
     assert "aero.flight.mach" in str(e.value) and "potential-flow" in str(e.value)
 
 
+def _le_te_loop(controller, mach, lam, duration, **replace):
+    """The paper's LE/TE case with 4 modes under potential flow at ``mach``, its closed-loop settings (switch-on
+    at 0, no early exit) and design at ``lam``: ``(case, model, pf, flight, config, design)``."""
+    from panelflutter_cli.control.config import ClosedLoopConfig, Flight
+    from panelflutter_cli.control.design import controller_design
+    from panelflutter_cli.stages.modal import load_or_build_modal
+
+    case = load_case(CONFIGS / "isotropic_le_te_patches.yaml",
+                     ["modes.count=4", "modes.mn_max=[2,2]", f"control.controller={controller}",
+                      f"simulation.duration={duration}", "simulation.control_on=0.0", "aero.theory=potential-flow",
+                      f"aero.mach={mach}"])
+    model = load_or_build_modal(case, None)[0]
+    with stage_blas():
+        tab = _tab(model, mach, mach * C0 / model.a)
+    pf = with_aero(model, PotentialFlow(mach, 0.0, tab.fit))
+    flight = Flight(lam, 0.0, case.aero.ca)
+    config = ClosedLoopConfig.from_case(case, pf).replace(early_exit=False, **replace)
+    return case, model, pf, flight, config, controller_design(pf, flight, config)
+
+
 @pytest.mark.parametrize("lag_design", ["quasi-steady", "augmented"])
 def test_closed_loop_lqr_with_lag_states_decays_at_the_sampled_linear_rate(lag_design):
     """``closedloop.simulate`` on a potential-flow plant (M = 2, lag states in the plant, 10 kHz, zero-order
@@ -375,24 +394,12 @@ def test_closed_loop_lqr_with_lag_states_decays_at_the_sampled_linear_rate(lag_d
     without the lag states decays at 16.5 1/s: the check sees them) or on the plant with its lag states
     (``augmented``, K on all 2n + n_a states)."""
     from panelflutter_cli.control.closedloop import simulate
-    from panelflutter_cli.control.config import ClosedLoopConfig, Flight
-    from panelflutter_cli.control.design import controller_design
     from panelflutter_cli.control.sampled import zoh
     from panelflutter_cli.dynamics.linear import augmented_matrix
     from panelflutter_cli.dynamics.plant import make_plant
-    from panelflutter_cli.stages.modal import load_or_build_modal
 
-    case = load_case(CONFIGS / "isotropic_le_te_patches.yaml",
-                     ["modes.count=4", "modes.mn_max=[2,2]", "control.controller=lqr", "simulation.duration=0.4",
-                      "simulation.control_on=0.0", "aero.theory=potential-flow", "aero.mach=2"])
-    model = load_or_build_modal(case, None)[0]
     mach, lam = 2.0, 250.0
-    with stage_blas():
-        tab = _tab(model, mach, mach * C0 / model.a)
-    pf = with_aero(model, PotentialFlow(mach, 0.0, tab.fit))
-    flight = Flight(lam, 0.0, case.aero.ca)
-    config = ClosedLoopConfig.from_case(case, pf).replace(early_exit=False, lag_design=lag_design)
-    design = controller_design(pf, flight, config)
+    case, model, pf, flight, config, design = _le_te_loop("lqr", mach, lam, 0.4, lag_design=lag_design)
     x0 = np.zeros(2 * model.n)
     x0[0] = 1e-7 * model.h
     sim = simulate(pf, flight, config, x0, design=design)
@@ -416,6 +423,81 @@ def test_closed_loop_lqr_with_lag_states_decays_at_the_sampled_linear_rate(lag_d
     rho_qs = float(np.abs(np.linalg.eigvals(Pq - Gq @ design.K)).max())
     assert abs(np.log(rho_qs) / np.log(rho) - 1) > 0.1
 
+
+
+@pytest.mark.parametrize("controller", ["lqg", "lqr-ekf"])
+def test_estimators_with_lag_states_decay_at_the_sampled_linear_rate(controller):
+    """LQG and LQR/EKF on a potential-flow plant (M = 1.5, lambda 350 above its flutter at 310.9, 8 lag states):
+    the estimators carry the lag states (``Ke`` (2n + n_a, p), the EKF's covariance in 2 Taylor-4 substeps).
+    From 1e-7 h in every mode the response is linear and W_max/h decays at the rate of the sampled linear LQG
+    loop built here independently: ``[[Phi, -Gamma K], [G_y C, F - G_u K]]`` with ``Phi, Gamma`` the ZOH of the
+    augmented first-order matrix and ``F, G_u, G_y`` the ZOH of the filter ``A - K_e C`` on it, within 2 %
+    (measured 27.07 (LQG) and 27.05 (LQR/EKF) against 27.05 1/s; the EKF's steady gain gives the same
+    separated spectrum). A filter on the fit's instantaneous part alone (2n states, the lag states left out
+    of the estimate) gives the loop a rate of 24.08 1/s: the check sees the estimator's lag states."""
+    from scipy.linalg import expm
+
+    from panelflutter_cli.control.closedloop import simulate
+    from panelflutter_cli.control.riccati import kalman
+    from panelflutter_cli.dynamics.linear import augmented_matrix
+
+    def zoh(A, B, dt):
+        N, m = B.shape
+        E = expm(np.block([[A, B], [np.zeros((m, N + m))]]) * dt)
+        return E[:N, :N], E[:N, N:]
+
+    def rate(T, dt):
+        return -np.log(np.abs(np.linalg.eigvals(T)).max()) / dt
+
+    mach, lam = 1.5, 350.0
+    case, model, pf, flight, config, design = _le_te_loop(controller, mach, lam, 0.6)
+    x0 = np.zeros(2 * model.n)
+    x0[: model.n] = 1e-7 * model.h
+    sim = simulate(pf, flight, config, x0, design=design)
+    ss, dt, lag = design.ss, config.dt, pf.lag_states(lam, 0.0, case.aero.ca)
+    M, _, _ = pf.linear_matrices(lam, 0.0, case.aero.ca)
+    A = augmented_matrix(ss.A, lag.rate, lag.F, np.linalg.solve(M, lag.D))
+    N, n2, m = A.shape[0], ss.A.shape[0], ss.B.shape[1]
+    B = np.vstack([ss.B, np.zeros((N - n2, m))])
+    C = np.hstack([ss.C, np.zeros((ss.C.shape[0], N - n2))])
+    K = np.hstack([design.K, np.zeros((m, N - design.K.shape[1]))])
+    Phi, Gam = zoh(A, B, dt)
+
+    def lqg_loop(Af, Bf, Cf, Ke, Kf):
+        F, G = zoh(Af - Ke @ Cf, np.hstack([Bf, Ke]), dt)
+        return np.block([[Phi, -Gam @ Kf], [G[:, m:] @ C, F - G[:, :m] @ Kf]])
+
+    assert lag.size == 8 and design.Ke.shape == (N, ss.C.shape[0]) and sim.status.name == "COMPLETED"
+    assert sim.peak_voltage < config.v_max and sim.wmax_after < 1e-9
+    assert sim.decay_rate == pytest.approx(rate(lqg_loop(A, B, C, design.Ke, K), dt), rel=2e-2)
+    Ke2 = kalman(ss.A, ss.C, np.eye(n2), design.Re)[0]     # the filter without the lag states
+    assert abs(rate(lqg_loop(ss.A, ss.B, ss.C, Ke2, K[:, :n2]), dt) / sim.decay_rate - 1) > 0.1
+
+
+def test_lambda_max_protocol_with_the_ekf_and_lag_states_stays_below_the_uncontrollable_familys_flutter(tmp_path):
+    """``flutter simulate --find-lambda-max`` with LQR/EKF and potential flow (the estimator with the lag states):
+    no lambda above the y-antisymmetric family's own flutter (637.9, computed independently from the open-loop
+    eigenvalues with the lag states) can pass, since the mirror-symmetric patches neither reach nor see that
+    family; the linear cap names it and the lag states. Measured: bracket [624.1, 631.2], first failure not
+    suppressed; the full-state LQR's [631.2, 638.3] (the test above)."""
+    from panelflutter_cli.dynamics.scan import first_crossing, stepped
+    from panelflutter_cli.stages.aero import AERO
+    from panelflutter_cli.stages.base import load_or_run
+    from panelflutter_cli.stages.modal import MODAL
+
+    r = _run(tmp_path, {**PF_LMAX, "control": {"controller": "lqr-ekf", "r": 1.0}}, "simulate", "--find-lambda-max",
+             "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    case = load_case(tmp_path / "pf.yaml")
+    modal = load_or_run(MODAL, case, tmp_path / "cache")[0]
+    aero = load_or_run(AERO, case, tmp_path / "cache", upstream=modal)[0]
+    pf, even = with_aero(modal.model, aero.aero), modal.model.mn[:, 1] % 2 == 0
+    lam_f = first_crossing(lambda lam, _: (any(even[j] for _, j, _ in unstable_roots(pf, lam, 0.0, case.aero.ca)),
+                                           None), stepped(10.0, 10.0, 5000.0), 1e-9).hi
+    assert out["lambda_cr"] < out["lambda_max"] < lam_f, (out["bracket"], lam_f)
+    assert out["lambda_max"] > 1.5 * out["lambda_cr"]       # the EKF with the lag states suppresses the LCO
+    assert "family n even" in out["lambda_lin_cause"] and "lag states" in out["lambda_lin_cause"]
 
 
 def test_lambda_max_protocol_with_lag_states_stops_at_the_uncontrollable_familys_potential_flow_flutter(tmp_path):

@@ -25,7 +25,12 @@ Protocol of :func:`simulate` (the settings are a :class:`panelflutter_cli.contro
 * divergence guard: non-finite state or ``max|q| > 100 h`` stops the run;
 * early exit (``config.early_exit``): the run stops as suppressed once W_max/h and the estimation
   error have stayed below a small level for a few LCO periods after switch-on, where the sampled
-  linear closed loop is stable (:mod:`panelflutter_cli.control.early_exit`).
+  linear closed loop is stable (:mod:`panelflutter_cli.control.early_exit`);
+* aerodynamic lag states (potential flow, :meth:`ModalModel.lag_states`): the plant carries them
+  (``x = [om q, q', x_a]``, RK4 substeps from the spectral radius of the augmented matrix), the LQR
+  acts on them or not (``control.lag_design``), and the estimators (LQG, LQR/EKF) estimate them:
+  their model is the design model with the same lag states (``ControllerDesign.lag``; the EKF's
+  covariance transition in :func:`panelflutter_cli.control.ekf.covariance_substeps` substeps).
 """
 from __future__ import annotations
 
@@ -37,9 +42,9 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from panelflutter_cli.control.config import ClosedLoopConfig, Controller, EstimatorStart, Flight
-from panelflutter_cli.control.design import ControllerDesign, controller_design
+from panelflutter_cli.control.design import ControllerDesign, controller_design, pad_columns, pad_noise
 from panelflutter_cli.control.early_exit import EarlyExit, early_exit_for
-from panelflutter_cli.control.ekf import build_plant
+from panelflutter_cli.control.ekf import build_plant, covariance_substeps
 from panelflutter_cli.control.loop import LoopArgs, LoopResult, RunStatus, run_loop
 from panelflutter_cli.control.sampled import estimator_model, lqg_filter, plant_at, substeps
 from panelflutter_cli.dynamics.linear import lco_period
@@ -188,25 +193,29 @@ def _start_state(plant_ss, lag, x0, n: int, h: float) -> tuple:
 
 
 def _loop_args(model: ModalModel, config: ClosedLoopConfig, design: ControllerDesign, plant_ss, h: float,
-               early: EarlyExit | None, period: float, noise, A_run=None) -> LoopArgs:
-    """The :class:`LoopArgs` of a run: discretised filter, EKF noise, early-exit bounds, noise."""
+               early: EarlyExit | None, period: float, noise, A_run=None, N: int | None = None) -> LoopArgs:
+    """The :class:`LoopArgs` of a run: discretised filter, EKF noise, early-exit bounds, noise; ``N`` the
+    loop's state size (2n, or 2n + n_a with the plant's lag states; the estimator's state is the same)."""
+    N = 2 * model.n if N is None else N
     c = np.ascontiguousarray
-    ss, dt, N = design.ss, config.dt, 2 * model.n
+    ss, dt = design.ss, config.dt
+    Ce = pad_columns(design.estimator_matrices[2], N)   # the estimator's output matrix on its whole state
     F, Gu, Gy = np.eye(N), np.zeros((N, ss.B.shape[1])), np.zeros((N, ss.C.shape[0]))
     if config.controller is Controller.LQG:
         F, Gu, Gy = lqg_filter(design, dt)
     Rd = design.Re / dt
-    CtRi = c(np.linalg.solve(Rd, ss.C).T)
-    CtRiC = c(0.5 * (CtRi @ ss.C + (CtRi @ ss.C).T))
+    CtRi = c(np.linalg.solve(Rd, Ce).T)
+    CtRiC = c(0.5 * (CtRi @ Ce + (CtRi @ Ce).T))
     ee_w = 0.0 if early is None else early.level
     args = LoopArgs(ctrl=int(config.controller), ns=int(round(config.duration / dt)),
                     nsub=substeps(plant_ss.A if A_run is None else A_run, dt, config.max_omega_dt), k_on=int(round(config.control_on / dt)),
-                    rec=int(config.record_every), dt=dt, K=c(design.K), vmax=float(config.v_max), C=c(ss.C),
-                    Qd=c(design.Qe * dt), Rd=c(Rd), mode=int(config.linearization),
-                    info=bool(ss.C.shape[0] > N),  # many sensors: information-form EKF update
+                    rec=int(config.record_every), dt=dt, K=c(design.K), vmax=float(config.v_max), C=c(Ce),
+                    Qd=c(pad_noise(design.Qe, N) * dt), Rd=c(Rd), mode=int(config.linearization),
+                    info=bool(Ce.shape[0] > N),  # many sensors: information-form EKF update
                     CtRi=CtRi, CtRiC=CtRiC, F=c(F), Gu=c(Gu), Gy=c(Gy), Wh=c(model.w_modes / h), qlim=100.0 * h,
                     ee_n=0 if early is None else int(np.ceil(early.periods * period / dt)), ee_w=float(ee_w),
-                    ee_e=float(ee_w * float(np.min(model.omega)) * h), Cm=c(plant_ss.C))
+                    ee_e=float(ee_w * float(np.min(model.omega)) * h), Cm=c(plant_ss.C),
+                    ncov=covariance_substeps(plant_ss.A if A_run is None else A_run, dt))
     if noise is not None:
         args = args._replace(noisy=True, vy=c(noise[0]), fb=c(noise[1]))
     return args
@@ -270,16 +279,16 @@ def simulate(model: ModalModel, flight: Flight, config: ClosedLoopConfig, x0=Non
     plant_ss = plant_at(model, flight, config, design, truth)
     plant_model = model if truth is None else truth.model
     lag = plant_model.lag_states(flight.lam, flight.yaw_deg, flight.ca)
-    if lag.size and (ctrl.estimated or noise is not None):
-        raise ValueError("a plant with aerodynamic lag states runs with controller none or lqr (full state), "
-                         f"without noise; got {ctrl.label}{' with noise' if noise is not None else ''}")
+    if ctrl.estimated and (design.lag.size if design.lag is not None else 0) != lag.size:
+        raise ValueError(f"the estimator carries {0 if design.lag is None else design.lag.size} aerodynamic lag "
+                         f"states, the plant {lag.size}: design and plant must share the aerodynamics")
     pl = build_plant(plant_model, plant_ss, lag=lag if lag.size else None)
-    pe = pl if truth is None else build_plant(model, design.ss)
+    pe = pl if truth is None else build_plant(model, design.ss, lag=design.lag)
     period = lco_period(plant_ss.A)
-    early = (early_exit_for(design, plant_ss, ctrl, config.dt, config.wmax_tol, estimator_model(plant_ss, design, truth))
-             if config.early_exit and not lag.size else None)
+    early = (early_exit_for(design, plant_ss, ctrl, config.dt, config.wmax_tol, estimator_model(plant_ss, design, truth),
+                            plant_lag=lag) if config.early_exit else None)
     xs0, A_run = _start_state(plant_ss, lag, x0, model.n, h)
-    args = _loop_args(model, config, design, plant_ss, h, early, period, noise, A_run)
+    args = _loop_args(model, config, design, plant_ss, h, early, period, noise, A_run, N=xs0.size)
     # the loop's small (2n x 2n) products lose to BLAS threading overhead: one BLAS thread here
     with threadpool_limits(limits=1, user_api="blas"):
         t, Tq, Tu, Te, Tw, peak, nsat, kend, status, xend = _run_phases(np.ascontiguousarray(xs0), args, config,

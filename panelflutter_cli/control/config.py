@@ -274,26 +274,22 @@ def require_first_order(case, what: str, lag_states: bool = False) -> None:
     The yaw sweep, the Monte Carlo, the layout search and the estimators integrate the first-order
     aerodynamics; third-order piston theory is built for ``flutter lco`` (``lco.method: time``). With
     ``lag_states`` (``flutter simulate``, with or without ``--find-lambda-max``) potential flow is
-    accepted for a full-state LQR or no controller on all modes: the design is made on the plant with
-    its lag states or on the fit's instantaneous part (``control.lag_design``) and the simulated plant
-    carries the lag states; the estimators take 2n states and are refused.
+    accepted for every controller on all modes: the LQR is designed on the plant with its lag states or on
+    the fit's instantaneous part (``control.lag_design``), the estimators (LQG, LQR/EKF) run on the plant
+    with its lag states (``Ke`` (2n + n_a, p)), and the simulated plant carries the lag states.
     """
     if lag_states and case.aero.theory == "potential-flow":
-        if case.control.controller not in ("lqr", "none"):
-            raise CaseError(f"control.controller: {what} with aero.theory potential-flow runs lqr (full state) or "
-                            f"none (got {case.control.controller}: the estimators do not take the aerodynamic lag "
-                            "states); allowed: lqr, none")
         if case.control.family != "all":
             raise CaseError(f"control.family: {what} with aero.theory potential-flow runs on all modes (got "
                             f"{case.control.family}); allowed: all")
         return
     if case.aero.theory != "first-order":
-        extra = (" (flutter simulate, with or without --find-lambda-max, runs it with control.controller lqr or "
-                 "none; the estimators, sweep-yaw, robust and optimize do not take the aerodynamic lag states yet)"
+        extra = (" (flutter simulate, with or without --find-lambda-max, runs it with every controller; "
+                 "sweep-yaw, robust and optimize do not take the aerodynamic lag states yet)"
                  if case.aero.theory == "potential-flow" else "")
         raise CaseError(f"aero.theory: {what} runs first-order piston theory only (got {case.aero.theory}){extra}; "
                         f"allowed: first-order (third-order: flutter lco with lco.method time; potential-flow: "
-                        f"flutter lco, and flutter simulate with lqr or none)")
+                        f"flutter lco, and flutter simulate)")
 
 
 def require_piston(case, what: str) -> None:
@@ -301,7 +297,7 @@ def require_piston(case, what: str) -> None:
     if case.aero.theory == "potential-flow":
         raise CaseError(f"aero.theory: {what} uses the piston-theory aerodynamic matrices (got potential-flow, "
                         f"whose lag states it does not take); allowed: first-order or third-order "
-                        f"(potential-flow: flutter lco, and flutter simulate with lqr or none)")
+                        f"(potential-flow: flutter lco, and flutter simulate)")
 
 
 def require_unheated(case, what: str) -> None:

@@ -13,6 +13,7 @@ from panelflutter_cli.control.pbh import pbh_report
 from panelflutter_cli.control.reduced import observable_basis, reduced_kalman, reduced_lqr
 from panelflutter_cli.control.riccati import kalman, lqr, measurement_noise
 from panelflutter_cli.control.statespace import StateSpace, design_model
+from panelflutter_cli.rom.lag import LagStates
 from panelflutter_cli.rom.model import ModalModel
 
 
@@ -25,17 +26,22 @@ class ControllerDesign:
     ss : StateSpace
     K : ndarray, shape (m, 2n), or (m, 2n + n_a) on the lag states too (:func:`design_gains`, ``lag_design``)
         LQR gain, ``u = -K x_s`` [V s/m].
-    Ke : ndarray, shape (2n, p)
+    Ke : ndarray, shape (2n, p), or (2n + n_a, p) with the lag states (``lag``)
         Continuous Kalman filter gain (filter convention).
     Qe, Re : ndarray
-        Noise intensities used (scaled frame / sensor units).
+        Noise intensities used (scaled frame / sensor units); ``Qe`` of the estimator's state
+        (2n + n_a with the lag states, zero on them: the lag states are a noise-free filter of q').
     lqr_residual, kalman_residual : float
         Relative Riccati residuals.
     left_out : tuple of panelflutter_cli.control.reduced.LeftOut
         Eigenvalues a reduced-order design left out (empty for the full design).
-    estimator_basis : ndarray, shape (2n, 2n - k), or None
+    estimator_basis : ndarray, shape (N, N - k), or None
         Orthonormal basis of the state subspace a reduced-order Kalman filter estimates
         (:func:`panelflutter_cli.control.reduced.observable_basis`); None for the full filter.
+    lag : panelflutter_cli.rom.lag.LagStates or None
+        The aerodynamic lag states the estimator carries (potential flow at the design point): the
+        estimators then run on the plant with its lag states, ``x = [om q, q', x_a]``
+        (:attr:`estimator_matrices`); None for piston theory or a design without estimator.
     """
 
     ss: StateSpace
@@ -47,11 +53,52 @@ class ControllerDesign:
     kalman_residual: float
     left_out: tuple = ()
     estimator_basis: np.ndarray | None = None
+    lag: LagStates | None = None
 
     @property
     def reduced(self) -> bool:
         """Whether the design is reduced-order (some eigenvalue left out)."""
         return bool(self.left_out)
+
+    @property
+    def estimator_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(A, B, C)`` of the model the estimators run on (scaled state): the design model, with the
+        lag states appended when the design carries them (:func:`estimator_model`)."""
+        return estimator_model(self.ss, self.lag)
+
+    @property
+    def gain(self) -> np.ndarray:
+        """``K`` on the estimator's whole state (zero columns on lag states the LQR does not use), shape
+        (m, N)."""
+        N = self.Ke.shape[0] if self.lag is not None else self.K.shape[1]
+        return pad_columns(self.K, N)
+
+
+def pad_columns(K: np.ndarray, N: int) -> np.ndarray:
+    """``K`` (m, k <= N) with zero columns appended to N columns (a gain on the structural states acting
+    on a state with lag states after them)."""
+    return K if K.shape[1] == N else np.hstack([K, np.zeros((K.shape[0], N - K.shape[1]))])
+
+
+def estimator_model(ss: StateSpace, lag: LagStates | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, C)`` of ``ss``, with the lag states ``lag`` appended when given: A of
+    :meth:`StateSpace.with_lag`, the inputs acting on q'' only, the sensors (charge or displacement: the
+    structure's) reading none of the lag states. Shapes (N, N), (N, m), (p, N), N = 2n + n_a."""
+    if lag is None or not lag.size:
+        return ss.A, ss.B, ss.C
+    A, B, _ = ss.with_lag(lag)
+    return A, B, pad_columns(ss.C, A.shape[0])
+
+
+def pad_noise(Qe: np.ndarray, N: int) -> np.ndarray:
+    """The process-noise intensity ``Qe`` (k, k) of the structural states on a state of size N: zero on
+    the lag states (a noise-free filter of the modal velocities)."""
+    if Qe.shape[0] == N:
+        return Qe
+    out = np.zeros((N, N))
+    k = Qe.shape[0]
+    out[:k, :k] = Qe
+    return out
 
 
 def design_gains(model: ModalModel, lam: float, yaw_deg: float, ca: float, actuators=None,
@@ -86,7 +133,9 @@ def design_gains(model: ModalModel, lam: float, yaw_deg: float, ca: float, actua
         With aerodynamic lag states on the model (potential flow): the LQR of the plant with its lag
         states (:meth:`StateSpace.with_lag`; ``K`` then has shape (m, 2n + n_a): the lag states are a
         linear filter of q', known with the full state), or of the fit's instantaneous part alone
-        (shape (m, 2n)). The Kalman filter is always 2n.
+        (shape (m, 2n)). The Kalman filter (LQG, LQR/EKF) is always designed on the plant with its lag
+        states (:func:`estimator_model`, ``Ke`` (2n + n_a, p), ``Qe`` zero on the lag states): the
+        estimate carries the lag states that the plant runs with.
     """
     ss = design_model(model, lam, yaw_deg, ca, actuators, sensors)
     N = ss.A.shape[0]
@@ -116,17 +165,20 @@ def design_gains(model: ModalModel, lam: float, yaw_deg: float, ca: float, actua
     if noise_cov is not None:
         Qe, Re = (np.asarray(a, dtype=float) for a in noise_cov)
         sc = 1.0 / float(np.max(np.diag(Re)))
-    basis = None
-    if with_kalman and rep is not None and rep.unobservable:
-        Ke, res_e, out_e = reduced_kalman(ss.A, ss.C, Qe * sc, Re * sc, rep)
+    basis, est_lag = None, (lag if with_kalman and lag.size else None)
+    Ae, _, Ce = estimator_model(ss, est_lag)
+    Qe = pad_noise(Qe, Ae.shape[0])
+    rep_e = rep if est_lag is None or rep is None else pbh_report(Ae, None, Ce, model.mn)
+    if with_kalman and rep_e is not None and rep_e.unobservable:
+        Ke, res_e, out_e = reduced_kalman(Ae, Ce, Qe * sc, Re * sc, rep_e)
         left_out += out_e
-        basis = observable_basis(ss.A, out_e)
+        basis = observable_basis(Ae, out_e)
     elif with_kalman:
-        Ke, _, res_e = kalman(ss.A, ss.C, Qe * sc, Re * sc, mode_labels=model.mn)
+        Ke, _, res_e = kalman(Ae, Ce, Qe * sc, Re * sc, mode_labels=model.mn)
     else:
         Ke, res_e = np.zeros((N, ss.C.shape[0])), float("nan")
     return ControllerDesign(ss=ss, K=K, Ke=Ke, Qe=Qe, Re=Re, lqr_residual=res_k,
-                            kalman_residual=res_e, left_out=left_out, estimator_basis=basis)
+                            kalman_residual=res_e, left_out=left_out, estimator_basis=basis, lag=est_lag)
 
 
 def controller_design(model: ModalModel, flight: Flight, config: ClosedLoopConfig, noise_cov=None) -> ControllerDesign:

@@ -50,18 +50,19 @@ class EarlyExit:
     radius: float
 
 
-def sampled_radius(design, plant_ss, controller: Controller, dt: float, estimator_ss=None) -> float:
+def sampled_radius(design, plant_ss, controller: Controller, dt: float, estimator_ss=None, plant_lag=None) -> float:
     """Spectral radius of the one-sample transition of the sampled linear closed loop
     (:func:`panelflutter_cli.control.sampled.sampled_transition`; ``estimator_ss`` the EKF's model,
-    default the plant)."""
-    return sampled_transition(design, plant_ss, controller, dt, estimator_ss).radius
+    default the plant; ``plant_lag`` the plant's aerodynamic lag states)."""
+    return sampled_transition(design, plant_ss, controller, dt, estimator_ss, plant_lag).radius
 
 
 def early_exit_for(design, plant_ss, controller: Controller, dt: float, wmax_tol: float,
-                   estimator_ss=None) -> EarlyExit | None:
+                   estimator_ss=None, plant_lag=None) -> EarlyExit | None:
     """The :class:`EarlyExit` of a run, or None when the sampled closed loop is not asymptotically
-    stable (or there is no controller)."""
+    stable (or there is no controller). With the plant's lag states (``plant_lag``, potential flow)
+    the check is on the loop with them."""
     if not controller.feedback:
         return None
-    rho = sampled_radius(design, plant_ss, controller, dt, estimator_ss)
+    rho = sampled_radius(design, plant_ss, controller, dt, estimator_ss, plant_lag)
     return EarlyExit(EARLY_FRACTION * wmax_tol, float(PERIODS), rho) if rho < 1.0 else None

@@ -10,9 +10,11 @@ EKF (discrete time, at the controller sample period ``dt``; default
 * update with ``y_k``: ``S = C P C^T + R_d``, ``K_k = P C^T S^-1``,
   ``x += K_k (y - C x)``, Joseph form ``P = (I-KC) P (I-KC)^T + K R_d K^T``;
 * predict over ``dt`` with ``u_k`` held: the state by RK4 substeps of the *nonlinear*
-  model, the covariance by ``P = Phi P Phi^T + Q_d`` with ``Phi`` the 4th-order Taylor
-  series of ``expm(A_bar dt)`` (which is the RK4 transition matrix of the
-  linearisation), ``A_bar`` evaluated at the estimate at the start of the interval (``Phi`` by
+  model, the covariance by ``P = Phi P Phi^T + Q_d`` with ``Phi`` the 4th-order Taylor series of
+  ``expm(A_bar dt)`` (the RK4 transition matrix of the linearisation; in ``n_cov`` substeps,
+  ``T4(A_bar dt / n_cov)^n_cov``, where one step would leave Taylor-4's stability region:
+  :func:`covariance_substeps`, one for piston theory, two for potential flow's fast lag states),
+  ``A_bar`` evaluated at the estimate at the start of the interval (``Phi`` by
   products that skip the zero and diagonal blocks of ``A_bar``, ``P`` on its upper triangle:
   ``docs/performance.md``);
 * ``Q_d = Q_e dt``, ``R_d = R_e / dt`` (continuous intensities ``Q_e``, ``R_e``), so that the
@@ -49,13 +51,15 @@ def build_plant(model: ModalModel, ss: StateSpace, nonlinear: bool = True, lag=N
 
 
 @njit(cache=True)
-def taylor4_transition(A, dt, first_order=False):
+def taylor4_transition(A, dt, first_order=False, n=-1):
     """``I + Z + Z^2/2 + Z^3/6 + Z^4/24`` with ``Z = A dt`` (shape (N, N)), Horner form.
 
-    ``first_order``: A is a first-order matrix ``[[0, diag(om)], [X, Y]]`` (n = N/2 blocks, as
-    :func:`panelflutter_cli.dynamics.linear.first_order_matrix` builds it); each product
-    ``Z @ Phi`` then costs one (n, N) @ (N, N) product and a row scaling instead of a full
-    (N, N) @ (N, N) product (half the flops; the same transition to round-off).
+    ``first_order``: A is a first-order matrix whose first n rows are ``[0, diag(om), 0]`` (row r
+    only in column n + r), the other N - n rows general: ``[[0, diag(om)], [X, Y]]`` (n = N/2, as
+    :func:`panelflutter_cli.dynamics.linear.first_order_matrix` builds it; the default ``n < 0``), or
+    that matrix with lag states appended (:func:`panelflutter_cli.dynamics.linear.augmented_matrix`,
+    N = 2n + n_a: pass n). Each product ``Z @ Phi`` then costs one (N - n, N) @ (N, N) product and a
+    row scaling instead of a full (N, N) @ (N, N) product (the same transition to round-off).
     """
     N = A.shape[0]
     if not first_order:
@@ -66,14 +70,17 @@ def taylor4_transition(A, dt, first_order=False):
             for i in range(N):
                 Phi[i, i] += 1.0
         return Phi
-    n = N // 2
-    Zb = A[n:, :] * dt            # (n, N): the rows of Z that are not a scaled identity
+    if n < 0:
+        n = N // 2
+    nb = N - n
+    Zb = A[n:, :] * dt            # (N - n, N): the rows of Z that are not a scaled identity
     zt = np.empty(n)              # Z[r, n + r], the rest of the top rows being zeros
     for r in range(n):
         zt[r] = A[r, n + r] * dt
     Phi = np.zeros((N, N))
     for r in range(n):
         Phi[r, n + r] = zt[r] / 4.0
+    for r in range(nb):
         for j in range(N):
             Phi[n + r, j] = Zb[r, j] / 4.0
     for i in range(N):
@@ -85,10 +92,40 @@ def taylor4_transition(A, dt, first_order=False):
             z = zt[r] / k
             for j in range(N):
                 New[r, j] = z * Phi[n + r, j]
+        for r in range(nb):
+            for j in range(N):
                 New[n + r, j] = Yb[r, j] / k
         for i in range(N):
             New[i, i] += 1.0
         Phi, New = New, Phi
+    return Phi
+
+
+#: Largest ``max|eig(A)| dt / n_cov`` of one Taylor-4 step of the EKF's covariance prediction: inside the
+#: stability bound of the Taylor-4 (RK4) transition on the negative real axis (about 2.785), with a margin.
+COV_STEP_LIMIT = 2.5
+
+
+def covariance_substeps(A, dt: float) -> int:
+    """Substeps ``n_cov`` of the EKF's covariance transition (:func:`rk4_transition`): the fewest with
+    ``max|eig(A)| dt / n_cov <= COV_STEP_LIMIT``. One for piston theory's panels at 10 kHz (max|eig| dt
+    <= 0.7 for the 16-mode square), so their transition is the one-step Taylor-4 matrix; two for the fast
+    aerodynamic lag states of potential flow (rate dt about 2.9), whose one-step matrix grows."""
+    rho = float(np.abs(np.linalg.eigvals(np.asarray(A, dtype=float))).max())
+    return max(1, int(np.ceil(rho * dt / COV_STEP_LIMIT)))
+
+
+@njit(cache=True)
+def rk4_transition(A, dt, nsub=1, first_order=False, n=-1):
+    """The RK4 transition matrix of ``x' = A x`` over ``dt`` in ``nsub`` substeps: the Taylor-4 matrix of
+    ``A dt / nsub`` (:func:`taylor4_transition`) to the power ``nsub`` (shape (N, N)); ``nsub = 1`` is
+    :func:`taylor4_transition` itself (:func:`covariance_substeps` chooses nsub)."""
+    Phi1 = taylor4_transition(A, dt / nsub, first_order, n)
+    if nsub == 1:
+        return Phi1
+    Phi = Phi1.copy()
+    for _ in range(nsub - 1):
+        Phi = Phi1 @ Phi
     return Phi
 
 
@@ -219,10 +256,11 @@ def ekf_update_info(xh, P, y, C, CtRi, CtRiC):
 
 
 @njit(cache=True)
-def ekf_predict(xh, P, u, dt, nsub, Qd, pl, mode):
-    """Prediction over one sample: nonlinear RK4 state, Taylor-4 covariance; returns ``(x, P)``."""
-    Ab = linearized_A(xh, pl, mode)
-    Phi = taylor4_transition(Ab, dt, True)
+def ekf_predict(xh, P, u, dt, nsub, Qd, pl, mode, ncov=1):
+    """Prediction over one sample: nonlinear RK4 state (``nsub`` substeps), Taylor-4 covariance in
+    ``ncov`` substeps (:func:`covariance_substeps`); returns ``(x, P)``."""
+    Ab = linearized_A(xh, pl, mode)      # (2n + n_a) square: the lag states of the plant, if any
+    Phi = rk4_transition(Ab, dt, ncov, True, pl.om.shape[0])
     x = rk4_steps(xh, pl.MB @ u, dt / nsub, nsub, pl)
     return x, propagate_covariance(Phi, P, Qd)
 

@@ -89,6 +89,9 @@ class LoopArgs(NamedTuple):
         Process-noise acceleration ``M^-1 F`` per sample [m/s^2].
     k0 : int
         Row of ``vy`` / ``fb`` of the first sample of this call.
+    ncov : int
+        Substeps of the EKF's covariance transition
+        (:func:`panelflutter_cli.control.ekf.covariance_substeps`).
     """
 
     ctrl: int
@@ -119,6 +122,7 @@ class LoopArgs(NamedTuple):
     vy: np.ndarray = np.zeros((0, 0))
     fb: np.ndarray = np.zeros((0, 0))
     k0: int = 0
+    ncov: int = 1
 
 
 class LoopResult(NamedTuple):
@@ -265,7 +269,7 @@ def run_loop(x, xh, P, pl, a, pe):
                 b[j] += a.fb[a.k0 + k, j]
         x = rk4_steps(x, b, a.dt / a.nsub, a.nsub, pl)
         if ekf:
-            xh, P = ekf_predict(xh, P, u, a.dt, a.nsub, a.Qd, pe, a.mode)
+            xh, P = ekf_predict(xh, P, u, a.dt, a.nsub, a.Qd, pe, a.mode, a.ncov)
         elif ctrl == Controller.LQG:
             _mv(a.F, xh, xn, False)
             _mv(a.Gu, u, xn, True)

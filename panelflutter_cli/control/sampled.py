@@ -27,8 +27,9 @@ import numpy as np
 from scipy.linalg import expm, solve_discrete_are
 
 from panelflutter_cli.control.config import ClosedLoopConfig, Controller, Flight
-from panelflutter_cli.control.design import ControllerDesign
-from panelflutter_cli.control.ekf import taylor4_transition
+from panelflutter_cli.control.design import ControllerDesign, pad_columns
+from panelflutter_cli.control.design import estimator_model as design_estimator_model
+from panelflutter_cli.control.ekf import covariance_substeps, rk4_transition
 from panelflutter_cli.control.statespace import StateSpace, design_model
 
 __all__ = ["Transition", "discretize_filter", "ekf_steady_gain", "lqg_filter", "plant_at", "sampled_transition",
@@ -109,19 +110,21 @@ def lqg_filter(design: ControllerDesign, dt: float):
     Gu : ndarray, shape (N, m)
     Gy : ndarray, shape (N, p)
     """
-    ss = design.ss
-    A, B = ss.A, ss.B
+    A, B, C = design.estimator_matrices
     if design.estimator_basis is not None:
         P = design.estimator_basis @ design.estimator_basis.T
         A, B = P @ A @ P, P @ B
-    return discretize_filter(A, B, ss.C, design.Ke, dt)
+    return discretize_filter(A, B, C, design.Ke, dt)
 
 
-def ekf_steady_gain(A: np.ndarray, C: np.ndarray, Qe: np.ndarray, Re: np.ndarray, dt: float) -> np.ndarray:
+def ekf_steady_gain(A: np.ndarray, C: np.ndarray, Qe: np.ndarray, Re: np.ndarray, dt: float,
+                    nsub: int | None = None) -> np.ndarray:
     """Steady-state update gain of the discrete EKF of :mod:`panelflutter_cli.control.ekf` about x = 0.
 
     The a-priori covariance solves ``P = Phi (P - P C^T S^-1 C P) Phi^T + Q_d``, ``S = C P C^T + R_d``,
-    with ``Phi`` the Taylor-4 transition of ``A dt``, ``Q_d = Q_e dt``, ``R_d = R_e / dt``.
+    with ``Phi`` the Taylor-4 transition of ``A dt`` in the EKF's covariance substeps
+    (:func:`panelflutter_cli.control.ekf.rk4_transition`; ``nsub`` default
+    :func:`panelflutter_cli.control.ekf.covariance_substeps`, as the loop), ``Q_d = Q_e dt``, ``R_d = R_e / dt``.
 
     Parameters
     ----------
@@ -143,7 +146,8 @@ def ekf_steady_gain(A: np.ndarray, C: np.ndarray, Qe: np.ndarray, Re: np.ndarray
     numpy.linalg.LinAlgError, ValueError
         No stabilising solution (a mode that the sensors cannot observe grows).
     """
-    Phi = taylor4_transition(np.ascontiguousarray(A, dtype=float), float(dt))
+    A = np.ascontiguousarray(A, dtype=float)
+    Phi = rk4_transition(A, float(dt), covariance_substeps(A, dt) if nsub is None else int(nsub))
     Rd = Re / dt
     P = solve_discrete_are(Phi.T, C.T, Qe * dt, Rd)
     return np.linalg.solve(C @ P @ C.T + Rd, C @ P).T
@@ -180,7 +184,7 @@ class Transition:
 
 
 def sampled_transition(design: ControllerDesign, plant_ss: StateSpace, controller: Controller, dt: float,
-                       estimator_ss: StateSpace | None = None) -> Transition:
+                       estimator_ss: StateSpace | None = None, plant_lag=None) -> Transition:
     """The one-sample transition of the sampled linear closed loop (module docstring).
 
     Parameters
@@ -194,26 +198,36 @@ def sampled_transition(design: ControllerDesign, plant_ss: StateSpace, controlle
         Sample period [s].
     estimator_ss : StateSpace, optional
         The EKF's model (:func:`estimator_model`; default the plant).
+    plant_lag : panelflutter_cli.rom.lag.LagStates, optional
+        The simulated plant's aerodynamic lag states (potential flow): the plant and the EKF's model
+        (with ``estimator_ss`` None) run with them, ``x = [om q, q', x_a]``, and a gain on the
+        structural states alone reads none of them.
     """
     if not controller.feedback:
         raise ValueError("`controller` must apply feedback (LQR, LQG or LQR/EKF).")
-    Phi, Gam = zoh(plant_ss.A, plant_ss.B, dt)
-    K, Cm, N = design.K, plant_ss.C, plant_ss.A.shape[0]
+    lag = plant_lag if plant_lag is not None and plant_lag.size else None
+    Ap, Bp, Cm = design_estimator_model(plant_ss, lag)
+    Phi, Gam = zoh(Ap, Bp, dt)
+    N = Ap.shape[0]
+    K = pad_columns(design.K, N)
     if controller is Controller.LQR:
         return Transition(Phi - Gam @ K, N, "")
     if controller is Controller.LQG:
         F, Gu, Gy = lqg_filter(design, dt)
         return Transition(np.block([[Phi, -Gam @ K], [Gy @ Cm, F - Gu @ K]]), N,
                           "continuous Kalman gain K_e of the design; sampled: its ZOH-discretised filter")
-    est = plant_ss if estimator_ss is None else estimator_ss
-    C = design.ss.C
+    if estimator_ss is None or estimator_ss is plant_ss:
+        Ae, Phi_e, Gam_e = Ap, Phi, Gam
+    else:
+        Ae, Be, _ = design_estimator_model(estimator_ss, design.lag)
+        Phi_e, Gam_e = zoh(Ae, Be, dt)
+    C = design.estimator_matrices[2]
     try:
-        L = ekf_steady_gain(est.A, C, design.Qe, design.Re, dt)
+        L = ekf_steady_gain(Ae, C, design.Qe, design.Re, dt)
         note = "EKF about x = 0: steady-state discrete update gain"
     except (np.linalg.LinAlgError, ValueError):
         L = design.Ke * dt
         note = "EKF about x = 0: K_e dt (no discrete steady state)"
-    Phi_e, Gam_e = (Phi, Gam) if est is plant_ss else zoh(est.A, est.B, dt)
     I_LC = np.eye(N) - L @ C
     G = Phi_e - Gam_e @ K
     return Transition(np.block([[Phi - Gam @ K @ L @ Cm, -Gam @ K @ I_LC], [G @ L @ Cm, G @ I_LC]]), N, note)

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from panelflutter_cli.control.config import ClosedLoopConfig, Controller, Flight
-from panelflutter_cli.control.design import controller_design, lqg_closed_loop_matrix
+from panelflutter_cli.control.design import controller_design, estimator_model, lqg_closed_loop_matrix, pad_columns
 from panelflutter_cli.control.pbh import PBHReport, pbh_report
 from panelflutter_cli.control.statespace import design_model
 from panelflutter_cli.errors import NumericalError
@@ -169,21 +169,19 @@ def cap_point(model: ModalModel, flight: Flight, config: ClosedLoopConfig) -> Ca
     except NumericalError as exc:
         return CapPoint(lam, unc, uno, "none", float("nan"), False, f"no stabilising design: {exc}")
     kind = "reduced" if d.reduced else "full"
-    A, B, C = plant.A, plant.B, plant.C
-    labels = {A.shape[0]: model.mn, 2 * A.shape[0]: np.concatenate([model.mn, model.mn])}
     lag = model.lag_states(lam, flight.yaw_deg, flight.ca)
-    if lag.size:  # potential flow, full-state LQR: the loop closed on the plant with its lag states
-        Aa, Ba, _ = plant.with_lag(lag)
-        Ka = d.K if d.K.shape[1] == Aa.shape[0] else np.hstack([d.K, np.zeros((d.K.shape[0], lag.size))])
-        labels[Aa.shape[0]] = model.mn   # the shares of the structural states (pbh_report)
-        mats = [("A - B K (with the aerodynamic lag states)", Aa - Ba @ Ka)]
-    else:
-        mats = [("A - B K", A - B @ d.K)]
+    # potential flow: the loop closed on the plant with its lag states (the estimators carry them too)
+    A, B, C = estimator_model(plant, lag if lag.size else None)
+    K = pad_columns(d.K, A.shape[0])
+    labels = {A.shape[0]: model.mn, 2 * A.shape[0]: (np.concatenate([model.mn, model.mn]) if not lag.size
+                                                      else model.mn)}   # lag: the structural states' shares
+    mats = [("A - B K (with the aerodynamic lag states)" if lag.size else "A - B K", A - B @ K)]
     if ctl.estimated:
-        mats.append(("A - K_e C", A - d.Ke @ C))
+        Ae, Be, Ce = d.estimator_matrices
+        mats.append(("A - K_e C", Ae - d.Ke @ Ce))
     if ctl is Controller.LQG:
-        mats.append(("LQG loop", lqg_closed_loop_matrix(A, B, C, d.K, d.Ke) if config.designed_at(lam) else np.block(
-            [[A, -B @ d.K], [d.Ke @ C, d.ss.A - d.ss.B @ d.K - d.Ke @ d.ss.C]])))
+        mats.append(("LQG loop", lqg_closed_loop_matrix(A, B, C, K, d.Ke) if config.designed_at(lam) else np.block(
+            [[A, -B @ K], [d.Ke @ C, Ae - Be @ K - d.Ke @ Ce]])))
     reals = {what: float(np.linalg.eigvals(F).real.max()) for what, F in mats}
     worst = max(reals.values())
     if worst < 0.0:

@@ -101,9 +101,8 @@ def protocol(case) -> dict:
                 early_exit=(("on: a run stops as suppressed when W_max/h and the scaled estimation error / "
                              "(omega_1 h) stay below 1e-3 wmax_tol for 3 LCO periods after switch-on and the "
                              "sampled linear closed loop is stable (spectral radius < 1 of the one-sample map of "
-                             "control/sampled.py; LQR/EKF: the EKF about rest, steady-state discrete gain)")
-                            if s.early_exit and case.aero.theory != "potential-flow" else
-                            "off (potential flow: the lag states are outside the early exit's linear check)"
+                             "control/sampled.py; LQR/EKF: the EKF about rest, steady-state discrete gain; "
+                             "potential flow: the loop with the plant's and the estimator's lag states)")
                             if s.early_exit else "off"),
                 search_tol="accepted, not used by the protocol",
                 **({} if nominal_gains(case) else {"gains": _gains_text(case)}))
