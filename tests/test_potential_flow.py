@@ -321,7 +321,9 @@ def test_cli_lco_with_potential_flow(tmp_path):
     ({"aero": dict(TINY_PF["aero"], ca=0.0)}, "lco", "aero.ca"),
     ({**PF_LMAX, "control": {"controller": "lqr-ekf", "family": "y-symmetric"}}, "simulate", "control.family"),
     ({**PF_LMAX, "robust": {"gains": "fixed", "fixed_yaw_deg": 10.0}}, "simulate --find-lambda-max", "robust.gains"),
-    ({}, "sweep-yaw", "aero.theory"),
+    ({**PF_LMAX, "sweep": {"yaw_deg": [0.0], "configurations": {"lete": PF_LMAX["piezo"]["patches"]}},
+      "robust": {"gains": "fixed", "fixed_yaw_deg": 10.0}}, "sweep-yaw", "robust.gains"),
+    ({}, "robust", "aero.theory"),
     ({}, "export", "aero.theory"),
 ])
 def test_cli_refuses_what_potential_flow_does_not_run(tmp_path, change, cmd, field):
@@ -533,6 +535,19 @@ def test_lambda_max_protocol_with_lag_states_stops_at_the_uncontrollable_familys
     assert out["first_failure_outcome"] == "not suppressed" and out["first_failure_class"]["robust"]
     assert out["lambda_lin"] == pytest.approx(out["lambda_max"]) and "family n even" in out["lambda_lin_cause"]
     assert "lag states" in out["lambda_lin_cause"]
+    # sweep-yaw with potential flow: each yaw's forces tabulated at that yaw; its flutter boundaries are those of
+    # the protocol at yaw 0 and of `flutter lco` at yaw 45 (second paths through other stages). Its lambda_max
+    # points run the protocol above (measured: [631.2, 638.3] at yaw 0 with sweep.configurations, docs).
+    sweep_case = {**PF_LMAX, "sweep": {"yaw_deg": [0.0, 45.0]}}
+    r = _run(tmp_path, sweep_case, "sweep-yaw", "--json")
+    assert r.exit_code == 0, r.output
+    sw = json.loads(r.stdout.strip().splitlines()[-1])
+    r45 = _run(tmp_path, {**PF_LMAX, "aero": dict(PF_LMAX["aero"], yaw_deg=45.0), "lco": {"lambda": [600.0]}},
+               "lco", "--json")
+    assert r45.exit_code == 0, r45.output
+    assert sw["lambda_cr"] == pytest.approx([out["lambda_cr"], json.loads(r45.stdout.strip().splitlines()[-1])["lambda_cr"]],
+                                            rel=1e-12)
+    assert sw["lambda_cr"][1] > sw["lambda_cr"][0]     # the yawed flow: a higher boundary, as with piston theory
 
 
 def test_harmonic_balance_with_lag_states_meets_the_time_integration(tmp_path):

@@ -273,7 +273,7 @@ def require_first_order(case, what: str, lag_states: bool = False) -> None:
 
     The yaw sweep, the Monte Carlo, the layout search and the estimators integrate the first-order
     aerodynamics; third-order piston theory is built for ``flutter lco`` (``lco.method: time``). With
-    ``lag_states`` (``flutter simulate``, with or without ``--find-lambda-max``) potential flow is
+    ``lag_states`` (``flutter simulate``, with or without ``--find-lambda-max``, and ``flutter sweep-yaw``) potential flow is
     accepted for every controller on all modes: the LQR is designed on the plant with its lag states or on
     the fit's instantaneous part (``control.lag_design``), the estimators (LQG, LQR/EKF) run on the plant
     with its lag states (``Ke`` (2n + n_a, p)), and the simulated plant carries the lag states.
@@ -284,12 +284,12 @@ def require_first_order(case, what: str, lag_states: bool = False) -> None:
                             f"{case.control.family}); allowed: all")
         return
     if case.aero.theory != "first-order":
-        extra = (" (flutter simulate, with or without --find-lambda-max, runs it with every controller; "
-                 "sweep-yaw, robust and optimize do not take the aerodynamic lag states yet)"
+        extra = (" (flutter simulate, with or without --find-lambda-max, and sweep-yaw run it with every "
+                 "controller; robust, optimize, place and export do not take the aerodynamic lag states yet)"
                  if case.aero.theory == "potential-flow" else "")
         raise CaseError(f"aero.theory: {what} runs first-order piston theory only (got {case.aero.theory}){extra}; "
                         f"allowed: first-order (third-order: flutter lco with lco.method time; potential-flow: "
-                        f"flutter lco, and flutter simulate)")
+                        f"flutter lco, flutter simulate and flutter sweep-yaw)")
 
 
 def require_piston(case, what: str) -> None:
@@ -297,7 +297,7 @@ def require_piston(case, what: str) -> None:
     if case.aero.theory == "potential-flow":
         raise CaseError(f"aero.theory: {what} uses the piston-theory aerodynamic matrices (got potential-flow, "
                         f"whose lag states it does not take); allowed: first-order or third-order "
-                        f"(potential-flow: flutter lco, and flutter simulate)")
+                        f"(potential-flow: flutter lco, flutter simulate and flutter sweep-yaw)")
 
 
 def require_unheated(case, what: str) -> None:

@@ -27,8 +27,8 @@ from panelflutter_cli.control.suppression import MAP_FIELDS, SuppressionMap
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.errors import CaseError, NumericalError
 from panelflutter_cli.stages.base import Stage, StageRun, load_or_run, lookup, stage_blas
-from panelflutter_cli.stages.lambda_max import LAMBDA_MAX, find_lambda_max
-from panelflutter_cli.stages.lco import LCO, harmonic_balance
+from panelflutter_cli.stages.lambda_max import LAMBDA_MAX, find_lambda_max, require_protocol
+from panelflutter_cli.stages.lco import LCO, check_potential_flow, harmonic_balance
 from panelflutter_cli.stages.modal import MODAL, ModalResult
 from panelflutter_cli.stages.parallel import dispatch_calls
 from panelflutter_cli.stages.sweep_plan import (BasePoint, LMAX_SUMMARY, LmaxPoint, Task, configurations,
@@ -181,6 +181,12 @@ def compute_point(task: Task, modal: ModalResult):
 
 
 def _compute_task(run: StageRun, modal: ModalResult):
+    """One point on its modal model, with the potential-flow aerodynamics of the point's yaw attached
+    (read or computed through the cache: :func:`panelflutter_cli.stages.aero.model_with_aero`)."""
+    from panelflutter_cli.stages.aero import model_with_aero
+
+    if run.case.aero.theory == "potential-flow":
+        modal = dataclasses.replace(modal, model=model_with_aero(run, modal))
     return compute_point(run.options["task"], modal)
 
 
@@ -297,13 +303,22 @@ def run_sweep(case: Case, cache_dir=None, no_cache: bool = False, jobs: int = 2,
     t0 = time.perf_counter()
     if jobs < 1:
         raise CaseError(f"sweep: --jobs must be >= 1, got {jobs}")
-    require_closed_loop(case, "sweep-yaw")
+    require_closed_loop(case, "sweep-yaw", lag_states=True)
+    if case.aero.theory == "potential-flow":
+        check_potential_flow(case)
+        if plan_has_lmax(case):
+            require_protocol(case)
     cdir = None if (no_cache or cache_dir is None) else resolve_cache_dir(cache_dir)
     tasks = plan(case)
     res, path, cached = load_or_run(SWEEP, case, cdir, progress=progress, params=sweep_params(tasks), tasks=tasks,
                                     jobs=jobs, backend=backend or case.sweep.backend,
                                     scheduler=scheduler or case.sweep.scheduler, on_point=on_point)
     return dataclasses.replace(res, artifact=path, cached=cached, wall_s=time.perf_counter() - t0)
+
+
+def plan_has_lmax(case: Case) -> bool:
+    """Whether the sweep runs the lambda_max protocol (it has configurations)."""
+    return bool(configurations(case))
 
 
 def sweep_params(tasks: list[Task]) -> dict:
