@@ -9,9 +9,11 @@ frequencies) and the fit (the fewest lag roots that meet 1 %).
 (2) The compiled sampled loop of the closed-loop simulation (:func:`panelflutter_cli.control.loop.run_loop`,
 LQR on the true state, 10 kHz, RK4 substeps, |V| <= 152 V) on the plant with piston theory (32 states)
 and with the lag states (32 + 16 n_lag), the same gain design for both: LQR on the linear model's
-omega-scaled state (``Q = I``, ``R = I``, scipy's CARE). The closed loop of ``flutter simulate`` does
-not take potential flow (its design model and estimators have 2n states); this measures what the
-kernel costs once they do. Timings on a shared machine vary 2-5 x run to run (report ``uptime``).
+omega-scaled state (``Q = I``, ``R = I``, scipy's CARE).
+(3) ``flutter simulate``'s closed loop itself (:func:`panelflutter_cli.control.closedloop.simulate`, the
+case's design: ``control.lag_design: augmented``, the estimators with the lag states) for LQR, LQG and
+LQR/EKF, piston theory against potential flow at M = 2, from q_1 = 0.01 h, no early exit.
+Timings on a shared machine vary 2-5 x run to run (report ``uptime``).
 
 Run: ``python bench/bench_potential_flow.py [t_sim] [reps]``.
 """
@@ -78,6 +80,26 @@ def loop_cost(model, lam: float, t_sim: float, reps: int) -> dict:
             "care_residual": res}
 
 
+def simulate_cost(model, case, controller: str, t_sim: float, reps: int) -> dict:
+    """Wall time per simulated second of ``closedloop.simulate`` with ``controller`` (the case's design, lambda
+    `LAM`), the loop's state size and its RK4 / EKF-covariance substeps."""
+    from panelflutter_cli.control.closedloop import simulate
+    from panelflutter_cli.control.config import ClosedLoopConfig, Controller as Ctl, Flight
+
+    config = ClosedLoopConfig.from_case(case, model).replace(controller=Ctl.parse(controller), early_exit=False,
+                                                             duration=t_sim, control_on=0.0)
+    flight = Flight(LAM, 0.0, CA)
+    from panelflutter_cli.control.design import controller_design
+    design = controller_design(model, flight, config)
+    simulate(model, flight, config.replace(duration=10 * config.dt), design=design)      # compile
+    walls = []
+    for _ in range(reps):
+        sim = simulate(model, flight, config, design=design)
+        walls.append(sim.wall_s)
+    N = 2 * model.n + model.lag_states(LAM, 0.0, CA).size
+    return {"states": N, "substeps": sim.protocol["rk4_substeps"], "wall_per_sim_s": float(np.median(walls)) / t_sim}
+
+
 def main(t_sim: float = 0.2, reps: int = 3) -> dict:
     print(f"load: {os.getloadavg()}", flush=True)
     case = load_case(REPO / "configs" / "isotropic_piezo_le_te.yaml",
@@ -106,8 +128,21 @@ def main(t_sim: float = 0.2, reps: int = 3) -> dict:
     for k, r in rows.items():
         print(f"{k:<24} {r['states']:>7} {r['substeps']:>9} {r['wall_per_sim_s']:>12.3f} {r['us_per_sample']:>10.1f} "
               f"{r['care_residual']:>9.1e}")
-    print(f"load: {os.getloadavg()}")
     out["loop"] = rows
+    with threadpool_limits(limits=1, user_api="blas"):
+        pf2 = with_aero(model, PotentialFlow(2.0, 0.0, tabulate(model, 2.0, 0.0, settings_of(case, model)).fit))
+        sims = {}
+        for ctl in ("lqr", "lqg", "lqr-ekf"):
+            for name, mdl in (("piston theory", model), ("potential flow M = 2", pf2)):
+                sims[(ctl, name)] = simulate_cost(mdl, case, ctl, t_sim / (10 if ctl == "lqr-ekf" else 1), reps)
+    print(f"\nflutter simulate's closed loop (closedloop.simulate), 10 kHz, lambda = {LAM:g}, median of {reps}:")
+    print(f"{'controller':<9} {'plant':<22} {'states':>7} {'substeps':>9} {'s per sim s':>12} {'vs piston':>10}")
+    for (ctl, name), r in sims.items():
+        ref = sims[(ctl, "piston theory")]["wall_per_sim_s"]
+        print(f"{ctl:<9} {name:<22} {r['states']:>7} {r['substeps']:>9} {r['wall_per_sim_s']:>12.3f} "
+              f"{r['wall_per_sim_s'] / ref:>9.1f}x")
+    print(f"load: {os.getloadavg()}")
+    out["simulate"] = {f"{c} / {n}": r for (c, n), r in sims.items()}
     return out
 
 
