@@ -109,6 +109,27 @@ def test_recheck_that_passes_moves_the_first_failure_up():
     assert r.monotone_ok
 
 
+def test_a_recheck_pass_over_a_failure_sensitive_to_round_off_is_not_a_pass():
+    """The scan passes over a failure whose re-check passes only when the failure's class is robust (the
+    twin rule): at 712 the re-check passes but the failing run is sensitive, so 712 stands as the first
+    failure and lambda_max is 704 (without the rule: the scan continues to 808). The twin check runs only
+    for failures whose re-check passes."""
+    short = Counting(lambda lam: "not suppressed" if 712 <= lam < 720 or lam >= 801 else "suppressed")
+    asked = []
+
+    def sensitive(lam):
+        asked.append(lam)
+        return True
+
+    r = search_lambda_max(short, LCR, coarse=1, recheck=lambda lam: "decaying slowly" if lam < 801 else
+                          "not suppressed", recheck_s=2.0, sensitive=sensitive)
+    assert r.first_failure == pytest.approx(712.0) and r.lambda_max == pytest.approx(704.0)
+    assert asked == pytest.approx([712.0]) and "712.0 stands although its re-check passes" in r.message
+    robust = search_lambda_max(Counting(short.outcome), LCR, coarse=1, recheck=lambda lam: "decaying slowly" if lam < 801
+                               else "not suppressed", recheck_s=2.0, sensitive=lambda lam: False)
+    assert robust.first_failure == pytest.approx(808.0)
+
+
 def test_decaying_slowly_passes_and_open_loop_divergence_is_excluded():
     def outcome(lam):
         if 500 <= lam < 520:

@@ -127,7 +127,9 @@ def protocol_rules(step: float, coarse: int, recheck_s: float) -> dict:
                         "nor failure",
             "lambda_max": "the grid point just below the first failure (lambda_cr when k = 1 fails)",
             "recheck": (f"the first failure and the lambda_max point re-run with a {recheck_s:g} s horizon; a first "
-                        "failure that passes at that horizon is not one: the fine scan continues upward from it"),
+                        "failure that passes at that horizon is not one: the fine scan continues upward from it, "
+                        "unless the failing run at the protocol horizon is sensitive to round-off by the twin rule "
+                        "(control/class_check.py): a pass over a failure that hinges on round-off is not a pass"),
             "suppressed_again": (f"the coarse grid continues up to {AGAIN_FACTOR:g} x first_failure; "
                                  "lambda_suppressed_max = highest passing grid lambda, monotone_ok = none passes "
                                  "above first_failure"),
@@ -141,7 +143,8 @@ def _passes(rec) -> bool:
 def search_lambda_max(verdict: Callable[[float], Any], lambda_cr: float, *, found: bool = True, note: str = "",
                       search_lambda: Sequence[float] | None = None, step: float = STEP, coarse: int = COARSE,
                       recheck: Callable[[float], str] | None = None,
-                      recheck_s: float = float("nan")) -> LambdaMaxSearch:
+                      recheck_s: float = float("nan"),
+                      sensitive: Callable[[float], bool] | None = None) -> LambdaMaxSearch:
     """The protocol of the module docstring.
 
     Parameters
@@ -165,6 +168,10 @@ def search_lambda_max(verdict: Callable[[float], Any], lambda_cr: float, *, foun
         Outcome at the re-check horizon (none: no re-check).
     recheck_s : float
         That horizon [s] (recorded).
+    sensitive : callable(float) -> bool, optional
+        Whether the failure at the protocol horizon at a lambda hinges on round-off (the twin rule of
+        :mod:`panelflutter_cli.control.class_check`). A failure whose re-check passes is passed over
+        only when it does not: otherwise it stands (a pass that round-off decides is not a pass).
 
     Returns
     -------
@@ -218,13 +225,22 @@ def search_lambda_max(verdict: Callable[[float], Any], lambda_cr: float, *, foun
             k += 1
         return None
 
-    def confirmed(k: int) -> bool:
-        if recheck is None:
-            return True
+    unsettled: list[float] = []
+
+    def rechecked(k: int) -> str:
         if k not in checks:
             checks[k] = recheck(grid(k))
             rechecks.append(Recheck(grid(k), float(recheck_s), checks[k]))
-        return is_failure(checks[k])
+        return checks[k]
+
+    def confirmed(k: int) -> bool:
+        """The failure at k stands: its re-check fails too, or it passes but the failure hinges on round-off."""
+        if recheck is None or is_failure(rechecked(k)):
+            return True
+        if sensitive is not None and sensitive(grid(k)):
+            unsettled.append(grid(k))
+            return True
+        return False
 
     last_pass, k = k0 - 1, k0
     while k <= k_end and not fails(k):
@@ -239,7 +255,7 @@ def search_lambda_max(verdict: Callable[[float], Any], lambda_cr: float, *, foun
                       lambda_suppressed_max=max(passing) if passing else nan, monotone_ok=True,
                       message=f"no failure on the grid of simulation.search_lambda up to {top:.1f}")
     if recheck is not None and k_ff - 1 >= k0:
-        confirmed(k_ff - 1)
+        rechecked(k_ff - 1)
     ff = grid(k_ff)
     k = k0 + coarse * math.ceil((k_ff + 1 - k0) / coarse)
     while k <= k_end and grid(k) <= AGAIN_FACTOR * ff * (1 + 1e-12) and grid(k) <= LAMBDA_LIMIT:
@@ -252,6 +268,9 @@ def search_lambda_max(verdict: Callable[[float], Any], lambda_cr: float, *, foun
            f"first failure {ff:.1f} ({records[k_ff].outcome}), lambda_max {lmax:.1f}")
     if rechecks:
         msg += "; re-checked at " + ", ".join(f"{r.lam:.1f}: {r.outcome}" for r in rechecks)
+    if unsettled:
+        msg += ("; the failure at " + ", ".join(f"{x:.1f}" for x in unsettled) + " stands although its re-check "
+                "passes: its failing run is sensitive to round-off (twin rule)")
     excluded = sorted(r.lam for r in records.values() if r.outcome == Outcome.OPEN_LOOP_DIVERGED)
     if excluded:
         msg += f"; open loop diverged at {', '.join(f'{x:.1f}' for x in excluded)} (excluded)"

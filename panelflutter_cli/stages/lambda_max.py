@@ -326,10 +326,17 @@ def find_lambda_max(model, case, progress=None, ol: OpenLoopLCO | None = None, c
                 progress(f"re-check lambda={lam:.1f} ({sim.recheck_duration:g} s): {h.outcome}")
             return h.outcome
 
+        def sensitive(lam: float) -> bool:
+            c = point_class(model, case, lam, ol, config, families, point(lam, sim.duration))
+            if progress and c is not None:
+                progress(f"failure at lambda={lam:.1f} passes its re-check; its class at the horizon: {c.describe()}")
+            return c is not None and not c.robust
+
         verdicts: list[float] = []
         search = search_lambda_max(verdict, fl.lambda_cr, found=fl.found, note=fl.note,
                                    search_lambda=sim.search_lambda, step=sim.lambda_step,
-                                   coarse=sim.coarse_factor, recheck=recheck, recheck_s=sim.recheck_duration)
+                                   coarse=sim.coarse_factor, recheck=recheck, recheck_s=sim.recheck_duration,
+                                   sensitive=sensitive)
         cap = _linear_cap(model, case, fl, config)
         ffc = point_class(model, case, search.first_failure, ol, config, families,
                           point(search.first_failure, sim.duration) if math.isfinite(search.first_failure) else None)

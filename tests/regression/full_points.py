@@ -112,19 +112,22 @@ def outcomes(case_dict: dict, lambdas, perturbation: str, classes: bool | None =
     return {"outcomes": got, "classes": checks, "wall_s": time.perf_counter() - t0}
 
 
-def protocol_verdicts(outcomes: dict, lambdas, horizons) -> tuple[bool, bool]:
+def protocol_verdicts(outcomes: dict, lambdas, horizons, sensitive=()) -> tuple[bool, bool]:
     """``(lambda_max passes, first failure fails)`` of one run under the protocol's rule.
 
     ``outcomes``: ``{"<lambda!r>@<horizon:g>": outcome}`` of the two lambdas at the protocol horizon and at
-    the re-check horizon (``horizons``, in that order). The lambda_max point passes when it passes at the
-    horizon or at the re-check (a failure at the horizon that passes its re-check is passed over by the
-    scan); the first failure fails when it fails at both ("open-loop diverged" is neither).
+    the re-check horizon (``horizons``, in that order); ``sensitive``: the keys whose failure is sensitive to
+    round-off by the twin rule (the unperturbed run's class checks). The lambda_max point passes when it
+    passes at the horizon, or at the re-check over a failure at the horizon that is not sensitive (the scan
+    passes over such a failure); the first failure fails when it fails at the horizon and either at the
+    re-check too or sensitively at the horizon ("open-loop diverged" is neither).
     """
     lmax, ff = lambdas
     h1, h2 = (f"{h:g}" for h in horizons)
-    at = lambda lam, h: outcomes[f"{lam!r}@{h}"]  # noqa: E731
-    passes = at(lmax, h1) in PASS or at(lmax, h2) in PASS
-    fails = all(at(ff, h) not in PASS + ("open-loop diverged",) for h in (h1, h2))
+    key = lambda lam, h: f"{lam!r}@{h}"  # noqa: E731
+    fail = lambda lam, h: outcomes[key(lam, h)] not in PASS + ("open-loop diverged",)  # noqa: E731
+    passes = outcomes[key(lmax, h1)] in PASS or (outcomes[key(lmax, h2)] in PASS and key(lmax, h1) not in sensitive)
+    fails = fail(ff, h1) and (fail(ff, h2) or key(ff, h1) in sensitive)
     return passes, fails
 
 
@@ -145,14 +148,14 @@ def judge(b: dict, runs: dict) -> dict:
 
     ref = runs["none"]["outcomes"]
     hs = _horizons(ref)
-    got = [protocol_verdicts(r["outcomes"], b["lambdas"], hs) for r in runs.values()]
-    passes, fails = all(g[0] for g in got), all(g[1] for g in got)
-    differing = sorted(p for p, r in runs.items() if r["outcomes"] != ref)
-    keys = sorted({k for r in runs.values() for k, o in r["outcomes"].items() if o != ref[k]})
     checks = runs["none"].get("classes")
     # the twin rule holds when every evaluation whose class differs somewhere is flagged "sensitive"
     # (judged by the rule of today's control/class_check.py from the stored classes and amplitudes)
     flagged = None if checks is None else sorted(k for k, c in checks.items() if not ClassCheck.from_dict(c).robust)
+    got = [protocol_verdicts(r["outcomes"], b["lambdas"], hs, flagged or ()) for r in runs.values()]
+    passes, fails = all(g[0] for g in got), all(g[1] for g in got)
+    differing = sorted(p for p, r in runs.items() if r["outcomes"] != ref)
+    keys = sorted({k for r in runs.values() for k, o in r["outcomes"].items() if o != ref[k]})
     return ({k2: b[k2] for k2 in ("study", "configuration", "yaw_deg", "lambdas")}
             | {"outcomes": ref, "classes_identical": not differing, "lambda_max_passes": passes,
                "first_failure_fails": fails, "portable": passes and fails, "differing_runs": differing,
@@ -171,13 +174,14 @@ def report(rows: list, perts, wall_s: float, common) -> int:
         twin = row.get("twin_rule_holds")
         bad += not ok
         twin_bad += twin is False
-        flags = ", ".join(f"{k.split('@')[1]} s" for k in row.get("sensitive_evaluations") or [])
+        flags = ", ".join(f"{float(k.split('@')[0]):.2f} at {k.split('@')[1]} s"
+                          for k in row.get("sensitive_evaluations") or [])
         print(f"{row['study'][:5]} {row['configuration']:<8} yaw {row['yaw_deg']:>4g}  [{lmax:8.2f}, {ff:8.2f}]  "
               f"{' / '.join(ref.values()):<70} {'OK' if ok else 'NOT PORTABLE'}"
               + (f" (classes differ under {', '.join(differing)}: "
                  + "; ".join(f"{p}: {' / '.join(runs[p].values())}" for p in differing) + ")"
                  if differing else "")
-              + (f" [class sensitive at the first failure's {flags}]" if flags else "")
+              + (f" [failure class sensitive to round-off (twin rule): {flags}]" if flags else "")
               + (" TWIN RULE MISSED A CHANGED CLASS" if twin is False else ""), flush=True)
     checked = [row for row in rows if row.get("twin_rule_holds") is not None]
     out = {"perturbations": list(perts), "brackets": rows, "not_portable": bad, "wall_s": wall_s,
