@@ -156,11 +156,15 @@ def judge(b: dict, runs: dict) -> dict:
     passes, fails = all(g[0] for g in got), all(g[1] for g in got)
     differing = sorted(p for p, r in runs.items() if r["outcomes"] != ref)
     keys = sorted({k for r in runs.values() for k, o in r["outcomes"].items() if o != ref[k]})
+    # the twin rule is about failure classes: a change between two failing classes must be flagged; a change
+    # between a pass and a failure is a change of verdict, which protocol_verdicts judges (a passing
+    # evaluation has no failing run to twin, e.g. the re-check of a failure that stands on its sensitive run)
+    class_keys = [k for k in keys if ref[k] not in PASS and all(r["outcomes"][k] not in PASS for r in runs.values())]
     return ({k2: b[k2] for k2 in ("study", "configuration", "yaw_deg", "lambdas")}
             | {"outcomes": ref, "classes_identical": not differing, "lambda_max_passes": passes,
                "first_failure_fails": fails, "portable": passes and fails, "differing_runs": differing,
                "differing_evaluations": keys, "class_checks": checks, "sensitive_evaluations": flagged,
-               "twin_rule_holds": None if checks is None else set(keys) <= set(flagged),
+               "twin_rule_holds": None if checks is None else set(class_keys) <= set(flagged),
                "runs": {p: r["outcomes"] for p, r in runs.items()},
                "wall_s": {p: r.get("wall_s") for p, r in runs.items()}})
 
