@@ -372,7 +372,7 @@ def _linear_cap(model, case, fl, config: ClosedLoopConfig) -> dict:
 
 def require_protocol(case) -> None:
     """What the lambda_max protocol runs on (exit 2 otherwise): :func:`require_closed_loop` with the lag
-    states of potential flow (full-state LQR or no controller, every mode), and with potential flow the
+    states of potential flow (every controller, every mode), and with potential flow the
     exact gains and no measured-yaw error (the mismatch plant is piston theory's)."""
     require_closed_loop(case, "the lambda_max protocol", lag_states=True)
     if case.aero.theory == "potential-flow" and not nominal_gains(case):
