@@ -66,13 +66,6 @@ class ControllerDesign:
         lag states appended when the design carries them (:func:`estimator_model`)."""
         return estimator_model(self.ss, self.lag)
 
-    @property
-    def gain(self) -> np.ndarray:
-        """``K`` on the estimator's whole state (zero columns on lag states the LQR does not use), shape
-        (m, N)."""
-        N = self.Ke.shape[0] if self.lag is not None else self.K.shape[1]
-        return pad_columns(self.K, N)
-
 
 def pad_columns(K: np.ndarray, N: int) -> np.ndarray:
     """``K`` (m, k <= N) with zero columns appended to N columns (a gain on the structural states acting
