@@ -92,8 +92,8 @@ def main(quick: bool = False) -> dict:
     var["PZT layers over the whole panel, own D110 (old model)"] = fl(common.model_of(old))
     ol = OpenLoopLCO(m_le, yaw, ca)
     lm = {}
-    # the case's tuning (paper eq. 33) for both, and the LQG with the fastest filter that still has an
-    # accurate Kalman design (R_e x 1e-7: the best setting of studies/lqg_gap.py)
+    # the case's tuning (paper eq. 33) for both, and the LQG with a fast filter (R_e x 1e-7;
+    # studies/lqg_gap.py sweeps the factor from 1e-8 to 1e2)
     for key, ctl, extra in (("lqg", "lqg", []), ("lqr-ekf", "lqr-ekf", []),
                             ("lqg fast filter", "lqg", [f"control.re_scale={FAST_RE:g}"])):
         c = common.case(CASE, ov + [f"control.controller={ctl}"] + extra)

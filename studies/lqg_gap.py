@@ -62,10 +62,10 @@ COARSE = 8            # coarse pass: every COARSE-th grid point
 K_MAX = 72            # last grid point 2.44 lambda_cr (above the n-even cap ~2.3 lambda_cr)
 CONTROLLED_S = 0.98   # horizon after switch-on [s] (the case: control_on 0.02 s, duration 1 s)
 ESTIMATOR_LAMBDAS = (500.0, 600.0, 700.0, 900.0)
-#: R_e factors: the documented decades 1e-4 .. 1e2 and, below them, faster filters down to 1e-8, where
-#: the Kalman design fails the Riccati residual check of panelflutter_cli.control.riccati (a
-#: conditioning limit of the solve: the observability margin of the unstable mode is 0.039)
-#: The fastest R_e factor with a Kalman design (measured: the best LQG lambda_max of the sweep)
+#: R_e factors: the documented decades 1e-4 .. 1e2 and, below them, faster filters down to 1e-8 (the
+#: Kalman backward error grows as R_e falls, to 7.6e-11 at 1e-8 on this case: round-off, far below the
+#: threshold of panelflutter_cli.control.riccati, whose module notes give the measurement)
+#: The R_e factor of the fast filter that studies/lambda_max_isotropic.py runs through the protocol
 FAST_RE = 1e-7
 RE_SCALES = (1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1.0, 1e1, 1e2)
 PAPER_LQG = 920.0

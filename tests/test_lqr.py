@@ -13,13 +13,20 @@ from panelflutter_cli.case import load_case
 from panelflutter_cli.errors import NumericalError
 from panelflutter_cli.dynamics.linear import flutter_boundary
 from panelflutter_cli.control.pbh import PBH_TOL, pbh_report
-from panelflutter_cli.control.riccati import (EPS, kalman, kleinman_step, lqr, lyapunov_residual, measurement_noise,
-                                              residual_tol, riccati_residual)
+from panelflutter_cli.control.riccati import (EPS, RESIDUAL_MARGIN, RESIDUAL_TOL, kalman, kleinman_step, lqr,
+                                              lyapunov_residual, measurement_noise, riccati_residual)
 from panelflutter_cli.stages.modal import load_or_build_modal
 from panelflutter_cli.control.statespace import design_model
 
 from conftest import CONFIGS
 from test_statespace import plate_like
+
+
+def roundoff(n_states: int) -> float:
+    """1000 N eps: the round-off scale of a backward-stable solve of an N-state problem that is not
+    ill-conditioned (the Schur / Bartels-Stewart residual is c N eps with c small; measured <= 1.3 N eps
+    below). The acceptance threshold `RESIDUAL_TOL` lies far above it."""
+    return 1000.0 * max(int(n_states), 1) * EPS
 
 
 @pytest.mark.parametrize("Q,R", [(1.0, 1.0), (4.0, 0.25), (1e6, 1e-3)])
@@ -45,7 +52,7 @@ def test_double_integrator_closed_form():
     r3 = np.sqrt(3.0)
     np.testing.assert_allclose(S, [[r3, 1.0], [1.0, r3]], rtol=1e-13)
     np.testing.assert_allclose(K, [[1.0, r3]], rtol=1e-13)
-    assert res <= residual_tol(2)
+    assert res <= roundoff(2)
 
 
 def known_solution_problem(N=8, m=3, seed=5):
@@ -70,7 +77,7 @@ def test_known_solution_passes():
     K, S, res = lqr(A, B, Q, R)
     print(f"backward error {res:.2e} = {res / (8 * EPS):.2f} N eps; "
           f"forward error {np.linalg.norm(S - S_star) / np.linalg.norm(S_star):.2e}")
-    assert res <= residual_tol(8)
+    assert res <= roundoff(8)
     np.testing.assert_allclose(S, S_star, rtol=1e-9, atol=1e-9 * np.abs(S_star).max())
     np.testing.assert_allclose(K, np.linalg.solve(R, B.T @ S_star), rtol=1e-9, atol=1e-9)
 
@@ -84,7 +91,7 @@ def test_kleinman_step_converges_quadratically():
     errs = []
     for d in (1e-2, 1e-3, 1e-4):
         S1, lyap = kleinman_step(A, B, Q, R, S_star + d * nS * E)
-        assert lyap <= residual_tol(8)                  # the Lyapunov solve itself is at round-off
+        assert lyap <= roundoff(8)                  # the Lyapunov solve itself is at round-off
         errs.append(np.linalg.norm(S1 - S_star) / nS)
     print("relative errors after one step for 1e-2, 1e-3, 1e-4:", errs)
     # Newton: error_1 = O(error_0^2), so 10x smaller error_0 -> ~100x smaller error_1
@@ -142,20 +149,20 @@ def test_residual_measure_scale_invariant():
     for name, (A2, B2, Q2, R2, S2) in variants.items():
         assert riccati_residual(A2, B2, Q2, R2, S2) == pytest.approx(rho, rel=1e-8), name
         _, S2_solved, res2 = lqr(A2, B2, Q2, R2)      # the solver's own residual stays at round-off
-        assert res2 <= residual_tol(N), name
+        assert res2 <= roundoff(N), name
     # the same for the filter equation (duality: A^T, C^T)
     C = rng.normal(size=(3, N))
     Ke, P, res_e = kalman(A, C, Q, np.eye(3))
     Ke2, P2, res_e2 = kalman(A, C, a * Q, a * np.eye(3))
     np.testing.assert_allclose(P2, a * P, rtol=1e-9)
     np.testing.assert_allclose(Ke2, Ke, rtol=1e-9)
-    assert max(res_e, res_e2) <= residual_tol(N)
+    assert max(res_e, res_e2) <= roundoff(N)
 
 
 def test_plate_like_residual_after_scaling():
     m = plate_like(n=16, n_patch=6)
     ss = design_model(m, 400.0, 0.0, 0.01)
-    tol = residual_tol(32)
+    tol = roundoff(32)
     K, S, res = lqr(ss.A, ss.B, ss.Q, 1e-6)
     assert res <= tol
     assert np.linalg.eigvals(ss.A - ss.B @ K).real.max() < 0
@@ -234,8 +241,8 @@ def test_uncontrollable_unstable_mode_is_named(bad, family, layout):
     assert rep.input_share[family] == 0.0 and rep.output_share[family] == 0.0
     # the same mode stable: stabilisable and detectable, the design goes through
     A_ok, B_ok, C_ok = second_order([0.01] * 4, reach)
-    assert lqr(A_ok, B_ok, np.eye(8), 1.0, mode_labels=MN)[2] <= residual_tol(8)
-    assert kalman(A_ok, C_ok, np.eye(8), 1.0, mode_labels=MN)[2] <= residual_tol(8)
+    assert lqr(A_ok, B_ok, np.eye(8), 1.0, mode_labels=MN)[2] <= roundoff(8)
+    assert kalman(A_ok, C_ok, np.eye(8), 1.0, mode_labels=MN)[2] <= roundoff(8)
 
 
 def test_pbh_margin_relative():
@@ -282,7 +289,7 @@ def test_le_te_above_n_even_flutter_names_the_family(le_te_quick):
     model, lam_even = le_te_quick["model"], le_te_quick["lam_even"]
     assert lam_even > le_te_quick["lam_cr"]
     d = design_gains(model, 0.97 * lam_even, 0.0, 0.01, [0, 1], "charge")   # below: a design exists
-    assert max(d.lqr_residual, d.kalman_residual) <= residual_tol(18)
+    assert max(d.lqr_residual, d.kalman_residual) <= roundoff(18)
     with pytest.raises(NumericalError, match="no stabilising") as exc:
         design_gains(model, 1.03 * lam_even, 0.0, 0.01, [0, 1], "charge")
     msg = str(exc.value)
@@ -317,9 +324,9 @@ def test_residual_margin_on_quick_le_te_model(le_te_quick):
     N = 2 * model.n
     r = design_spread(model, [(0.0, 0.0), (1.2 * lc, 0.0), (0.97 * le, 0.0)], [0, 1], "charge")
     worst = r[:, :2].max()
-    print(f"worst residual {worst:.2e} = {worst / (N * EPS):.2f} N eps; tol {residual_tol(N):.1e}; "
+    print(f"worst residual {worst:.2e} = {worst / (N * EPS):.2f} N eps; tol {roundoff(N):.1e}; "
           f"least PBH margin of an unstable mode {r[:, 2].min():.2e}")
-    assert worst <= residual_tol(N) / 30           # measured 0.6-1.0 N eps: the threshold (1000 N eps) is
+    assert worst <= roundoff(N) / 30           # measured 0.6-1.0 N eps: the threshold (1000 N eps) is
     #                                                 1000x above; asserted at 33 N eps
     assert r[:, 2].min() > 1e3 * PBH_TOL            # controllable modes sit far above the PBH tolerance
 
@@ -345,7 +352,74 @@ def test_residual_margin_on_real_design_models(tmp_path):
     r = np.vstack(r)
     worst = r[:, :2].max()
     print(f"{len(r)} designs: worst residual {worst:.2e} = {worst / (32 * EPS):.2f} N eps "
-          f"(tol {residual_tol(32):.1e}); least PBH margin {r[:, 2].min():.2e}")
-    assert worst <= residual_tol(32) / 30          # measured 0.8 N eps: 1300x below the threshold
+          f"(tol {roundoff(32):.1e}); least PBH margin {r[:, 2].min():.2e}")
+    assert worst <= roundoff(32) / 30          # measured 0.8 N eps: 1300x below the threshold
     #                                                 (asserted at 33 N eps)
     assert r[:, 2].min() > 1e3 * PBH_TOL           # measured 0.029
+
+
+def _filter_residuals(model, lam, re_scale):
+    """Kalman backward errors of the LE/TE charge-sensing filter at ``lambda``: the bare Schur solve
+    (PBH refusal bypassed; infinite where it finds no finite solution) and, where a design exists, ``kalman``'s, with K_e, over 1 and 2 BLAS
+    threads and two 1e-13 perturbations of the modal matrices."""
+    from scipy.linalg import solve_continuous_are
+    out = []
+    for threads, rel, seed in ((1, 0.0, 0), (2, 0.0, 0), (1, 1e-13, 1), (1, 1e-13, 2)):
+        rng = np.random.default_rng(seed)
+        f = (lambda X: X * (1 + rel * rng.uniform(-1, 1, X.shape))) if rel else (lambda X: X)
+        m = dataclasses.replace(model, M=f(model.M), K=f(model.K), Cs=f(model.Cs), G=f(model.G),
+                                Ax=f(model.Ax), Ay=f(model.Ay), Bv=f(model.Bv), Cq=f(model.Cq))
+        with threadpool_limits(threads, "blas"):
+            ss = design_model(m, lam, 0.0, 0.01, [0, 1], "charge")
+            N = ss.A.shape[0]
+            Re = measurement_noise(ss.C) * re_scale
+            try:
+                P0 = solve_continuous_are(ss.A.T, ss.C.T, np.eye(N), Re)
+                schur = riccati_residual(ss.A.T, ss.C.T, np.eye(N), Re, 0.5 * (P0 + P0.T))
+            except np.linalg.LinAlgError:        # no finite solution found: residual counted as infinite
+                schur = float("inf")
+            try:
+                Ke, _, res = kalman(ss.A, ss.C, np.eye(N), Re, tol=1.0)
+            except NumericalError:
+                Ke, res = None, float("nan")
+        out.append((schur, res, Ke))
+    return out
+
+
+def test_residual_threshold_sits_in_the_gap_between_round_off_and_failure(le_te_quick):
+    """`RESIDUAL_TOL` separates the round-off of accurate designs, fast filters included (R_e x 1e-8),
+    from the residual of an equation without a stabilising solution (past the n-even flutter, which
+    the y-symmetric patches cannot observe) by more than `RESIDUAL_MARGIN` on each side; the accepted
+    fast-filter gains agree between builds (BLAS threads, 1e-13 perturbations) to round-off."""
+    model, lc, le = le_te_quick["model"], le_te_quick["lam_cr"], le_te_quick["lam_even"]
+    accurate, spread = [], []
+    for re_scale in (1.0, 1e-6, 1e-7, 1e-8):
+        for lam in (1.02 * lc, 1.3 * lc, 0.97 * le):
+            rows = _filter_residuals(model, lam, re_scale)
+            accurate += [r[1] for r in rows]
+            spread += [np.linalg.norm(r[2] - rows[0][2]) / np.linalg.norm(rows[0][2]) for r in rows[1:]]
+    failed = [r[0] for f in (1.03, 1.2) for re_scale in (1.0, 1e-8)
+              for r in _filter_residuals(model, f * le, re_scale)]
+    print(f"accurate designs: worst {max(accurate):.2e} (threshold {RESIDUAL_TOL:.1e} / {RESIDUAL_TOL / max(accurate):.0f}); "
+          f"K_e spread {max(spread):.1e}; no solution: least {min(failed):.2e} ({min(failed) / RESIDUAL_TOL:.0f} x threshold)")
+    assert max(accurate) <= RESIDUAL_TOL / RESIDUAL_MARGIN
+    assert min(failed) >= RESIDUAL_TOL * RESIDUAL_MARGIN
+    assert max(spread) <= 1e-10
+
+
+def test_a_design_near_the_threshold_is_reported(le_te_quick):
+    """With the threshold set at the design's own residual the design is accepted with a SanityWarning;
+    set 10x below, it is refused with an error that says the refusal is near round-off."""
+    from panelflutter_cli.notices import SanityWarning
+    model, lc = le_te_quick["model"], le_te_quick["lam_cr"]
+    ss = design_model(model, 1.3 * lc, 0.0, 0.01, [0, 1], "charge")
+    N = ss.A.shape[0]
+    Re = measurement_noise(ss.C) * 1e-8
+    _, _, res = kalman(ss.A, ss.C, np.eye(N), Re)
+    with pytest.warns(SanityWarning, match="near round-off"):
+        kalman(ss.A, ss.C, np.eye(N), Re, tol=1.01 * res)
+    with pytest.raises(NumericalError, match="a refusal near round-off"):
+        kalman(ss.A, ss.C, np.eye(N), Re, tol=0.1 * res)
+    with pytest.raises(NumericalError) as exc:
+        kalman(ss.A, ss.C, np.eye(N), Re, tol=res / (10 * RESIDUAL_MARGIN))
+    assert "near round-off" not in str(exc.value)

@@ -20,7 +20,7 @@ PBH_TOL = 1e-8
 
 Round-off puts the margin of an exactly uncontrollable mode at 1e-15..1e-14 (y-symmetric LE/TE
 patches, n-even modes); the controllable unstable modes of the 108 measured designs (see
-`panelflutter_cli.control.riccati.residual_tol`) have margins >= 0.029 (and >= 0.038 on the
+`tests/test_lqr.py::test_residual_margin_on_real_design_models`) have margins >= 0.029 (and >= 0.038 on the
 6 x 6 quick model).
 The same tolerance, times ``||A||_2``, defines a marginal eigenvalue (``Re >= -PBH_TOL ||A||``).
 """

@@ -20,7 +20,7 @@ Solution and checks
    passes and its Riccati residual is lower than that of ``S_0``.  Its Riccati residual is
    exactly the Lyapunov residual minus ``(S_1 - S_0) G (S_1 - S_0)``, ``G = B R^-1 B^T``:
    round-off of a backward-stable Lyapunov solve plus a term quadratic in the Schur error.
-4. Acceptance: the backward-error residual (`riccati_residual`) is at most `residual_tol` and
+4. Acceptance: the backward-error residual (`riccati_residual`) is at most `RESIDUAL_TOL` and
    ``A - B K`` is Hurwitz.
 
 Residual measure (a normwise backward error: the residual relative to the size of its terms)::
@@ -35,17 +35,31 @@ it, which is why it is evaluated in the omega-scaled coordinates of
 with ``||S A|| / ||Q||`` (1e9 for weakly sensed models), so round-off looked like failure.
 The Lyapunov check uses the same form, ``||F^T X + X F + W||_F / (||F^T X||_F + ||X F||_F + ||W||_F)``.
 
-Threshold: the Schur-based (Bartels-Stewart) Lyapunov solve of step 3 works with orthogonal
-transformations, so its residual is of order ``c N eps`` of these terms with c a small constant,
-whatever the conditioning; the quadratic term is of order ``(eps cond)^2``.  `residual_tol` is ``RESIDUAL_C N eps`` with
-``RESIDUAL_C = 1000``: 7.1e-12 for the 32-state (16-mode) models.  Measured (see
-``tests/test_lqr.py::test_residual_margin_on_real_design_models`` for the recipe) on the LE/TE and
-composite piezo design models at several lambdas and yaws, 1 and 2 BLAS threads and 1e-13
-relative perturbations of the modal matrices (108 designs): at most 0.8 N eps after the Newton
-step (1.0 N eps on the 9-mode quick model), so the threshold is 1000 times the largest measured
-value.  The bare Schur solve alone measured up to
-1.5e5 N eps (the 100-sensor Kalman filter of the all-cells placement model): the Newton step
-is what makes those designs pass.
+Threshold, in the gap between round-off and failure (a stated rule with a margin)
+---------------------------------------------------------------------------------
+The Schur-based (Bartels-Stewart) Lyapunov solve of step 3 works with orthogonal transformations,
+so its residual is of order ``c N eps`` of these terms with c a small constant; the quadratic term
+is of order ``(eps cond)^2`` and grows as the problem gets ill-conditioned (a fast filter, small
+``R_e``).  Genuine failure (a Hamiltonian eigenvalue on the imaginary axis: an unstable mode the
+sensors cannot observe, past the flutter of a family the patches cannot reach) leaves no accurate
+solution at all.  Measured (``studies/diagnostics/riccati_gap.py``: the LE/TE case's Kalman filter,
+16 modes, at ``lambda_cr (1 + 0.04 k)``, k = 0..39, R_e x 1, 1e-6, 1e-7, 1e-8, each over 1 and 2
+BLAS threads and two 1e-13 relative perturbations of the modal matrices; the quick model in
+`tests/test_lqr.py`):
+
+* accurate designs, after the Newton step: at most 7.6e-11 (R_e x 1e-8; 6.9e-12 at 1e-7, 5e-15 at
+  the paper's R_e), with the gains K_e of the four builds equal to 5e-11 relative;
+* no solution (the Schur solve past the n-even flutter, the PBH refusal bypassed): at least 1.4e-3,
+  usually 0.1 - 1, or no finite solution found.
+
+`RESIDUAL_TOL` is ``sqrt(eps)`` = 1.5e-8 (half the digits): 196 times above the largest round-off
+measured and 9.4e4 times below the smallest failure.  The former threshold, ``1000 N eps`` (7.1e-12 at
+N = 32), was 1000 times the round-off of the paper's ``R_e`` and sat inside the round-off of the fast
+filters: a 16-mode LQG at R_e x 1e-7 was refused at 8.41e-12 in one build and accepted at 5.99e-12
+in another, so a lambda_max hinged on round-off.  A verdict inside the band
+``[RESIDUAL_TOL / RESIDUAL_MARGIN, RESIDUAL_TOL RESIDUAL_MARGIN]`` (none measured) is reported as
+such: an accepted design there raises a `panelflutter_cli.notices.SanityWarning`, a refused one says
+so in its error.
 """
 from __future__ import annotations
 
@@ -55,16 +69,14 @@ from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 from panelflutter_cli.control.matrices import check_square, fro, sym
 from panelflutter_cli.control.pbh import PBHReport, pbh_report
 from panelflutter_cli.errors import NumericalError
+from panelflutter_cli.notices import warn
 
 EPS = float(np.finfo(float).eps)
 
-RESIDUAL_C = 1000.0
-"""Residual threshold in units of ``N eps`` (see the module notes)."""
-
-
-def residual_tol(n_states: int) -> float:
-    """Default acceptance threshold of `riccati_residual`: ``RESIDUAL_C * N * eps`` (module notes)."""
-    return RESIDUAL_C * max(int(n_states), 1) * EPS
+RESIDUAL_TOL = float(np.sqrt(EPS))
+"""Largest accepted backward error of a Riccati solution (module notes: the measured gap)."""
+RESIDUAL_MARGIN = 100.0
+"""A verdict within this factor of `RESIDUAL_TOL` (either side) is reported as near the threshold."""
 
 
 def riccati_residual(A, B, Q, R, S) -> float:
@@ -142,7 +154,7 @@ def _problem(A, B, Q, R, tol, q_name: str, r_name: str):
     """Checked float arrays of ``A^T S + S A - S B R^-1 B^T S + Q = 0`` and the residual threshold.
 
     Returns ``A`` (N, N), ``B`` (N, m), symmetrised ``Q`` (N, N) and ``R`` (m, m) (a scalar ``R``
-    means ``R I``) and `tol` (default `residual_tol` (N)); `q_name`, `r_name` name the weights
+    means ``R I``) and `tol` (default `RESIDUAL_TOL`); `q_name`, `r_name` name the weights
     in the shape errors.
     """
     A = np.atleast_2d(np.asarray(A, dtype=float))
@@ -153,7 +165,7 @@ def _problem(A, B, Q, R, tol, q_name: str, r_name: str):
     check_square(A, N, "A")
     check_square(Q, N, q_name)
     check_square(R, m, r_name)
-    return A, B, Q, R, residual_tol(N) if tol is None else float(tol)
+    return A, B, Q, R, RESIDUAL_TOL if tol is None else float(tol)
 
 
 def _care(A, B, Q, R, tol, name: str, report: PBHReport, kind: str):
@@ -187,9 +199,14 @@ def _care(A, B, Q, R, tol, name: str, report: PBHReport, kind: str):
     stabilising = _hurwitz(A - B @ np.linalg.solve(R, B.T @ S))
     if not np.isfinite(res) or res > tol or not stabilising:
         what = "" if stabilising else "; the solution is not stabilising"
+        if stabilising and res <= tol * RESIDUAL_MARGIN:
+            what += f" (within {RESIDUAL_MARGIN:g}x of the threshold: a refusal near round-off)"
         raise NumericalError(
             f"{name} Riccati residual (backward error) {res:.2e} exceeds {tol:.1e}{what} "
             f"(Schur solve {res0:.2e}, one Newton-Kleinman step {res1:.2e}{note}); {report.summary(kind)}")
+    if res > tol / RESIDUAL_MARGIN:
+        warn(f"{name} Riccati residual (backward error) {res:.2e} is within {RESIDUAL_MARGIN:g}x of its "
+             f"threshold {tol:.1e}: the design is accepted, but its verdict is near round-off")
     return S, res
 
 
@@ -205,7 +222,7 @@ def lqr(A, B, Q, R, tol: float | None = None, mode_labels=None):
     R : array_like, shape (m, m) or float
         Control weight, symmetric positive definite; a scalar means ``R I``.
     tol : float, optional
-        Largest accepted `riccati_residual` (default `residual_tol` (N)).
+        Largest accepted `riccati_residual` (default `RESIDUAL_TOL`).
     mode_labels : optional
         Mode labels for the PBH diagnostics (see `panelflutter_cli.control.pbh.pbh_report`).
 
@@ -278,7 +295,7 @@ def kalman(A, C, Qe, Re, tol: float | None = None, mode_labels=None):
         Measurement-noise intensity, positive definite (see `measurement_noise`).
     tol : float, optional
         Largest accepted backward-error residual of the filter Riccati equation
-        (default `residual_tol` (N)).
+        (default `RESIDUAL_TOL`).
     mode_labels : optional
         Mode labels for the PBH diagnostics (see `panelflutter_cli.control.pbh.pbh_report`).
 
