@@ -280,7 +280,7 @@ def render_results(s: Summary) -> str:
         f"{bracket(br['LQG'], '.0f')} / {bracket(br['LQR/EKF'], '.0f')}",
         f"{num(p(lm, 'lambda_max LQG (LE/TE, yaw 0): [lambda_max, first failure]'), 'g')} / "
         f"{num(p(lm, 'lambda_max LQR/EKF (LE/TE, yaw 0): [lambda_max, first failure]'), 'g')}",
-        f"LQG with the fastest accurate filter (R_e x 1e-7): {bracket(fast, '.0f')}; the linear cap lambda_lin "
+        f"LQG with a fast filter (R_e x 1e-7): {bracket(fast, '.0f')}; the linear cap lambda_lin "
         f"{num(cap, '.0f')} = the n-even family's own flutter ({num(even, '.0f')})")
     lq = "isotropic_le_te_patches lambda {l}: rel. estimation error {k}"
     row("LQG gap: relative estimation error on the open-loop LCO, LQG filter / EKF, lambda 600 / 900",
@@ -376,9 +376,10 @@ def render_results(s: Summary) -> str:
   reach the n-even family (hypothesis: its layout is not exactly symmetric).
 * **LQG (measured).** Its linear Kalman filter is biased on the LCO (relative error about 0.8 at the
   paper's tuning, the EKF's 1e-6); with the same design LQR on the true state and LQR/EKF go on to the
-  n-even cap. A faster filter (R_e x 1e-7, the fastest whose Riccati solution is accurate) gives
-  {bracket(fast, '.0f')} against the paper's 920; saturation, the design lambda and the estimator's start
-  do not explain the gap (`studies/lqg_gap.py`).
+  n-even cap. A faster filter (R_e x 1e-7) gives {bracket(fast, '.0f')} against the paper's 920 (on the
+  grid of `studies/lqg_gap.py`, one start per lambda: R_e x 1e-7 {num(o(lg, 'LQG lambda_max (study grid), re_scale 1e-07'), '.0f')},
+  1e-8 {num(o(lg, 'LQG lambda_max (study grid), re_scale 1e-08'), '.0f')}); saturation, the design lambda and the
+  estimator's start do not explain the gap.
 * **lambda_max protocol.** Fixed grid lambda_cr (1 + 0.02 k) scanned coarse-to-fine, five initial
   conditions per lambda (4 LCO phases, 1e-6 h), outcome classes, lambda_max and the first failure
   re-checked with a 2 s horizon ([Protocol](cli/simulate.md#protocol)). Fig. 8, all evaluated lambdas: {counted(c8)};
