@@ -14,6 +14,10 @@ bracket, at the protocol horizon and at the re-check horizon, once unperturbed a
 perturbation of :mod:`tests.regression.perturb` (BLAS threads, 1e-13 matrix noise, renumbered and
 mirrored meshes), each with its own modal model built under the perturbation (no cache).
 
+Another CPU's BLAS kernels: run the harness with ``OPENBLAS_CORETYPE`` set (e.g. ``SkylakeX``; the workers
+inherit it) and ``--perturb`` with no name (the unperturbed run only): its verdicts are then judged against a
+full run made with the machine's own kernels.
+
 ``--minima``: only the bracket at each configuration's minimum over yaw (the figures' headline numbers).
 ``--rejudge FILE``: the verdicts of a written ``full_points.json`` judged again (no run).
 
