@@ -79,6 +79,38 @@ def patterns_table(quick: bool = False) -> list[dict]:
     return rows
 
 
+FIGURES = ("fig08_lambda_max_isotropic", "fig10_lambda_max_composite")
+
+
+def figures_table(quick: bool = False) -> list[dict]:
+    """The families of every (configuration, yaw) point of the Fig. 8 and Fig. 10 sweeps."""
+    import importlib
+
+    from panelflutter_cli.placement import optimal_configurations, placement_case
+    from panelflutter_cli.stages.sweep_plan import point_case
+
+    rows = []
+    for name in FIGURES:
+        study = importlib.import_module(f"studies.{name}")
+        yaws = ([0.0, 45.0] if name.startswith("fig08") else [0.0, 90.0]) if quick else study.YAWS
+        case_name = getattr(study, "CASE", "composite_rect_patches")
+        base = common.case(case_name, study.overrides(quick))
+        confs = optimal_configurations(base, yaws, model=common.model_of(placement_case(base)))
+        for conf, c in confs.items():
+            patches = [dict(p) for p in (c["patches"] if isinstance(c, dict) else c)]
+            pcase = point_case(base, yaws[0], patches)
+            model = common.model_of(pcase)
+            fe = case_fe(pcase)
+            for yaw in yaws:
+                rep = case_family_report(point_case(base, yaw, patches), model, yaw, fe=fe)
+                fams = rep.to_json()["families"]
+                rows.append({"figure": name, "configuration": conf, "yaw_deg": yaw,
+                             "families": [{k: f[k] for k in ("name", "lambda_cr", "controllable", "observable",
+                                                              "ctrb_margin", "obsv_margin")} for f in fams],
+                             "mirrors": [m.short() for m in rep.mirrors]})
+    return rows
+
+
 def _num(v, spec=".1f") -> str:
     return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
 
@@ -111,11 +143,20 @@ def markdown(res: dict) -> str:
                    f"{r['closure_y']:.1e} | {ims} / {max(imp.values()):.1e} | "
                    f"{c.get('A(yaw)', float('nan')):.1e} / {c.get('G', float('nan')):.1e} / "
                    f"{c.get('K', float('nan')):.1e} / {c.get('M', float('nan')):.1e} | {na} |")
+    out += ["", "| figure | configuration | yaws with a family | families there | mirrors at yaw 0 (first failing test) |",
+            "|---|---|---|---|---|"]
+    for (fig, conf) in dict.fromkeys((r["figure"], r["configuration"]) for r in res.get("figures", [])):
+        rs = [r for r in res["figures"] if r["figure"] == fig and r["configuration"] == conf]
+        have = [r for r in rs if r["families"]]
+        fams = "; ".join(f"{r['yaw_deg']:g} deg: " + ", ".join(
+            f"{f['name']} ({_num(f['lambda_cr'])}, ctrb {f['controllable']})" for f in r["families"]) for r in have)
+        yaws = ", ".join(format(r["yaw_deg"], "g") for r in have) or "none"
+        out.append(f"| {fig[:5]} | {conf} | {yaws} | {fams or '-'} | {'; '.join(rs[0]['mirrors'])} |")
     return "\n".join(out)
 
 
 def main(quick: bool = False) -> dict:
-    res = {"families": families_table(quick), "patterns": patterns_table(quick)}
+    res = {"families": families_table(quick), "patterns": patterns_table(quick), "figures": figures_table(quick)}
     common.save_json("symmetry_families", res)
     le = next(r for r in res["families"] if r["case"] == "isotropic_le_te_patches" and r["yaw_deg"] == 0.0)
     anti = next((f for f in le["families"] if f["name"] == "y-antisymmetric"), None)
