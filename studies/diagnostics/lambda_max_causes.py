@@ -178,7 +178,8 @@ def _loop_cell(runs: list[dict]) -> str:
     for r in runs:
         counts[r["outcome"]] = counts.get(r["outcome"], 0) + 1
     peak = max(r["peak_voltage"] for r in runs)
-    return ", ".join(f"{n} {k}" for k, n in sorted(counts.items())) + f" ({peak:.0f} V)"
+    volts = f"{peak:.0f} V" if peak < 1e4 else f"{peak:.1e} V"   # a diverged run's voltage
+    return ", ".join(f"{n} {k}" for k, n in sorted(counts.items())) + f" ({volts})"
 
 
 def markdown(out: dict) -> str:
