@@ -65,3 +65,34 @@ def test_every_study_has_a_record():
     assert studies <= set(regress.STUDIES), f"studies without a regression entry: {studies - set(regress.STUDIES)}"
     missing = [n for n in regress.STUDIES if not regress.record_path(n).exists()]
     assert not missing, f"no record for {missing}: run `make regression-update`"
+
+
+def test_summary_diff_reports_exactly_the_rows_that_moved(tmp_path, capsys):
+    """``tests.regression.summary_diff`` (what a rerun changed): the committed full summary against itself
+    differs nowhere; with one number moved by 1e-6, one bracket end by 1e-12 (below rtol) and one row
+    removed, it names exactly the moved and the removed row."""
+    import copy
+    import json
+
+    from tests.regression import summary_diff
+
+    path = Path(__file__).resolve().parents[1] / "studies" / "summary_full.json"
+    d = json.loads(path.read_text())
+    mod = copy.deepcopy(d)
+    numbers = [(s, r) for s in mod["studies"] for r in s["summary"]
+               if isinstance(r[1], float) and r[1] != 0.0 and not r[0].startswith(regress.INFO_PREFIX)]
+    brackets = [(s, r) for s in mod["studies"] for r in s["summary"]
+                if regress.kind(regress._plain(r[1])) == "bracket" and not r[0].startswith(regress.INFO_PREFIX)]
+    (s1, r1), (s2, r2), (s3, r3) = numbers[0], brackets[0], numbers[-1]
+    r1[1] *= 1 + 1e-6
+    r2[1] = [r2[1][0] * (1 + 1e-12), r2[1][1]]
+    s3["summary"].remove(r3)
+    new = tmp_path / "new.json"
+    new.write_text(json.dumps(mod))
+    assert summary_diff.main([str(path), str(path)]) == 0
+    assert capsys.readouterr().out.splitlines()[-1].startswith("0 of ")
+    summary_diff.main([str(path), str(new)])
+    out = capsys.readouterr().out.splitlines()
+    assert out[-1].startswith("2 of "), out
+    named = sorted(line.split(" | ")[1] for line in out[:-1])
+    assert named == sorted([r1[0], r3[0]]), named
