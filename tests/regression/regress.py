@@ -204,9 +204,10 @@ def compute(name: str) -> dict:
     return values_of(res["summary"])
 
 
-def values_of(summary) -> dict:
-    """{quantity: value} of a study's summary rows ``(quantity, ours, paper)``, "(info) " rows left out."""
-    return {str(q): _plain(ours) for q, ours, _paper in summary if not str(q).startswith(INFO_PREFIX)}
+def values_of(summary, info: bool = False) -> dict:
+    """{quantity: value} of a study's summary rows ``(quantity, ours, paper)``; the "(info) " rows only when
+    ``info``."""
+    return {str(q): _plain(ours) for q, ours, _paper in summary if info or not str(q).startswith(INFO_PREFIX)}
 
 
 def record_path(name: str) -> Path:

@@ -12,7 +12,7 @@ import argparse
 import json
 import math
 
-from tests.regression.regress import INFO_PREFIX, _plain, deviation, kind, values_of
+from tests.regression.regress import deviation, kind, values_of
 
 
 def rows(path: str, info: bool) -> dict:
@@ -20,10 +20,7 @@ def rows(path: str, info: bool) -> dict:
     d = json.loads(open(path).read())
     out = {}
     for s in d["studies"]:
-        summary = [tuple(r) for r in s.get("summary", [])]
-        vals = values_of(summary)
-        if info:
-            vals.update({str(q): _plain(v) for q, v, _ in summary if str(q).startswith(INFO_PREFIX)})
+        vals = values_of([tuple(r) for r in s.get("summary", [])], info)
         out.update({(s["study"], q): v for q, v in vals.items()})
     return out
 
