@@ -19,6 +19,7 @@ from panelflutter_cli.stages.modal import load_or_build_modal
 from panelflutter_cli.control.statespace import design_model
 
 from conftest import CONFIGS
+from tests.regression.perturb import DESIGN_BUILDS, noisy_modal
 from test_statespace import plate_like
 
 
@@ -307,10 +308,7 @@ def design_spread(model, points, act, sens, re_mode="diag"):
     for lam, yaw in points:
         for threads in (1, 2):
             for rel, seed in ((0.0, 0), (1e-13, 1), (1e-13, 2)):
-                rng = np.random.default_rng(seed)
-                f = (lambda X: X * (1 + rel * rng.uniform(-1, 1, X.shape))) if rel else (lambda X: X)
-                m = dataclasses.replace(model, M=f(model.M), K=f(model.K), Cs=f(model.Cs), G=f(model.G),
-                                        Ax=f(model.Ax), Ay=f(model.Ay), Bv=f(model.Bv), Cq=f(model.Cq))
+                m = noisy_modal(model, rel, seed)
                 with threadpool_limits(threads, "blas"):
                     d = design_gains(m, lam, yaw, 0.01, act, sens, r=1.0, re_mode=re_mode)
                 rep = pbh_report(d.ss.A, d.ss.B, d.ss.C, m.mn)
@@ -326,14 +324,15 @@ def test_residual_margin_on_quick_le_te_model(le_te_quick):
     worst = r[:, :2].max()
     print(f"worst residual {worst:.2e} = {worst / (N * EPS):.2f} N eps; tol {roundoff(N):.1e}; "
           f"least PBH margin of an unstable mode {r[:, 2].min():.2e}")
-    assert worst <= roundoff(N) / 30           # measured 0.6-1.0 N eps: the threshold (1000 N eps) is
-    #                                                 1000x above; asserted at 33 N eps
+    assert worst <= roundoff(N) / 30           # measured 0.6-1.0 N eps; the solver-quality bound
+    #                                                 (1000 N eps) is 1000x above; asserted at 33 N eps
     assert r[:, 2].min() > 1e3 * PBH_TOL            # controllable modes sit far above the PBH tolerance
 
 
 @pytest.mark.slow
 def test_residual_margin_on_real_design_models(tmp_path):
-    """The measurement behind `residual_tol`: full LE/TE case (10 x 10, 16 modes) at lambdas up to
+    """The round-off of the paper's designs (the solver-quality bound 1000 N eps; the acceptance threshold
+    `RESIDUAL_TOL` is measured in `test_residual_threshold_sits_in_the_gap_between_round_off_and_failure`): full LE/TE case (10 x 10, 16 modes) at lambdas up to
     the n-even flutter, the all-cells composite and isotropic placement models at lambda 800, and
     the composite case with its displacement sensors at 1.2 and 1.6 lambda_cr, yaw 0 / 45 / 90."""
     from panelflutter_cli.control.config import io_plan
@@ -353,8 +352,8 @@ def test_residual_margin_on_real_design_models(tmp_path):
     worst = r[:, :2].max()
     print(f"{len(r)} designs: worst residual {worst:.2e} = {worst / (32 * EPS):.2f} N eps "
           f"(tol {roundoff(32):.1e}); least PBH margin {r[:, 2].min():.2e}")
-    assert worst <= roundoff(32) / 30          # measured 0.8 N eps: 1300x below the threshold
-    #                                                 (asserted at 33 N eps)
+    assert worst <= roundoff(32) / 30          # measured 0.6-0.8 N eps: 1300x below the solver-quality
+    #                                                 bound (asserted at 33 N eps)
     assert r[:, 2].min() > 1e3 * PBH_TOL           # measured 0.029
 
 
@@ -364,11 +363,8 @@ def _filter_residuals(model, lam, re_scale):
     threads and two 1e-13 perturbations of the modal matrices."""
     from scipy.linalg import solve_continuous_are
     out = []
-    for threads, rel, seed in ((1, 0.0, 0), (2, 0.0, 0), (1, 1e-13, 1), (1, 1e-13, 2)):
-        rng = np.random.default_rng(seed)
-        f = (lambda X: X * (1 + rel * rng.uniform(-1, 1, X.shape))) if rel else (lambda X: X)
-        m = dataclasses.replace(model, M=f(model.M), K=f(model.K), Cs=f(model.Cs), G=f(model.G),
-                                Ax=f(model.Ax), Ay=f(model.Ay), Bv=f(model.Bv), Cq=f(model.Cq))
+    for threads, rel, seed in DESIGN_BUILDS:
+        m = noisy_modal(model, rel, seed)
         with threadpool_limits(threads, "blas"):
             ss = design_model(m, lam, 0.0, 0.01, [0, 1], "charge")
             N = ss.A.shape[0]

@@ -18,7 +18,6 @@ or read from the studies' cache). Writes ``studies/out/riccati_gap.json`` and pr
 """
 from __future__ import annotations
 
-import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -38,13 +37,8 @@ NAME = "riccati_gap"
 
 def _builds(model):
     """The four builds: (BLAS threads, modal model)."""
-    out = []
-    for threads, rel, seed in ((1, 0.0, 0), (2, 0.0, 0), (1, 1e-13, 1), (1, 1e-13, 2)):
-        rng = np.random.default_rng(seed)
-        f = (lambda X: X * (1 + rel * rng.uniform(-1, 1, X.shape))) if rel else (lambda X: X)
-        out.append((threads, dataclasses.replace(model, M=f(model.M), K=f(model.K), Cs=f(model.Cs), G=f(model.G),
-                                                 Ax=f(model.Ax), Ay=f(model.Ay), Bv=f(model.Bv), Cq=f(model.Cq))))
-    return out
+    from tests.regression.perturb import DESIGN_BUILDS, noisy_modal
+    return [(threads, noisy_modal(model, rel, seed)) for threads, rel, seed in DESIGN_BUILDS]
 
 
 def point(builds, lam: float, ca: float, actuators, sensors, re_mode: str, re_scale: float) -> dict:

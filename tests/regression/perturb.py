@@ -47,6 +47,23 @@ EPS = 1e-13
 SEED = 20261216
 
 
+#: The builds of a design-level round-off measurement (Riccati residuals, gain spreads): (BLAS threads,
+#: relative noise of :func:`noisy_modal`, seed)
+DESIGN_BUILDS = ((1, 0.0, 0), (2, 0.0, 0), (1, EPS, 1), (1, EPS, 2))
+
+
+def noisy_modal(model, rel: float, seed: int):
+    """``model`` (a ``ModalModel``) with M, K, Cs, G, Ax, Ay, Bv, Cq multiplied entry by entry by ``1 + rel r``,
+    ``r`` uniform in [-1, 1] from ``numpy.random.default_rng(seed)``, drawn in that order; ``model`` itself
+    when ``rel`` is 0. Unlike ``matrix`` not symmetrised: noise on a design's inputs, not on the FE path."""
+    if not rel:
+        return model
+    rng = np.random.default_rng(seed)
+    f = lambda X: X * (1 + rel * rng.uniform(-1, 1, X.shape))  # noqa: E731
+    return dataclasses.replace(model, M=f(model.M), K=f(model.K), Cs=f(model.Cs), G=f(model.G),
+                               Ax=f(model.Ax), Ay=f(model.Ay), Bv=f(model.Bv), Cq=f(model.Cq))
+
+
 @contextlib.contextmanager
 def _replaced(module_name: str, attr: str, make_wrapper: Callable, home: bool = True) -> Iterator[None]:
     """Replace ``module.attr`` by ``make_wrapper(original)`` in every loaded module that imported it by name
